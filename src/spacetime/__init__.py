@@ -1,0 +1,44 @@
+"""spacetime: physically valid character motion by spacetime constraints (Witkin & Kass 1988).
+
+    import spacetime as st
+    p = st.characters.particle()
+    task = st.Task(p, duration=1.0, steps=100)
+    task.at(0.0).pose([0, 0], velocity=0)
+    task.at(1.0).pose([1, 0], velocity=0)
+    task.minimize(st.effort())
+    motion = task.solve()
+
+Heavy modules (CasADi) load on first use, so ``import spacetime`` stays fast.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+__version__ = "0.1.0"
+
+_LAZY = {
+    "Task": "spacetime.task",
+    "effort": "spacetime.task",
+    "acceleration": "spacetime.task",
+    "Motion": "spacetime.motion",
+    "Character": "spacetime.model",
+    "load_scene": "spacetime.io.scene",
+    "characters": "spacetime.characters",
+    "SpacetimeError": "spacetime.errors",
+    "TaskError": "spacetime.errors",
+    "SceneError": "spacetime.errors",
+    "ModelError": "spacetime.errors",
+    "SolverError": "spacetime.errors",
+}
+
+__all__ = list(_LAZY)
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        mod = importlib.import_module(_LAZY[name])
+        value = mod if name == "characters" else getattr(mod, name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'spacetime' has no attribute {name!r}")

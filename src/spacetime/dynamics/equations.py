@@ -1,0 +1,42 @@
+"""Inverse dynamics: the generalized force that makes (q, q̇, q̈) happen."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from spacetime.errors import ModelError
+from spacetime.model import Character, Particle
+
+
+def inverse_dynamics_expr(character: Character, q, qd, qdd):
+    """Symbolic inverse dynamics ID(q, q̇, q̈) = M(q) q̈ + C(q, q̇) − G(q): (nv,) N or N·m."""
+    if isinstance(character, Particle):
+        return character.mass * (qdd - ca.DM(character.gravity))
+    raise ModelError(f"no dynamics for characters of kind {type(character).__name__}")
+
+
+def generalized_force_expr(character: Character, tau):
+    """Generalized force of the actuators, (nv,), from the actuated components tau (nu,)."""
+    if character.nu == character.nv:
+        return tau
+    rows = []
+    k = 0
+    for a in character.actuated:
+        if a:
+            rows.append(tau[k])
+            k += 1
+        else:
+            rows.append(ca.SX(0))
+    return ca.vertcat(*rows)
+
+
+def inverse_dynamics(character: Character, q, qd, qdd) -> np.ndarray:
+    """Numeric inverse dynamics at K states: q (K, nq), qd (K, nv), qdd (K, nv) -> (K, nv)."""
+    q, qd, qdd = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (q, qd, qdd))
+    sq = ca.SX.sym("q", character.nq)
+    sv = ca.SX.sym("qd", character.nv)
+    sa = ca.SX.sym("qdd", character.nv)
+    fn = ca.Function("id", [sq, sv, sa], [inverse_dynamics_expr(character, sq, sv, sa)])
+    out = fn.map(q.shape[0])(q.T, qd.T, qdd.T)
+    return np.asarray(out).T.reshape(q.shape[0], character.nv)

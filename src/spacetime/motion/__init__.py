@@ -1,0 +1,5 @@
+"""The result of a solve: arrays, solver statistics, save and load."""
+
+from spacetime.motion.motion import STATUSES, Motion
+
+__all__ = ["STATUSES", "Motion"]

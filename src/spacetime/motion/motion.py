@@ -1,0 +1,98 @@
+"""A solved (or partly solved) motion and its files (DESIGN.md's output contract)."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+STATUSES = ("solved", "infeasible", "iteration_limit", "diverged", "not_converged")
+
+ARRAY_KEYS = ("t", "q", "qd", "qdd", "tau", "coord_names", "dof_names",
+              "contact_name", "contact_body", "contact_point", "contact_force")
+
+
+@dataclass
+class Motion:
+    """Arrays of a motion at its K samples, and how it was obtained.
+
+    t (K,) s; q (K, nq) m or rad; qd (K, nv) m/s or rad/s; qdd (K, nv) m/s² or rad/s²;
+    tau (K, nv) N or N·m (zero on unactuated coordinates); contact_point and contact_force
+    (K, C, 3) m and N, world frame. ``summary`` holds status, solver statistics and residuals.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    tau: np.ndarray
+    coord_names: np.ndarray
+    dof_names: np.ndarray
+    summary: dict
+    contact_name: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=str))
+    contact_body: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=str))
+    contact_point: np.ndarray | None = None
+    contact_force: np.ndarray | None = None
+    model_xml: str | None = None
+    task: object | None = field(default=None, repr=False)
+    solution: dict | None = field(default=None, repr=False)  # decision vector and multipliers
+
+    def __post_init__(self):
+        K = self.t.shape[0]
+        if self.contact_point is None:
+            self.contact_point = np.zeros((K, 0, 3))
+        if self.contact_force is None:
+            self.contact_force = np.zeros((K, 0, 3))
+
+    @property
+    def status(self) -> str:
+        return self.summary["status"]
+
+    @property
+    def solved(self) -> bool:
+        return self.status == "solved"
+
+    @property
+    def objective(self) -> float:
+        return self.summary["objective"]
+
+    def __repr__(self) -> str:
+        s = self.summary
+        return (
+            f"<Motion {s.get('character')} {s['status']}: K={self.t.size}, objective={s['objective']:.6g}, "
+            f"{s['iterations']} iterations of {s['solver']}>"
+        )
+
+    # ------------------------------------------------------------------ files
+    def save(self, out) -> Path:
+        """Write summary.json, motion.npz, model.xml and task.toml into the folder ``out``."""
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "summary.json").write_text(json.dumps(self.summary, indent=2, default=_json_default) + "\n")
+        np.savez(out / "motion.npz", **{k: getattr(self, k) for k in ARRAY_KEYS})
+        if self.model_xml is not None:
+            (out / "model.xml").write_text(self.model_xml)
+        if self.task is not None:
+            from spacetime.io.scene import task_to_toml
+
+            (out / "task.toml").write_text(task_to_toml(self.task))
+        return out
+
+    @classmethod
+    def load(cls, out) -> "Motion":
+        """Read a folder written by ``save`` (the task itself stays as task.toml)."""
+        out = Path(out)
+        data = np.load(out / "motion.npz", allow_pickle=False)
+        summary = json.loads((out / "summary.json").read_text())
+        xml = (out / "model.xml").read_text() if (out / "model.xml").exists() else None
+        return cls(**{k: data[k] for k in ARRAY_KEYS}, summary=summary, model_xml=xml)
+
+
+def _json_default(o):
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(type(o))

@@ -1,0 +1,277 @@
+"""From a task to a stage-structured NLP: one small CasADi function per stage kind."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from spacetime.dynamics import generalized_force_expr, inverse_dynamics, inverse_dynamics_expr
+from spacetime.solve.stage_nlp import Block, StageNLP
+from spacetime.task import Task
+from spacetime.transcription import make_transcription
+
+
+@dataclass
+class JacobianPattern:
+    """The constraint Jacobian's sparsity: row and column of every structural nonzero."""
+
+    rows: np.ndarray
+    cols: np.ndarray
+    shape: tuple[int, int]
+    stage_of_row: np.ndarray  # (ng,) stage that owns each constraint row
+    stage_of_col: np.ndarray  # (nw,) stage of each decision variable
+    row_kind: np.ndarray  # (ng,) block name of each row
+
+    @property
+    def nnz(self) -> int:
+        return int(self.rows.size)
+
+    def bandwidth_in_stages(self) -> int:
+        """Largest |stage of column − stage of row| over the nonzeros (1 for a chain)."""
+        return int(np.max(np.abs(self.stage_of_col[self.cols] - self.stage_of_row[self.rows]))) if self.nnz else 0
+
+    def plot(self, ax=None, **kwargs):
+        """Draw the pattern with matplotlib (see spacetime.viz.plot_jacobian_sparsity)."""
+        from spacetime.viz import plot_jacobian_sparsity
+
+        return plot_jacobian_sparsity(self, ax=ax, **kwargs)
+
+
+@dataclass
+class DerivativeCheck:
+    """Largest relative differences between exact derivatives and central differences."""
+
+    jacobian_error: float
+    hessian_error: float
+    gradient_error: float
+    points: int
+
+    @property
+    def ok(self) -> bool:
+        return max(self.jacobian_error, self.hessian_error, self.gradient_error) < 1e-5
+
+    def __str__(self) -> str:
+        return (
+            f"derivative check at {self.points} points: Jacobian {self.jacobian_error:.2e}, "
+            f"Hessian {self.hessian_error:.2e}, gradient {self.gradient_error:.2e} "
+            f"(relative; {'ok' if self.ok else 'MISMATCH'})"
+        )
+
+
+class Problem:
+    """A task transcribed: the stage NLP plus what is needed to read a motion back out of it."""
+
+    def __init__(self, task: Task, representation: str = "fd"):
+        self.task = task
+        ch = task.character
+        self.character = ch
+        self.tr = tr = make_transcription(representation, ch.nq, task.steps, task.duration)
+        self.representation = representation
+        nq, nu = ch.nq, ch.nu
+        self.nq, self.nu = nq, nu
+        self.nz = nz = 3 * nq + nu
+        self.K = K = tr.K
+        self.S = S = K + 1
+        self.tau_slice = slice(3 * nq, 3 * nq + nu)
+        nlp = self.nlp = StageNLP(nz, S)
+        self.sample_params = sp = tr.sample_params()
+
+        z = ca.SX.sym("z", nz)
+        zn = ca.SX.sym("zn", nz)
+        p2 = ca.SX.sym("ab", 2)
+        none = ca.SX.sym("none", 0)
+        q, qd, qdd = tr.kinematics(z, p2)
+        tau = z[self.tau_slice]
+        self.kin_fn = ca.Function("kinematics", [z, p2], [q, qd, qdd])
+        allk = np.arange(K)
+
+        # the chain
+        nlp.add(Block("gap", ca.Function("gap", [z, zn, none], [tr.gap(z, zn)]), allk, np.zeros((0, K)), 0.0, 0.0))
+        clos, where = tr.closures(z, zn)
+        if clos is not None:
+            nlp.add(Block("closure", ca.Function("closure", [z, zn, none], [clos]), where, np.zeros((0, 2)), 0.0, 0.0))
+        # the dynamics: ID(q, q̇, q̈) − B τ = 0 at every sample
+        dyn = inverse_dynamics_expr(ch, q, qd, qdd) - generalized_force_expr(ch, tau)
+        self.dyn_block = nlp.add(Block("dynamics", ca.Function("dynamics", [z, zn, p2], [dyn]), allk, sp, 0.0, 0.0))
+
+        # prescribed poses and velocities
+        for i, c in enumerate(task.poses):
+            k = task.sample_index(c.time, c.field)
+            rows, target = [], []
+            for j, val in sorted(c.coords.items()):
+                rows.append(q[j])
+                target.append(val)
+            for j, val in sorted(c.velocity.items()):
+                rows.append(qd[j])
+                target.append(val)
+            if not rows:
+                continue
+            fn = ca.Function(f"pose{i}", [z, zn, p2], [ca.vertcat(*rows)])
+            nlp.add(Block(f"pose@{c.time:g}", fn, [k], sp[:, [k]], np.array(target), np.array(target)))
+
+        # bounds over the whole motion
+        for b in task.bounds:
+            if b.kind == "coordinate":
+                fn = ca.Function("bound", [z, zn, p2], [q[b.index]])
+                nlp.add(Block(f"bound:{ch.coord_names[b.index]}", fn, allk, sp, b.lower, b.upper))
+            else:
+                col = 3 * nq + b.index
+                nlp.lbx[col, :K] = np.maximum(nlp.lbx[col, :K], b.lower)
+                nlp.ubx[col, :K] = np.minimum(nlp.ubx[col, :K], b.upper)
+        for fl in task.force_limits:
+            fn = ca.Function("force_limit", [z, zn, none], [ca.sumsqr(tau)])
+            nlp.add(Block("force_limit", fn, allk, np.zeros((0, K)), -np.inf, fl.maximum**2))
+        # the terminal stage has no controls
+        nlp.lbx[2 * nq :, K] = 0.0
+        nlp.ubx[2 * nq :, K] = 0.0
+
+        # objective terms, each integrated by the representation's own rule
+        kind, weights = tr.quadrature()
+        ps = ca.SX.sym("ps", 3)  # α, β, quadrature weight
+        qs, qds, qdds = tr.kinematics(z, ps[0:2])
+        self.objective_names = []
+        for o in task.objectives:
+            if kind == "samples":
+                L = o.term.integrand(qs, qds, qdds, tau)
+                fn = ca.Function(o.name, [z, zn, ps], [ps[2] * o.weight * L])
+                par = np.vstack([sp, weights[None, :]])
+                nlp.add(Block(o.name, fn, allk, par, objective=True))
+            else:
+                a0, b0 = float(sp[0, 0]), float(sp[1, 0])
+                qa, qda, qdda = tr.kinematics(z, ca.DM([a0, b0]))
+                qb, qdb, qddb = tr.kinematics(zn, ca.DM([a0, b0]))
+                qm, qdm, qddm = tr.midpoint_kinematics(z, zn)
+                taun = zn[self.tau_slice]
+                La = o.term.integrand(qa, qda, qdda, tau)
+                Lb = o.term.integrand(qb, qdb, qddb, taun)
+                Lm = o.term.integrand(qm, qdm, qddm, (tau + taun) / 2)
+                expr = o.weight * tr.h / 6 * (La + 4 * Lm + Lb)
+                fn = ca.Function(o.name, [z, zn, none], [expr])
+                nlp.add(Block(o.name, fn, np.arange(K - 1), np.zeros((0, K - 1)), objective=True))
+            self.objective_names.append(o.name)
+        nlp.build()
+
+    # ------------------------------------------------------------ decision vector
+    def stage_matrix(self, w) -> np.ndarray:
+        return np.asarray(w, dtype=float).reshape(self.S, self.nz).T
+
+    def initial_guess(self) -> np.ndarray:
+        """Keyframes interpolated linearly in time (coordinates never prescribed stay at 0),
+        velocities from the interpolation, forces that hold the character against gravity."""
+        task, ch, K = self.task, self.character, self.K
+        t = self.tr.times
+        q = np.zeros((K, self.nq))
+        qd_end = [np.zeros(self.nq), np.zeros(self.nq)]
+        for j in range(self.nq):
+            keys = sorted({(c.time, c.coords[j]) for c in task.poses if j in c.coords})
+            if keys:
+                kt, kv = zip(*keys)
+                q[:, j] = np.interp(t, kt, kv)
+        qd = np.gradient(q, t, axis=0)
+        for c in task.poses:
+            k = task.sample_index(c.time, c.field)
+            for j, v in c.velocity.items():
+                if k == 0:
+                    qd_end[0][j] = v
+                if k == K - 1:
+                    qd_end[1][j] = v
+        Z = np.zeros((self.nz, self.S))
+        Z[: 3 * self.nq] = self.tr.chain_from_samples(q, qd_end[0], qd_end[1])
+        kin = self.kinematics(Z)
+        need = inverse_dynamics(ch, kin["q"], kin["qd"], np.zeros_like(kin["qdd"]))
+        act = np.array(ch.actuated)
+        Z[self.tau_slice, :K] = need[:, act].T
+        lo, hi = self.nlp.lbx, self.nlp.ubx
+        return np.clip(Z, lo, hi).T.ravel()
+
+    def kinematics(self, Z: np.ndarray) -> dict:
+        """q, q̇, q̈ (K, nq) at the samples from a stage matrix (nz, S)."""
+        K = self.K
+        out = self.kin_fn.map(K)(Z[:, :K], self.sample_params)
+        return {k: np.asarray(v).T.reshape(K, self.nq) for k, v in zip(("q", "qd", "qdd"), out)}
+
+    # ---------------------------------------------------------------- residuals
+    def residuals(self, w) -> dict:
+        """Unscaled residuals: dynamics (N or N·m), every other constraint and bound."""
+        nlp = self.nlp
+        f, g = nlp.fg_fn(w)
+        g = np.asarray(g).ravel()
+        viol = np.maximum(nlp.lbg - g, 0) + np.maximum(g - nlp.ubg, 0)
+        by_kind = {}
+        for b in nlp.cons:
+            v = viol[b.rows.ravel()]
+            key = b.name.split("@")[0]
+            by_kind[key] = max(by_kind.get(key, 0.0), float(v.max()) if v.size else 0.0)
+        wv = np.asarray(w, float)
+        xv = np.maximum(nlp.lbx.T.ravel() - wv, 0) + np.maximum(wv - nlp.ubx.T.ravel(), 0)
+        by_kind["variable_bounds"] = float(xv.max()) if xv.size else 0.0
+        dyn = by_kind.pop("dynamics", 0.0)
+        terms = np.asarray(nlp.terms_fn(w)).ravel()
+        return {
+            "objective": float(f),
+            "objective_terms": {n: float(v) for n, v in zip(nlp.f_by_name, terms)},
+            "max_dynamics_residual": dyn,
+            "max_constraint_violation": max(by_kind.values()) if by_kind else 0.0,
+            "constraint_violation_by_kind": by_kind,
+        }
+
+    # ---------------------------------------------------------------- inspection
+    def jacobian_pattern(self) -> JacobianPattern:
+        sp = self.nlp.jacobian_sparsity
+        r, c = sp.get_triplet()
+        stage_of_row = np.zeros(self.nlp.ng, dtype=np.int64)
+        kind = np.empty(self.nlp.ng, dtype=object)
+        for b in self.nlp.cons:
+            stage_of_row[b.rows] = b.stages[None, :]
+            kind[b.rows] = b.name
+        return JacobianPattern(
+            np.asarray(r, np.int64),
+            np.asarray(c, np.int64),
+            (sp.size1(), sp.size2()),
+            stage_of_row,
+            np.repeat(np.arange(self.S), self.nz),
+            kind,
+        )
+
+    def check_derivatives(self, points: int = 3, seed: int = 0, eps: float = 1e-6) -> DerivativeCheck:
+        """Exact Jacobian, gradient and Hessian-vector products against central differences,
+        at random points near the initial guess."""
+        rng = np.random.default_rng(seed)
+        nlp = self.nlp
+        w0 = self.initial_guess()
+        worst_j = worst_h = worst_g = 0.0
+        for _ in range(points):
+            w = w0 + 0.1 * rng.standard_normal(w0.size)
+            lam = rng.standard_normal(nlp.ng)
+            d = rng.standard_normal(w0.size)
+            _, J = nlp.jac_g_fn(w, [])
+            _, gr = nlp.grad_f_fn(w, [])
+            H = nlp.hess_full_fn(w, [], 1.0, lam)
+            J, H = J.sparse() if hasattr(J, "sparse") else J, H
+            Jd = np.asarray(ca.mtimes(J, ca.DM(d))).ravel()
+            gp = np.asarray(nlp.fg_fn(w + eps * d)[1]).ravel()
+            gm = np.asarray(nlp.fg_fn(w - eps * d)[1]).ravel()
+            fd = (gp - gm) / (2 * eps)
+            worst_j = max(worst_j, _rel(Jd, fd))
+            fp, fm = float(nlp.fg_fn(w + eps * d)[0]), float(nlp.fg_fn(w - eps * d)[0])
+            worst_g = max(worst_g, _rel(np.array([float(np.dot(np.asarray(gr).ravel(), d))]), np.array([(fp - fm) / (2 * eps)])))
+
+            def grad_l(x):
+                _, gx = nlp.grad_f_fn(x, [])
+                _, Jx = nlp.jac_g_fn(x, [])
+                return np.asarray(gx).ravel() + np.asarray(ca.mtimes(Jx.T, ca.DM(lam))).ravel()
+
+            Hd = np.asarray(ca.mtimes(H, ca.DM(d))).ravel()
+            fdh = (grad_l(w + eps * d) - grad_l(w - eps * d)) / (2 * eps)
+            worst_h = max(worst_h, _rel(Hd, fdh))
+        return DerivativeCheck(worst_j, worst_h, worst_g, points)
+
+
+def _rel(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.max(np.abs(a - b)) / max(1.0, float(np.max(np.abs(b)))))
+
+
+def build_problem(task: Task, representation: str = "fd") -> Problem:
+    return Problem(task, representation)

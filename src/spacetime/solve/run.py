@@ -1,0 +1,127 @@
+"""Task → problem → solver → Motion, with the status the output contract defines."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from spacetime.errors import TaskError
+from spacetime.model import to_mjcf
+from spacetime.motion import Motion
+from spacetime.solve.problem import Problem
+from spacetime.solve.solvers import SOLVERS, run_solver
+
+TOLERANCE = 1e-6  # the contract's bound on every residual, unscaled
+
+
+def solve_task(
+    task,
+    solver: str = "ipopt",
+    representation: str = "fd",
+    max_iterations: int = 1000,
+    tolerance: float = 1e-9,
+    guess: Motion | None = None,
+    progress=None,
+    solver_options: dict | None = None,
+) -> Motion:
+    """Solve a task; see ``Task.solve``. Never raises for a failed solve: the Motion's status
+    says why, and its arrays hold the solver's last iterate."""
+    if solver not in SOLVERS:
+        raise TaskError(f"unknown solver {solver!r}; choose one of " + ", ".join(SOLVERS), "solver")
+    if not task.objectives:
+        raise TaskError("the task has no objective; add one, e.g. task.minimize(spacetime.effort())", "objective")
+    t0 = time.perf_counter()
+    problem = Problem(task, representation)
+    w0 = problem.initial_guess()
+    lam_g0 = lam_x0 = None
+    if guess is not None:
+        w0, lam_g0, lam_x0 = _warm(problem, guess)
+    t1 = time.perf_counter()
+    res = run_solver(problem, solver, w0=w0, lam_g0=lam_g0, lam_x0=lam_x0,
+                     max_iterations=max_iterations, tolerance=tolerance, progress=progress,
+                     solver_options=solver_options)
+    return make_motion(problem, res, solver, build_seconds=t1 - t0 + res.setup_seconds)
+
+
+def _warm(problem: Problem, guess: Motion):
+    sol = guess.solution or {}
+    w = sol.get("w")
+    if w is not None and w.size == problem.nlp.nw:
+        lg = sol.get("lam_g")
+        return w, (lg if lg is not None and lg.size == problem.nlp.ng else None), sol.get("lam_x")
+    raise TaskError(
+        "the guess motion was solved on another grid or character; re-solve it with the same steps and representation",
+        "guess",
+    )
+
+
+def make_motion(problem: Problem, res, solver: str, build_seconds: float) -> Motion:
+    task, ch = problem.task, problem.character
+    Z = problem.stage_matrix(res.w)
+    kin = problem.kinematics(Z)
+    K = problem.K
+    tau = np.zeros((K, ch.nv))
+    tau[:, np.array(ch.actuated)] = Z[problem.tau_slice, :K].T
+    resid = problem.residuals(res.w)
+    ok = (
+        res.success
+        and resid["max_dynamics_residual"] <= TOLERANCE
+        and resid["max_constraint_violation"] <= TOLERANCE
+    )
+    status = "solved" if ok else (res.outcome if res.outcome != "solved" else "not_converged")
+    summary = {
+        "status": status,
+        "solver": solver,
+        "solver_status": res.message,
+        "representation": problem.representation,
+        "iterations": res.iterations,
+        "objective": resid["objective"],
+        "objective_terms": resid["objective_terms"],
+        "max_dynamics_residual": resid["max_dynamics_residual"],
+        "max_constraint_violation": resid["max_constraint_violation"],
+        "constraint_violation_by_kind": resid["constraint_violation_by_kind"],
+        "build_seconds": build_seconds,
+        "solve_seconds": res.solve_seconds,
+        "steps": task.steps,
+        "duration": task.duration,
+        "nq": ch.nq,
+        "nv": ch.nv,
+        "character": ch.name,
+        "task": task.name,
+        "variables": problem.nlp.nw,
+        "constraints": problem.nlp.ng,
+        "log": res.log,
+    }
+    if status != "solved":
+        summary["reason"] = _reason(status, res, resid)
+    return Motion(
+        t=problem.tr.times,
+        q=kin["q"],
+        qd=kin["qd"],
+        qdd=kin["qdd"],
+        tau=tau,
+        coord_names=np.array(ch.coord_names),
+        dof_names=np.array(ch.dof_names),
+        summary=summary,
+        model_xml=to_mjcf(ch),
+        task=task,
+        solution={"w": res.w, "lam_g": res.lam_g, "lam_x": res.lam_x},
+    )
+
+
+def _reason(status: str, res, resid) -> str:
+    worst = max(resid["constraint_violation_by_kind"].items(), key=lambda kv: kv[1], default=("none", 0.0))
+    detail = (
+        f"largest dynamics residual {resid['max_dynamics_residual']:.2e}, "
+        f"largest constraint violation {worst[1]:.2e} ({worst[0]})"
+    )
+    if status == "infeasible":
+        return f"the solver found no motion that meets every constraint ({res.message}); {detail}"
+    if status == "iteration_limit":
+        return f"stopped at the iteration limit after {res.iterations} iterations ({res.message}); {detail}"
+    if status == "diverged":
+        return f"the iterates diverged ({res.message}); {detail}"
+    if res.success:
+        return f"the solver reported success but the residuals exceed {TOLERANCE:g}: {detail}"
+    return f"the solver stopped without converging ({res.message}); {detail}"

@@ -1,0 +1,219 @@
+"""The solvers, by name: IPOPT, SQP (CasADi's sqpmethod) and FATROP, with one interface."""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from spacetime.errors import SolverError
+
+SOLVERS = ("ipopt", "sqp", "fatrop")
+
+
+@dataclass
+class SolverResult:
+    w: np.ndarray
+    lam_g: np.ndarray
+    lam_x: np.ndarray
+    success: bool  # the solver itself reports success (not "acceptable")
+    outcome: str  # solved | infeasible | iteration_limit | diverged | not_converged (solver's word)
+    message: str  # the solver's own return status
+    iterations: int
+    log: list = field(default_factory=list)
+    setup_seconds: float = 0.0
+    solve_seconds: float = 0.0
+
+
+class _Progress(ca.Callback):
+    """Called by the solver after every iteration: records objective and primal infeasibility,
+    and prints a line to stderr when asked."""
+
+    def __init__(self, nlp, printer):
+        ca.Callback.__init__(self)
+        self.nw, self.ng = nlp.nw, nlp.ng
+        self.lbg, self.ubg = nlp.lbg, nlp.ubg
+        self.printer = printer
+        self.rows: list[dict] = []
+        self.t0 = time.perf_counter()
+        self.construct("progress", {})
+
+    def get_n_in(self):
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self):
+        return 1
+
+    def get_name_in(self, i):
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i):
+        return "ret"
+
+    def get_sparsity_in(self, i):
+        n = ca.nlpsol_out(i)
+        if n == "f":
+            return ca.Sparsity.scalar()
+        if n in ("x", "lam_x"):
+            return ca.Sparsity.dense(self.nw)
+        if n in ("g", "lam_g"):
+            return ca.Sparsity.dense(self.ng)
+        return ca.Sparsity(0, 0)
+
+    def eval(self, arg):
+        f = float(arg[1])
+        g = np.asarray(arg[2]).ravel()
+        inf_pr = float(np.max(np.maximum(self.lbg - g, 0) + np.maximum(g - self.ubg, 0), initial=0.0))
+        row = {"iteration": len(self.rows), "objective": f, "inf_pr": inf_pr,
+               "elapsed": time.perf_counter() - self.t0}
+        self.rows.append(row)
+        if self.printer is not None:
+            self.printer(row)
+        return [0]
+
+
+def stderr_printer(row: dict) -> None:
+    if row["iteration"] == 0:
+        print(f"{'iter':>5} {'objective':>14} {'inf_pr':>10} {'time s':>8}", file=sys.stderr)
+    print(f"{row['iteration']:5d} {row['objective']:14.7g} {row['inf_pr']:10.2e} {row['elapsed']:8.3f}",
+          file=sys.stderr, flush=True)
+
+
+def _outcome_ipopt(status: str) -> str:
+    return {
+        "Solve_Succeeded": "solved",
+        "Infeasible_Problem_Detected": "infeasible",
+        "Maximum_Iterations_Exceeded": "iteration_limit",
+        "Maximum_CpuTime_Exceeded": "iteration_limit",
+        "Maximum_WallTime_Exceeded": "iteration_limit",
+        "Diverging_Iterates": "diverged",
+    }.get(status, "not_converged")
+
+
+def _outcome_generic(status: str, success: bool) -> str:
+    s = status.lower()
+    if success:
+        return "solved"
+    if "infeasib" in s:
+        return "infeasible"
+    if "max" in s and "iter" in s:
+        return "iteration_limit"
+    if "diverg" in s:
+        return "diverged"
+    return "not_converged"
+
+
+def run_solver(
+    problem,
+    solver: str = "ipopt",
+    w0=None,
+    lam_g0=None,
+    lam_x0=None,
+    max_iterations: int = 1000,
+    tolerance: float = 1e-9,
+    progress=None,
+    solver_options: dict | None = None,
+) -> SolverResult:
+    """Solve the problem's NLP from w0 (default: the problem's initial guess)."""
+    if solver not in SOLVERS:
+        raise SolverError(f"unknown solver {solver!r}; choose one of " + ", ".join(SOLVERS))
+    nlp = problem.nlp
+    if w0 is None:
+        w0 = problem.initial_guess()
+    printer = stderr_printer if progress is True else (progress if callable(progress) else None)
+    cb = _Progress(nlp, printer) if solver != "fatrop" else None
+    base = {"print_time": False}
+    if cb is not None:
+        base["iteration_callback"] = cb
+    t0 = time.perf_counter()
+    if solver == "ipopt":
+        opts = {
+            **base,
+            "grad_f": nlp.grad_f_fn,
+            "jac_g": nlp.jac_g_fn,
+            "hess_lag": nlp.hess_triu_fn,
+            "ipopt.print_level": 0,
+            "ipopt.sb": "yes",
+            "ipopt.tol": tolerance,
+            "ipopt.constr_viol_tol": tolerance,
+            "ipopt.max_iter": int(max_iterations),
+            "ipopt.mumps_mem_percent": 5,
+        }
+        if nlp.linear_constraints:
+            opts["ipopt.jac_c_constant"] = "yes"
+            opts["ipopt.jac_d_constant"] = "yes"
+        if nlp.constant_hessian:
+            opts["ipopt.hessian_constant"] = "yes"
+    elif solver == "sqp":
+        opts = {
+            **base,
+            "jac_g": nlp.jac_g_fn,
+            "hess_lag": nlp.hess_full_fn,
+            "qpsol": "qrqp",
+            "qpsol_options": {"print_iter": False, "print_header": False, "print_info": False,
+                              "error_on_fail": False},
+            "max_iter": int(max_iterations),
+            "tol_pr": tolerance,
+            "tol_du": tolerance,
+            "print_header": False,
+            "print_iteration": False,
+            "print_status": False,
+            "error_on_fail": False,
+        }
+    else:
+        opts = {
+            **base,
+            "structure_detection": "manual",
+            "N": nlp.S - 1,
+            "nx": [problem.tr.nx] * nlp.S,
+            "nu": [nlp.nz - problem.tr.nx] * (nlp.S - 1) + [0],
+            "ng": nlp.stage_path_rows(),
+            "expand": True,
+            "fatrop": {"print_level": 0, "max_iter": int(max_iterations), "tol": tolerance},
+        }
+    opts.update(solver_options or {})
+    try:
+        S = ca.nlpsol("spacetime", solver, {"x": nlp.w, "f": nlp.f, "g": nlp.g}, opts)
+    except RuntimeError as e:
+        raise SolverError(f"could not start {solver}: {str(e).splitlines()[-1]}") from None
+    t1 = time.perf_counter()
+    args = {"x0": w0, "lbg": nlp.lbg, "ubg": nlp.ubg, "lbx": nlp.lbx.T.ravel(), "ubx": nlp.ubx.T.ravel()}
+    if lam_g0 is not None:
+        args["lam_g0"] = lam_g0
+    if lam_x0 is not None:
+        args["lam_x0"] = lam_x0
+    r = S(**args)
+    t2 = time.perf_counter()
+    st = S.stats()
+    status = str(st.get("return_status", "unknown"))
+    success = bool(st.get("success", False)) and status not in ("Solved_To_Acceptable_Level",)
+    outcome = _outcome_ipopt(status) if solver == "ipopt" else _outcome_generic(status, success)
+    log = []
+    its = st.get("iterations")
+    if isinstance(its, dict) and "obj" in its:
+        n = len(its["obj"])
+        for i in range(n):
+            log.append({
+                "iteration": i,
+                "objective": float(its["obj"][i]),
+                "inf_pr": float(its["inf_pr"][i]) if "inf_pr" in its else None,
+                "inf_du": float(its["inf_du"][i]) if "inf_du" in its else None,
+            })
+    elif cb is not None:
+        log = [{k: r_[k] for k in ("iteration", "objective", "inf_pr")} | {"inf_du": None} for r_ in cb.rows]
+    iterations = int(st.get("iter_count", max(len(log) - 1, 0)))
+    return SolverResult(
+        w=np.asarray(r["x"]).ravel(),
+        lam_g=np.asarray(r["lam_g"]).ravel(),
+        lam_x=np.asarray(r["lam_x"]).ravel(),
+        success=success and outcome == "solved",
+        outcome=outcome,
+        message=status,
+        iterations=iterations,
+        log=log,
+        setup_seconds=t1 - t0,
+        solve_seconds=t2 - t1,
+    )

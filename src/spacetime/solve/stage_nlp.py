@@ -1,0 +1,283 @@
+"""A stage-structured NLP with exact sparse derivatives assembled block by block.
+
+The decision vector is a matrix Z of shape (nz, S) stored column by column: column k holds
+the variables of stage k. Every constraint and objective term is a *block*: one small CasADi SX
+function ``fn(z_k, z_{k+1}, p) -> r`` applied at a list of stages. Blocks are evaluated with
+``Function.map`` (constant symbolic size whatever the number of stages), and so are their
+Jacobians and Hessians; the global sparse patterns are put together with numpy index arithmetic
+instead of asking CasADi to differentiate the large mapped graph (which costs seconds at
+N = 100 000). The result is exact: every nonzero comes from the stage function's own derivative.
+
+Layout of the constraint vector: rows are sorted by stage, then by the order in which blocks were
+added, then by row within a block. So the Jacobian is banded: a row of stage k touches only
+columns of stages k and k + 1.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+
+@dataclass
+class Block:
+    """One kind of stage function and the stages where it applies."""
+
+    name: str
+    fn: ca.Function  # (z_k, z_{k+1}, p) -> (m, 1); objective blocks have m = 1
+    stages: np.ndarray  # (n,) stage indices, each < S - 1
+    params: np.ndarray  # (np, n)
+    lower: np.ndarray | None = None  # (m, n) for constraints
+    upper: np.ndarray | None = None
+    objective: bool = False
+    # filled by StageNLP
+    rows: np.ndarray | None = field(default=None, repr=False)  # (m, n) global row indices
+
+
+def _bounds(value, m: int, n: int) -> np.ndarray:
+    """Bounds given as a scalar, an (m,) vector (the same at every stage) or an (m, n) array."""
+    a = np.asarray(value, dtype=float)
+    if a.ndim == 1:
+        a = a[:, None]
+    return np.broadcast_to(a, (m, n)).copy()
+
+
+def _nonzeros(x: ca.SX) -> ca.SX:
+    return ca.vertcat(*x.nonzeros()) if x.nnz() else ca.SX(0, 1)
+
+
+def _ccs(nrow: int, ncol: int, rows: np.ndarray, cols: np.ndarray):
+    """Compressed-column sparsity from unique (row, col) pairs; returns (Sparsity, position of
+    each pair in the nonzero vector)."""
+    order = np.lexsort((rows, cols))
+    colind = np.zeros(ncol + 1, dtype=np.int64)
+    np.cumsum(np.bincount(cols, minlength=ncol), out=colind[1:])
+    sp = ca.Sparsity(nrow, ncol, colind.tolist(), rows[order].tolist())
+    pos = np.empty_like(order)
+    pos[order] = np.arange(order.size)
+    return sp, pos
+
+
+def _summed(nrow: int, ncol: int, rows: np.ndarray, cols: np.ndarray):
+    """Sparsity of the sum of entries at (possibly repeated) (row, col) pairs, and a 0/1 matrix
+    A with nonzeros(sum) = A @ entries."""
+    key = cols.astype(np.int64) * nrow + rows
+    uniq, inverse = np.unique(key, return_inverse=True)
+    sp, _ = _ccs(nrow, ncol, (uniq % nrow).astype(np.int64), (uniq // nrow).astype(np.int64))
+    # np.unique sorts by key = col * nrow + row, which is exactly CCS order
+    a = ca.DM(
+        ca.Sparsity.triplet(uniq.size, key.size, inverse.tolist(), list(range(key.size))),
+        1.0,
+    )
+    return sp, a
+
+
+class StageNLP:
+    """An NLP made of stage blocks; see the module docstring for the layout."""
+
+    def __init__(self, nz: int, stages: int):
+        self.nz = nz
+        self.S = stages
+        self.blocks: list[Block] = []
+        self.lbx = np.full((nz, stages), -np.inf)
+        self.ubx = np.full((nz, stages), np.inf)
+        self._built = False
+
+    @property
+    def nw(self) -> int:
+        return self.nz * self.S
+
+    def add(self, block: Block) -> Block:
+        block.stages = np.asarray(block.stages, dtype=np.int64)
+        if block.stages.size and block.stages.max() >= self.S - 1:
+            raise ValueError(f"block {block.name}: stage index beyond the last stage with a successor")
+        n = block.stages.size
+        block.params = np.asarray(block.params, dtype=float).reshape(-1, n) if n else np.zeros((0, 0))
+        if not block.objective:
+            m = block.fn.size1_out(0)
+            block.lower = _bounds(block.lower, m, n)
+            block.upper = _bounds(block.upper, m, n)
+        self.blocks.append(block)
+        self._built = False
+        return block
+
+    # ------------------------------------------------------------------ layout
+    def _layout(self):
+        cons = [b for b in self.blocks if not b.objective and b.stages.size]
+        keys, owners = [], []
+        for bi, b in enumerate(cons):
+            m = b.fn.size1_out(0)
+            n = b.stages.size
+            stage = np.broadcast_to(b.stages[None, :], (m, n))
+            keys.append(
+                np.stack(
+                    [stage.ravel(order="F"), np.full(m * n, bi), np.tile(np.arange(m), n)], axis=0
+                )
+            )
+            owners.append((b, m, n))
+        if keys:
+            allk = np.concatenate(keys, axis=1)
+            order = np.lexsort((allk[2], allk[1], allk[0]))
+            rank = np.empty_like(order)
+            rank[order] = np.arange(order.size)
+        else:
+            rank = np.zeros(0, dtype=np.int64)
+        off = 0
+        for b, m, n in owners:
+            b.rows = rank[off : off + m * n].reshape((m, n), order="F")
+            off += m * n
+        self.ng = off
+        self.cons = cons
+        self.objs = [b for b in self.blocks if b.objective and b.stages.size]
+        self.lbg = np.zeros(self.ng)
+        self.ubg = np.zeros(self.ng)
+        for b in cons:
+            self.lbg[b.rows.ravel(order="F")] = b.lower.ravel(order="F")
+            self.ubg[b.rows.ravel(order="F")] = b.upper.ravel(order="F")
+
+    def stage_path_rows(self, skip: str = "gap") -> list[int]:
+        """Number of constraint rows of each stage that are not chain links (for FATROP)."""
+        counts = np.zeros(self.S, dtype=np.int64)
+        for b in self.cons:
+            if b.name != skip:
+                np.add.at(counts, b.stages, b.fn.size1_out(0))
+        return counts.tolist()
+
+    def _args(self, Z, b: Block):
+        """MX arguments (z_k, z_{k+1}, p) of a block's mapped call."""
+        s = b.stages
+        n = s.size
+        if n == self.S - 1 and np.array_equal(s, np.arange(n)):
+            zk, zn = Z[:, 0 : self.S - 1], Z[:, 1 : self.S]
+        elif n > 1 and np.all(np.diff(s) == 1):
+            zk, zn = Z[:, int(s[0]) : int(s[-1]) + 1], Z[:, int(s[0]) + 1 : int(s[-1]) + 2]
+        else:
+            zk = ca.horzcat(*[Z[:, int(i)] for i in s])
+            zn = ca.horzcat(*[Z[:, int(i) + 1] for i in s])
+        return zk, zn, ca.DM(b.params)
+
+    @staticmethod
+    def _mapped(fn: ca.Function, n: int) -> ca.Function:
+        return fn if n == 1 else fn.map(n, "serial")
+
+    def build(self):
+        """Create the CasADi functions: f, g, grad_f, jac_g, hess_lag (upper triangle and full)."""
+        self._layout()
+        nz, S = self.nz, self.S
+        w = ca.MX.sym("w", self.nw)
+        Z = ca.reshape(w, nz, S)
+        lam_f = ca.MX.sym("lam_f")
+        lam_g = ca.MX.sym("lam_g", self.ng)
+        p = ca.MX.sym("p", 0)
+        zs = ca.SX.sym("zk", nz)
+        zn = ca.SX.sym("zn", nz)
+        zz = ca.vertcat(zs, zn)
+
+        f_terms, f_by_name = [], {}
+        grad_vals, grad_idx = [], []
+        g_vals, g_rows = [], []
+        j_vals, j_rows, j_cols = [], [], []
+        h_vals, h_rows, h_cols = [], [], []
+
+        self.linear_constraints = True
+        self.constant_hessian = True
+        for bi, b in enumerate(self.objs + self.cons):
+            n = b.stages.size
+            fname = f"block{bi}"
+            pk = ca.SX.sym("p", b.params.shape[0])
+            r = b.fn(zs, zn, pk)
+            m = r.shape[0]
+            jac = ca.jacobian(r, zz)
+            lam = ca.SX.sym("lam", m)
+            hess = ca.triu(ca.hessian(ca.dot(lam, r), zz)[0])
+            jsp, hsp = jac.sparsity(), hess.sparsity()
+            if hess.nnz() and ca.depends_on(hess, zz):
+                self.constant_hessian = False
+            if not b.objective and jac.nnz() and ca.depends_on(jac, zz):
+                self.linear_constraints = False
+            f0 = ca.Function(fname, [zs, zn, pk], [r])
+            f1 = ca.Function(fname + "_d1", [zs, zn, pk], [_nonzeros(jac)])
+            f2 = ca.Function(fname + "_d2", [zs, zn, pk, lam], [_nonzeros(hess)])
+            zk_, zn_, P = self._args(Z, b)
+            if b.objective:
+                lam_b = ca.repmat(lam_f, 1, n)
+            else:
+                lam_b = ca.reshape(lam_g[b.rows.ravel(order="F").tolist()], m, n)
+            rv = self._mapped(f0, n)(zk_, zn_, P)
+            jv = self._mapped(f1, n)(zk_, zn_, P)
+            hv = self._mapped(f2, n)(zk_, zn_, P, lam_b)
+            jr, jc = jsp.get_triplet()
+            jr, jc = np.asarray(jr, np.int64), np.asarray(jc, np.int64)
+            base = (b.stages * nz)[None, :]
+            if b.objective:
+                total = ca.sum2(rv)
+                f_terms.append(total)
+                f_by_name[b.name] = f_by_name.get(b.name, 0) + total
+                if jr.size:
+                    grad_vals.append(ca.vec(jv))
+                    grad_idx.append((jc[:, None] + base).ravel(order="F"))
+            else:
+                g_vals.append(ca.vec(rv))
+                g_rows.append(b.rows.ravel(order="F"))
+                if jr.size:
+                    j_vals.append(ca.vec(jv))
+                    j_rows.append(b.rows[jr, :].ravel(order="F"))
+                    j_cols.append((jc[:, None] + base).ravel(order="F"))
+            hr, hc = hsp.get_triplet()
+            if len(hr):
+                hr, hc = np.asarray(hr, np.int64), np.asarray(hc, np.int64)
+                h_vals.append(ca.vec(hv))
+                h_rows.append((hr[:, None] + base).ravel(order="F"))
+                h_cols.append((hc[:, None] + base).ravel(order="F"))
+
+        nw, ng = self.nw, self.ng
+        f = ca.sum1(ca.vertcat(*f_terms)) if f_terms else ca.MX(0)
+        if g_vals:
+            allg = ca.vertcat(*g_vals)
+            perm = np.empty(ng, dtype=np.int64)
+            perm[np.concatenate(g_rows)] = np.arange(ng)
+            g = allg[perm.tolist()]
+        else:
+            g = ca.MX(0, 1)
+        if grad_vals:
+            idx = np.concatenate(grad_idx)
+            _, A = _summed(nw, 1, idx, np.zeros_like(idx))
+            gsp, _ = _summed(nw, 1, idx, np.zeros_like(idx))
+            grad = ca.densify(ca.sparsity_cast(ca.mtimes(A, ca.vertcat(*grad_vals)), gsp))
+        else:
+            grad = ca.MX(nw, 1)
+        if j_vals:
+            rows, cols = np.concatenate(j_rows), np.concatenate(j_cols)
+            jsp_all, pos = _ccs(ng, nw, rows, cols)
+            inv = np.empty_like(pos)
+            inv[pos] = np.arange(pos.size)
+            jac_g = ca.sparsity_cast(ca.vertcat(*j_vals)[inv.tolist()], jsp_all)
+        else:
+            jac_g = ca.MX(ng, nw)
+        if h_vals:
+            rows, cols = np.concatenate(h_rows), np.concatenate(h_cols)
+            hsp_all, A = _summed(nw, nw, rows, cols)
+            hess = ca.sparsity_cast(ca.mtimes(A, ca.vertcat(*h_vals)), hsp_all)
+        else:
+            hess = ca.MX(nw, nw)
+
+        self.w, self.f, self.g = w, f, g
+        self.f_by_name = f_by_name
+        self.fg_fn = ca.Function("nlp_fg", [w], [f, g])
+        self.terms_fn = ca.Function(
+            "nlp_terms", [w], [ca.vertcat(*f_by_name.values()) if f_by_name else ca.MX(0, 1)]
+        )
+        self.grad_f_fn = ca.Function("nlp_grad_f", [w, p], [f, grad], ["x", "p"], ["f", "grad_f_x"])
+        self.jac_g_fn = ca.Function("nlp_jac_g", [w, p], [g, jac_g], ["x", "p"], ["g", "jac_g_x"])
+        self.hess_triu_fn = ca.Function(
+            "nlp_hess_l", [w, p, lam_f, lam_g], [hess], ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"]
+        )
+        full = hess + ca.tril(hess.T, False)
+        self.hess_full_fn = ca.Function(
+            "nlp_hess_l", [w, p, lam_f, lam_g], [full], ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"]
+        )
+        self.jacobian_sparsity = jac_g.sparsity()
+        self._built = True
+        return self

@@ -1,0 +1,263 @@
+"""The task: a character, a time span, what must happen and how."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from spacetime.errors import ModelError, TaskError
+from spacetime.model import Character
+from spacetime.task.objectives import ObjectiveTerm
+
+
+@dataclass(frozen=True)
+class PoseConstraint:
+    """Coordinates and/or velocities prescribed at one time: {coordinate index: value}."""
+
+    time: float
+    coords: dict
+    velocity: dict
+    field: str
+
+
+@dataclass(frozen=True)
+class Bound:
+    """lower ≤ value ≤ upper for a coordinate (m or rad) or an actuator force (N or N·m),
+    over the whole motion."""
+
+    kind: str  # "coordinate" | "force"
+    index: int
+    lower: float
+    upper: float
+    field: str
+
+
+@dataclass(frozen=True)
+class ForceLimit:
+    """|τ| ≤ maximum (Euclidean norm over the actuated degrees of freedom), at every sample."""
+
+    maximum: float
+    field: str
+
+
+@dataclass(frozen=True)
+class Objective:
+    name: str
+    term: ObjectiveTerm
+    weight: float
+
+
+def _number(value, field: str, what: str, positive: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        raise TaskError(f"{what} must be a number, got {value!r}", field)
+    v = float(value)
+    if not math.isfinite(v):
+        raise TaskError(f"{what} must be finite, got {value!r}", field)
+    if positive and v <= 0:
+        raise TaskError(f"{what} must be positive, got {value!r}", field)
+    return v
+
+
+class At:
+    """What must hold at one time; returned by ``Task.at(t)``. Methods chain."""
+
+    def __init__(self, task: "Task", time: float, field: str):
+        self._task, self.time, self._field = task, time, field
+
+    def pose(self, values=None, velocity=None, **coords) -> "At":
+        """Prescribe coordinates (m or rad) and optionally velocities (m/s or rad/s).
+
+        ``values``: all nq coordinates (a sequence, or a mapping name -> value), or None with
+        ``**coords`` naming some of them (``pose(x=0.5)``). ``velocity``: a scalar (the same for
+        every coordinate; ``0`` means at rest), a sequence of nq values, or a mapping.
+        """
+        ch = self._task.character
+        fld = self._field
+        if values is not None and coords:
+            raise TaskError("give either all coordinates or some by name, not both", fld + ".pose")
+        try:
+            if values is not None:
+                vec = ch.pose_vector(values, "pose")
+                cdict = {i: float(v) for i, v in enumerate(vec)}
+            else:
+                cdict = {ch.coordinate_index(k): _number(v, f"{fld}.pose.{k}", k) for k, v in coords.items()}
+            vdict = {}
+            if velocity is not None:
+                vvec = ch.pose_vector(velocity, "velocity")
+                vdict = {i: float(v) for i, v in enumerate(vvec)}
+        except ModelError as e:
+            raise TaskError(str(e), fld + (".velocity" if "velocity" in str(e) else ".pose")) from None
+        self._task._add_pose(PoseConstraint(self.time, cdict, vdict, fld))
+        return self
+
+    def position(self, **coords) -> "At":
+        """Prescribe some coordinates by name, e.g. ``at(0.5).position(x=0.5, z=0.5)``."""
+        return self.pose(**coords)
+
+    def velocity(self, value=0.0) -> "At":
+        """Prescribe the velocity (0: at rest)."""
+        ch = self._task.character
+        try:
+            vvec = ch.pose_vector(value, "velocity")
+        except ModelError as e:
+            raise TaskError(str(e), self._field + ".velocity") from None
+        self._task._add_pose(PoseConstraint(self.time, {}, {i: float(v) for i, v in enumerate(vvec)}, self._field))
+        return self
+
+    def rest(self, pose=None) -> "At":
+        """At rest (zero velocity), in ``pose`` if given."""
+        return self.pose(pose, velocity=0.0) if pose is not None else self.velocity(0.0)
+
+
+class Task:
+    """A spacetime-constraints problem: a character over ``duration`` seconds on ``steps``
+    time steps (K = steps + 1 samples, h = duration / steps).
+
+    >>> p = characters.particle()
+    >>> task = Task(p, duration=1.0, steps=100)
+    >>> task.at(0.0).pose([0, 0], velocity=0)
+    >>> task.at(1.0).pose([1, 0], velocity=0)
+    >>> task.minimize(effort())
+    >>> motion = task.solve()
+    """
+
+    def __init__(self, character: Character, duration: float, steps: int, name: str | None = None):
+        if not isinstance(character, Character):
+            raise TaskError(f"expected a character (e.g. spacetime.characters.particle()), got {character!r}", "character")
+        self.character = character
+        self.duration = _number(duration, "duration", "duration (s)", positive=True)
+        if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 2:
+            raise TaskError(f"steps must be an integer of at least 2, got {steps!r}", "steps")
+        self.steps = int(steps)
+        self.name = name or character.name
+        self.description = ""
+        self.poses: list[PoseConstraint] = []
+        self.bounds: list[Bound] = []
+        self.force_limits: list[ForceLimit] = []
+        self.objectives: list[Objective] = []
+        self.solver_defaults: dict = {}
+
+    # ---------------------------------------------------------------- grid
+    @property
+    def h(self) -> float:
+        return self.duration / self.steps
+
+    def sample_index(self, t: float, field: str = "at") -> int:
+        """Index k of the sample at time t (t must be a sample time k·h)."""
+        t = _number(t, field, "time (s)")
+        if t < -1e-12 or t > self.duration * (1 + 1e-12):
+            raise TaskError(f"time {t!r} s lies outside the task's duration [0, {self.duration}] s", field)
+        k = t / self.h
+        i = int(round(k))
+        if abs(k - i) > 1e-6:
+            raise TaskError(
+                f"time {t!r} s is not a sample time of a grid with {self.steps} steps of {self.h:.6g} s; "
+                f"choose a number of steps that puts a sample at {t!r} s",
+                field,
+            )
+        return i
+
+    def with_steps(self, steps: int) -> "Task":
+        """The same task on another grid (its times must still be sample times)."""
+        t = Task(self.character, self.duration, steps, self.name)
+        t.description = self.description
+        t.bounds, t.force_limits, t.objectives = list(self.bounds), list(self.force_limits), list(self.objectives)
+        t.solver_defaults = dict(self.solver_defaults)
+        for p in self.poses:
+            t._add_pose(p)
+        return t
+
+    # ----------------------------------------------------------- constraints
+    def at(self, t: float) -> At:
+        """What must hold at time t (s): ``task.at(1.0).pose([1, 0], velocity=0)``."""
+        fld = f"at({t!r})"
+        self.sample_index(t, fld)
+        return At(self, float(t), fld)
+
+    def _add_pose(self, c: PoseConstraint) -> None:
+        self.sample_index(c.time, c.field)
+        self.poses.append(c)
+
+    def bound(self, coordinate: str, lower: float | None = None, upper: float | None = None) -> "Task":
+        """Keep a coordinate within [lower, upper] (m or rad) over the whole motion."""
+        return self._bound("coordinate", coordinate, lower, upper, f"bound({coordinate!r})")
+
+    def bound_force(self, dof: str, lower: float | None = None, upper: float | None = None) -> "Task":
+        """Keep an actuator's force (N) or torque (N·m) on ``dof`` within [lower, upper]."""
+        return self._bound("force", dof, lower, upper, f"bound_force({dof!r})")
+
+    def _bound(self, kind, name, lower, upper, fld):
+        ch = self.character
+        if kind == "coordinate":
+            if name not in ch.coord_names:
+                raise TaskError(f"unknown coordinate {name!r}; {ch.name} has " + ", ".join(ch.coord_names), fld)
+            index = ch.coord_names.index(name)
+        else:
+            if name not in ch.actuated_dofs:
+                raise TaskError(
+                    f"{name!r} carries no actuator; actuated degrees of freedom of {ch.name}: "
+                    + ", ".join(ch.actuated_dofs),
+                    fld,
+                )
+            index = ch.actuated_dofs.index(name)
+        lo = -math.inf if lower is None else _number(lower, fld + ".lower", "lower")
+        hi = math.inf if upper is None else _number(upper, fld + ".upper", "upper")
+        if lo > hi:
+            raise TaskError(f"lower {lo} is above upper {hi}", fld)
+        self.bounds.append(Bound(kind, index, lo, hi, fld))
+        return self
+
+    def limit_force(self, maximum: float) -> "Task":
+        """|τ| ≤ maximum (N) at every sample: the Euclidean norm over the actuated degrees of
+        freedom (for the particle, the jet's thrust)."""
+        m = _number(maximum, "limit_force", "maximum force (N)", positive=True)
+        self.force_limits.append(ForceLimit(m, "limit_force"))
+        return self
+
+    # ------------------------------------------------------------- objective
+    def minimize(self, term: ObjectiveTerm, weight: float = 1.0, name: str | None = None) -> "Task":
+        """Add ``weight · term`` to the objective; its value is reported under ``name``."""
+        if not isinstance(term, ObjectiveTerm):
+            raise TaskError(f"expected an objective term such as spacetime.effort(), got {term!r}", "minimize")
+        w = _number(weight, "minimize.weight", "weight")
+        if w < 0:
+            raise TaskError(f"weight must be ≥ 0 (a negative weight rewards the term), got {weight!r}", "minimize.weight")
+        nm = name or term.default_name
+        if any(o.name == nm for o in self.objectives):
+            raise TaskError(f"an objective term named {nm!r} exists already; give this one another name", "minimize.name")
+        self.objectives.append(Objective(nm, term, w))
+        return self
+
+    # ------------------------------------------------------------------ solve
+    def solve(self, solver: str | None = None, representation: str | None = None, **options):
+        """Solve the task; returns a ``Motion`` (check ``motion.status``: "solved" or why not).
+
+        solver: "ipopt" (default), "sqp" or "fatrop". representation: "fd" (default),
+        "fd-one-sided" or "bspline". options: max_iterations, tolerance, guess (a Motion to start
+        from), progress (callable(iteration, objective, inf_pr, inf_du) or True for stderr lines).
+        """
+        from spacetime.solve import solve_task
+
+        opts = {**self.solver_defaults, **options}
+        return solve_task(
+            self,
+            solver=solver or opts.pop("solver", "ipopt"),
+            representation=representation or opts.pop("representation", "fd"),
+            **{k: v for k, v in opts.items() if k not in ("solver", "representation")},
+        )
+
+    def jacobian_sparsity(self, representation: str = "fd"):
+        """The constraint Jacobian's sparsity pattern: a ``JacobianPattern`` with ``rows``,
+        ``cols``, ``shape`` and ``stage_of_row``/``stage_of_col``; ``.plot()`` draws it."""
+        from spacetime.solve import build_problem
+
+        return build_problem(self, representation).jacobian_pattern()
+
+    def check_derivatives(self, representation: str = "fd", points: int = 3, seed: int = 0):
+        """Compare the exact Jacobian and Hessian with central finite differences at random
+        points; returns a ``DerivativeCheck`` with the largest relative errors."""
+        from spacetime.solve import build_problem
+
+        return build_problem(self, representation).check_derivatives(points=points, seed=seed)

@@ -1,0 +1,148 @@
+"""Finite differences and cubic B-splines, written as one stage-wise chain.
+
+Every representation shares the same stage variables, so every solver sees the same chain
+(this is what lets a structure-exploiting solver such as FATROP work on any of them):
+
+    stage k = 0 … N:   x_k = (c_k, v_k)   (2 nq)      u_k = (ā_k, …)   (nq, then the task's forces)
+    stage N + 1:       x_{N+1}            (its controls are fixed to zero)
+    gap:               c_{k+1} = c_k + h (v_k + ā_k),   v_{k+1} = v_k + ā_k
+
+so v_k = (c_k − c_{k−1}) / h is the backward difference and ā_k = h² · (second difference) / h,
+the acceleration scaled by h. What differs between representations is how the coordinates at
+sample k are read off the stage variables:
+
+    q_k   = c_k + β ā_k           (β = 0 for finite differences, h/6 for the B-spline)
+    q̇_k   = v_k + α_k ā_k         (α = 1/2: central difference; 1 and 0: one-sided at the ends)
+    q̈_k   = ā_k / h
+
+* ``fd`` — the seed's finite differences, q̈ ≈ (q_{k+1} − 2 q_k + q_{k−1}) / h², with central
+  differences at the ends too: c_{−1} and c_{N+1} are ghost points, the dynamics hold at all
+  K = N + 1 samples, the objective is the trapezoidal rule. Error O(h²).
+* ``fd-one-sided`` — as the seed writes the ends: q̇_0 = (q_1 − q_0)/h, q̇_N = (q_N − q_{N−1})/h,
+  the ghost points closed by ā_0 = ā_1 and ā_N = ā_{N−1} (the one-sided q̈), the objective
+  h Σ_{k=1}^{N−1}. Error O(h).
+* ``bspline`` — q(t) is a uniform cubic B-spline with the N + 3 coefficients c_{−1} … c_{N+1}
+  (Cohen 1992) on knots t_k = k h, so q(t_k) = (c_{k−1} + 4 c_k + c_{k+1}) / 6 etc.; the forces
+  are linear B-splines on the same knots (the degree of q̈: a cubic q has a piecewise-linear q̈, so
+  m q̈ = f can hold exactly only for a piecewise-linear f). Dynamics hold at the knots; integrals
+  are exact Simpson sums over each knot interval. P1's exact solution lies in this space and is
+  reproduced at any grid.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from spacetime.errors import TaskError
+
+REPRESENTATIONS = ("fd", "fd-one-sided", "bspline")
+
+
+@dataclass(frozen=True)
+class Transcription:
+    """The stage-wise chain for one representation, grid and coordinate count."""
+
+    name: str
+    nq: int
+    steps: int
+    duration: float
+
+    @property
+    def h(self) -> float:
+        return self.duration / self.steps
+
+    @property
+    def K(self) -> int:
+        """Number of samples where the dynamics hold (N + 1)."""
+        return self.steps + 1
+
+    @property
+    def nx(self) -> int:
+        return 2 * self.nq
+
+    @property
+    def times(self) -> np.ndarray:
+        return np.arange(self.K) * self.h
+
+    # ----------------------------------------------------------- per-sample reading
+    def sample_params(self) -> np.ndarray:
+        """(2, K) rows α_k, β_k of the module docstring."""
+        K = self.K
+        alpha = np.full(K, 0.5)
+        beta = np.zeros(K)
+        if self.name == "fd-one-sided":
+            alpha[0], alpha[-1] = 1.0, 0.0
+        if self.name == "bspline":
+            beta[:] = self.h / 6.0
+        return np.vstack([alpha, beta])
+
+    def kinematics(self, z, params):
+        """SX (q, q̇, q̈) of a sample from its stage variables z and its (α, β)."""
+        nq = self.nq
+        c, v, ab = z[0:nq], z[nq : 2 * nq], z[2 * nq : 3 * nq]
+        alpha, beta = params[0], params[1]
+        return c + beta * ab, v + alpha * ab, ab / self.h
+
+    def gap(self, z, zn):
+        """SX residual of the chain link from stage k to k + 1 (2 nq,)."""
+        nq, h = self.nq, self.h
+        c, v, ab = z[0:nq], z[nq : 2 * nq], z[2 * nq : 3 * nq]
+        return ca.vertcat(c + h * (v + ab) - zn[0:nq], v + ab - zn[nq : 2 * nq])
+
+    def closures(self, z, zn):
+        """SX closure ā_k − ā_{k+1} of the one-sided ends, and the stages where it applies."""
+        nq = self.nq
+        if self.name != "fd-one-sided":
+            return None, []
+        return z[2 * nq : 3 * nq] - zn[2 * nq : 3 * nq], [0, self.steps - 1]
+
+    # ----------------------------------------------------------------- integrals
+    def quadrature(self):
+        """How ∫ L dt is summed: ("samples", weights (K,)) or ("simpson", None)."""
+        K, h = self.K, self.h
+        if self.name == "bspline":
+            return "simpson", None
+        w = np.full(K, h)
+        if self.name == "fd":
+            w[0] = w[-1] = h / 2
+        else:
+            w[0] = w[-1] = 0.0
+        return "samples", w
+
+    def midpoint_kinematics(self, z, zn):
+        """SX (q, q̇, q̈) of the B-spline at the middle of the interval from sample k to k + 1."""
+        nq, h = self.nq, self.h
+        c0, v0 = z[0:nq], z[nq : 2 * nq]
+        c1, v1, ab1 = zn[0:nq], zn[nq : 2 * nq], zn[2 * nq : 3 * nq]
+        cm1 = c0 - h * v0  # c_{k−1}
+        c2 = c1 + h * (v1 + ab1)  # c_{k+2}
+        q = (cm1 + 23 * c0 + 23 * c1 + c2) / 48
+        qd = (-cm1 - 5 * c0 + 5 * c1 + c2) / (8 * h)
+        qdd = (cm1 - c0 - c1 + c2) / (2 * h * h)
+        return q, qd, qdd
+
+    # ----------------------------------------------------------------- guess
+    def chain_from_samples(self, q: np.ndarray, qd0: np.ndarray, qdN: np.ndarray) -> np.ndarray:
+        """Stage variables (3 nq, K + 1) whose chain links hold exactly, with c_k = q_k and
+        end velocities qd0, qdN (nq,) — the start of an initial guess."""
+        h = self.h
+        c = np.vstack([q[0] - h * qd0, q, q[-1] + h * qdN]).T  # c_{-1} … c_{N+1}
+        v = np.diff(c, axis=1) / h  # v_0 … v_{N+1}
+        ab = np.diff(v, axis=1)  # ā_0 … ā_N
+        out = np.zeros((3 * self.nq, self.K + 1))
+        out[0 : self.nq] = c[:, 1:]
+        out[self.nq : 2 * self.nq] = v
+        out[2 * self.nq :, : self.K] = ab
+        return out
+
+
+def make_transcription(representation: str, nq: int, steps: int, duration: float) -> Transcription:
+    if representation not in REPRESENTATIONS:
+        raise TaskError(
+            f"unknown representation {representation!r}; choose one of " + ", ".join(REPRESENTATIONS),
+            "representation",
+        )
+    return Transcription(representation, nq, steps, duration)
