@@ -75,7 +75,7 @@ class Problem:
         self.K = K = tr.K
         self.S = S = K + 1
         self.tau_slice = slice(3 * nq, 3 * nq + nu)
-        nlp = self.nlp = StageNLP(nz, S)
+        nlp = self.nlp = StageNLP(nz, S, terminal=tr.nx)
         self.sample_params = sp = tr.sample_params()
 
         z = ca.SX.sym("z", nz)
@@ -123,9 +123,6 @@ class Problem:
         for fl in task.force_limits:
             fn = ca.Function("force_limit", [z, zn, none], [ca.sumsqr(tau)])
             nlp.add(Block("force_limit", fn, allk, np.zeros((0, K)), -np.inf, fl.maximum**2))
-        # the terminal stage has no controls
-        nlp.lbx[2 * nq :, K] = 0.0
-        nlp.ubx[2 * nq :, K] = 0.0
 
         # objective terms, each integrated by the representation's own rule
         kind, weights = tr.quadrature()
@@ -155,7 +152,7 @@ class Problem:
 
     # ------------------------------------------------------------ decision vector
     def stage_matrix(self, w) -> np.ndarray:
-        return np.asarray(w, dtype=float).reshape(self.S, self.nz).T
+        return self.nlp.unflat(w)
 
     def initial_guess(self) -> np.ndarray:
         """Keyframes interpolated linearly in time (coordinates never prescribed stay at 0),
@@ -184,7 +181,7 @@ class Problem:
         act = np.array(ch.actuated)
         Z[self.tau_slice, :K] = need[:, act].T
         lo, hi = self.nlp.lbx, self.nlp.ubx
-        return np.clip(Z, lo, hi).T.ravel()
+        return self.nlp.flat(np.clip(Z, lo, hi))
 
     def kinematics(self, Z: np.ndarray) -> dict:
         """q, q̇, q̈ (K, nq) at the samples from a stage matrix (nz, S)."""
@@ -205,7 +202,7 @@ class Problem:
             key = b.name.split("@")[0]
             by_kind[key] = max(by_kind.get(key, 0.0), float(v.max()) if v.size else 0.0)
         wv = np.asarray(w, float)
-        xv = np.maximum(nlp.lbx.T.ravel() - wv, 0) + np.maximum(wv - nlp.ubx.T.ravel(), 0)
+        xv = np.maximum(nlp.flat(nlp.lbx) - wv, 0) + np.maximum(wv - nlp.flat(nlp.ubx), 0)
         by_kind["variable_bounds"] = float(xv.max()) if xv.size else 0.0
         dyn = by_kind.pop("dynamics", 0.0)
         terms = np.asarray(nlp.terms_fn(w)).ravel()
@@ -231,7 +228,7 @@ class Problem:
             np.asarray(c, np.int64),
             (sp.size1(), sp.size2()),
             stage_of_row,
-            np.repeat(np.arange(self.S), self.nz),
+            np.repeat(np.arange(self.S), self.nz)[: self.nlp.nw],
             kind,
         )
 

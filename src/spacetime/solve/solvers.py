@@ -150,7 +150,7 @@ def run_solver(
     elif solver == "sqp":
         opts = {
             **base,
-            "jac_g": nlp.jac_g_fn,
+            "jac_fg": nlp.jac_fg_fn,
             "hess_lag": nlp.hess_full_fn,
             "qpsol": "qrqp",
             "qpsol_options": {"print_iter": False, "print_header": False, "print_info": False,
@@ -176,11 +176,12 @@ def run_solver(
         }
     opts.update(solver_options or {})
     try:
-        S = ca.nlpsol("spacetime", solver, {"x": nlp.w, "f": nlp.f, "g": nlp.g}, opts)
+        plugin = {"sqp": "sqpmethod"}.get(solver, solver)
+        S = ca.nlpsol("spacetime", plugin, {"x": nlp.w, "f": nlp.f, "g": nlp.g}, opts)
     except RuntimeError as e:
-        raise SolverError(f"could not start {solver}: {str(e).splitlines()[-1]}") from None
+        raise SolverError(f"could not start {solver}: {_first_error_line(str(e))}") from (e if __debug__ and "SPACETIME_DEBUG" in __import__("os").environ else None)
     t1 = time.perf_counter()
-    args = {"x0": w0, "lbg": nlp.lbg, "ubg": nlp.ubg, "lbx": nlp.lbx.T.ravel(), "ubx": nlp.ubx.T.ravel()}
+    args = {"x0": w0, "lbg": nlp.lbg, "ubg": nlp.ubg, "lbx": nlp.flat(nlp.lbx), "ubx": nlp.flat(nlp.ubx)}
     if lam_g0 is not None:
         args["lam_g0"] = lam_g0
     if lam_x0 is not None:
@@ -217,3 +218,8 @@ def run_solver(
         setup_seconds=t1 - t0,
         solve_seconds=t2 - t1,
     )
+
+
+def _first_error_line(text: str) -> str:
+    lines = [ln for ln in text.splitlines() if ln.strip() and "Error in Function" not in ln]
+    return lines[0].split(": ", 1)[-1] if lines else text

@@ -36,6 +36,25 @@ class Block:
     rows: np.ndarray | None = field(default=None, repr=False)  # (m, n) global row indices
 
 
+def _drop(vals, idx, n, other=None):
+    """Keep the entries of each (MX values, indices[, other indices]) triple with index < n."""
+    out_v, out_i, out_o = [], [], []
+    for k, (v, i) in enumerate(zip(vals, idx)):
+        keep = i < n
+        if keep.all():
+            out_v.append(v)
+            out_i.append(i)
+            if other is not None:
+                out_o.append(other[k])
+        elif keep.any():
+            sel = np.flatnonzero(keep)
+            out_v.append(v[sel.tolist()])
+            out_i.append(i[sel])
+            if other is not None:
+                out_o.append(other[k][sel])
+    return (out_v, out_i) if other is None else (out_v, out_i, out_o)
+
+
 def _bounds(value, m: int, n: int) -> np.ndarray:
     """Bounds given as a scalar, an (m,) vector (the same at every stage) or an (m, n) array."""
     a = np.asarray(value, dtype=float)
@@ -77,9 +96,10 @@ def _summed(nrow: int, ncol: int, rows: np.ndarray, cols: np.ndarray):
 class StageNLP:
     """An NLP made of stage blocks; see the module docstring for the layout."""
 
-    def __init__(self, nz: int, stages: int):
+    def __init__(self, nz: int, stages: int, terminal: int | None = None):
         self.nz = nz
         self.S = stages
+        self.nterm = nz if terminal is None else terminal  # variables of the last stage
         self.blocks: list[Block] = []
         self.lbx = np.full((nz, stages), -np.inf)
         self.ubx = np.full((nz, stages), np.inf)
@@ -87,7 +107,17 @@ class StageNLP:
 
     @property
     def nw(self) -> int:
-        return self.nz * self.S
+        return self.nz * (self.S - 1) + self.nterm
+
+    def flat(self, Z: np.ndarray) -> np.ndarray:
+        """Decision vector (nw,) from a stage matrix (nz, S) (the last stage's padding dropped)."""
+        return np.asarray(Z, dtype=float).T.ravel()[: self.nw]
+
+    def unflat(self, w) -> np.ndarray:
+        """Stage matrix (nz, S) from a decision vector, the last stage padded with zeros."""
+        full = np.zeros(self.nz * self.S)
+        full[: self.nw] = np.asarray(w, dtype=float).ravel()
+        return full.reshape(self.S, self.nz).T
 
     def add(self, block: Block) -> Block:
         block.stages = np.asarray(block.stages, dtype=np.int64)
@@ -167,7 +197,12 @@ class StageNLP:
         self._layout()
         nz, S = self.nz, self.S
         w = ca.MX.sym("w", self.nw)
-        Z = ca.reshape(w, nz, S)
+        body = ca.reshape(w[: nz * (S - 1)], nz, S - 1)
+        last = w[nz * (S - 1) :]
+        if self.nterm < nz:
+            last = ca.vertcat(last, ca.MX.zeros(nz - self.nterm, 1))
+        Z = ca.horzcat(body, last)
+        nw_pad = nz * S
         lam_f = ca.MX.sym("lam_f")
         lam_g = ca.MX.sym("lam_g", self.ng)
         p = ca.MX.sym("p", 0)
@@ -233,6 +268,10 @@ class StageNLP:
                 h_cols.append((hc[:, None] + base).ravel(order="F"))
 
         nw, ng = self.nw, self.ng
+        # entries on the last stage's padding are derivatives with respect to constants: drop them
+        grad_vals, grad_idx = _drop(grad_vals, grad_idx, nw)
+        j_vals, j_cols, j_rows = _drop(j_vals, j_cols, nw, j_rows)
+        h_vals, h_cols, h_rows = _drop(h_vals, h_cols, nw, h_rows)  # triu: row ≤ col
         f = ca.sum1(ca.vertcat(*f_terms)) if f_terms else ca.MX(0)
         if g_vals:
             allg = ca.vertcat(*g_vals)
@@ -271,6 +310,9 @@ class StageNLP:
         )
         self.grad_f_fn = ca.Function("nlp_grad_f", [w, p], [f, grad], ["x", "p"], ["f", "grad_f_x"])
         self.jac_g_fn = ca.Function("nlp_jac_g", [w, p], [g, jac_g], ["x", "p"], ["g", "jac_g_x"])
+        self.jac_fg_fn = ca.Function(
+            "nlp_jac_fg", [w, p], [f, grad, g, jac_g], ["x", "p"], ["f", "grad_f_x", "g", "jac_g_x"]
+        )
         self.hess_triu_fn = ca.Function(
             "nlp_hess_l", [w, p, lam_f, lam_g], [hess], ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"]
         )

@@ -87,10 +87,11 @@ class Transcription:
         return c + beta * ab, v + alpha * ab, ab / self.h
 
     def gap(self, z, zn):
-        """SX residual of the chain link from stage k to k + 1 (2 nq,)."""
+        """SX residual x_{k+1} − F(x_k, u_k) of the chain link from stage k to k + 1 (2 nq,),
+        written in the sign and form that FATROP's structure detection expects."""
         nq, h = self.nq, self.h
         c, v, ab = z[0:nq], z[nq : 2 * nq], z[2 * nq : 3 * nq]
-        return ca.vertcat(c + h * (v + ab) - zn[0:nq], v + ab - zn[nq : 2 * nq])
+        return ca.vertcat(zn[0:nq] - (c + h * (v + ab)), zn[nq : 2 * nq] - (v + ab))
 
     def closures(self, z, zn):
         """SX closure ā_k − ā_{k+1} of the one-sided ends, and the stages where it applies."""
