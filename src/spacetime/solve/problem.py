@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from spacetime.errors import TaskError
 from spacetime.dynamics import generalized_force_expr, inverse_dynamics, inverse_dynamics_expr
 from spacetime.solve.stage_nlp import Block, StageNLP
 from spacetime.task import Task
@@ -97,19 +98,23 @@ class Problem:
         self.dyn_block = nlp.add(Block("dynamics", ca.Function("dynamics", [z, zn, p2], [dyn]), allk, sp, 0.0, 0.0))
 
         # prescribed poses and velocities
+        pu = ca.SX.sym("u", 1)
+        qu, qdu, _ = tr.spline_kinematics(z, zn, pu) if representation == "bspline" else (None, None, None)
         for i, c in enumerate(task.poses):
-            k = task.sample_index(c.time, c.field)
-            rows, target = [], []
-            for j, val in sorted(c.coords.items()):
-                rows.append(q[j])
-                target.append(val)
-            for j, val in sorted(c.velocity.items()):
-                rows.append(qd[j])
-                target.append(val)
+            k, u = self._where(c)
+            at_sample = u == 0.0
+            qq, qqd = (q, qd) if at_sample else (qu, qdu)
+            rows = [qq[j] for j in sorted(c.coords)] + [qqd[j] for j in sorted(c.velocity)]
+            target = [c.coords[j] for j in sorted(c.coords)] + [c.velocity[j] for j in sorted(c.velocity)]
             if not rows:
                 continue
-            fn = ca.Function(f"pose{i}", [z, zn, p2], [ca.vertcat(*rows)])
-            nlp.add(Block(f"pose@{c.time:g}", fn, [k], sp[:, [k]], np.array(target), np.array(target)))
+            if at_sample:
+                fn = ca.Function(f"pose{i}", [z, zn, p2], [ca.vertcat(*rows)])
+                par = sp[:, [k]]
+            else:
+                fn = ca.Function(f"pose{i}", [z, zn, pu], [ca.vertcat(*rows)])
+                par = np.array([[u]])
+            nlp.add(Block(f"pose@{c.time:g}", fn, [k], par, np.array(target), np.array(target)))
 
         # bounds over the whole motion
         for b in task.bounds:
@@ -139,7 +144,7 @@ class Problem:
                 a0, b0 = float(sp[0, 0]), float(sp[1, 0])
                 qa, qda, qdda = tr.kinematics(z, ca.DM([a0, b0]))
                 qb, qdb, qddb = tr.kinematics(zn, ca.DM([a0, b0]))
-                qm, qdm, qddm = tr.midpoint_kinematics(z, zn)
+                qm, qdm, qddm = tr.spline_kinematics(z, zn, 0.5)
                 taun = zn[self.tau_slice]
                 La = o.term.integrand(qa, qda, qdda, tau)
                 Lb = o.term.integrand(qb, qdb, qddb, taun)
@@ -149,6 +154,24 @@ class Problem:
                 nlp.add(Block(o.name, fn, np.arange(K - 1), np.zeros((0, K - 1)), objective=True))
             self.objective_names.append(o.name)
         nlp.build()
+
+    def _where(self, c) -> tuple[int, float]:
+        """(k, u): a constraint at time t acts at sample k (u = 0) or, for the B-spline, at
+        t = (k + u) h inside the knot interval k; finite differences exist only at samples."""
+        h, N = self.tr.h, self.task.steps
+        s = c.time / h
+        k = int(round(s))
+        if abs(s - k) <= 1e-6:
+            return k, 0.0
+        if self.representation == "bspline":
+            k = min(int(np.floor(s)), N - 1)
+            return k, float(s - k)
+        raise TaskError(
+            f"time {c.time!r} s is not a sample time of a grid with {N} steps of {h:.6g} s; finite "
+            f"differences know the motion only at samples: choose a number of steps that puts a sample "
+            f"at {c.time!r} s, or use representation \"bspline\", which is defined at every time",
+            c.field + ".at",
+        )
 
     # ------------------------------------------------------------ decision vector
     def stage_matrix(self, w) -> np.ndarray:
@@ -168,7 +191,9 @@ class Problem:
                 q[:, j] = np.interp(t, kt, kv)
         qd = np.gradient(q, t, axis=0)
         for c in task.poses:
-            k = task.sample_index(c.time, c.field)
+            k, u = self._where(c)
+            if u:
+                continue
             for j, v in c.velocity.items():
                 if k == 0:
                     qd_end[0][j] = v

@@ -144,20 +144,13 @@ class Task:
     def h(self) -> float:
         return self.duration / self.steps
 
-    def sample_index(self, t: float, field: str = "at") -> int:
-        """Index k of the sample at time t (t must be a sample time k·h)."""
+    def check_time(self, t: float, field: str = "at") -> float:
+        """t (s) as a float within [0, duration]. Whether it must also be a sample time depends
+        on the representation (finite differences: yes; B-splines: any time)."""
         t = _number(t, field, "time (s)")
         if t < -1e-12 or t > self.duration * (1 + 1e-12):
             raise TaskError(f"time {t!r} s lies outside the task's duration [0, {self.duration}] s", field)
-        k = t / self.h
-        i = int(round(k))
-        if abs(k - i) > 1e-6:
-            raise TaskError(
-                f"time {t!r} s is not a sample time of a grid with {self.steps} steps of {self.h:.6g} s; "
-                f"choose a number of steps that puts a sample at {t!r} s",
-                field,
-            )
-        return i
+        return min(max(t, 0.0), self.duration)
 
     def with_steps(self, steps: int) -> "Task":
         """The same task on another grid (its times must still be sample times)."""
@@ -170,14 +163,13 @@ class Task:
         return t
 
     # ----------------------------------------------------------- constraints
-    def at(self, t: float) -> At:
-        """What must hold at time t (s): ``task.at(1.0).pose([1, 0], velocity=0)``."""
-        fld = f"at({t!r})"
-        self.sample_index(t, fld)
-        return At(self, float(t), fld)
+    def at(self, t: float, field: str | None = None) -> At:
+        """What must hold at time t (s): ``task.at(1.0).pose([1, 0], velocity=0)``.
+        ``field`` names the constraint in error messages (a scene's ``constraint[2]``)."""
+        fld = field or f"at({t!r})"
+        return At(self, self.check_time(t, fld + ".at" if field else fld), fld)
 
     def _add_pose(self, c: PoseConstraint) -> None:
-        self.sample_index(c.time, c.field)
         self.poses.append(c)
 
     def bound(self, coordinate: str, lower: float | None = None, upper: float | None = None) -> "Task":

@@ -113,16 +113,19 @@ class Transcription:
             w[0] = w[-1] = 0.0
         return "samples", w
 
-    def midpoint_kinematics(self, z, zn):
-        """SX (q, q̇, q̈) of the B-spline at the middle of the interval from sample k to k + 1."""
+    def spline_kinematics(self, z, zn, u):
+        """SX (q, q̇, q̈) of the B-spline at t = (k + u) h, 0 ≤ u ≤ 1, from stages k and k + 1
+        (the four coefficients c_{k−1} … c_{k+2} that are nonzero there)."""
         nq, h = self.nq, self.h
         c0, v0 = z[0:nq], z[nq : 2 * nq]
         c1, v1, ab1 = zn[0:nq], zn[nq : 2 * nq], zn[2 * nq : 3 * nq]
-        cm1 = c0 - h * v0  # c_{k−1}
-        c2 = c1 + h * (v1 + ab1)  # c_{k+2}
-        q = (cm1 + 23 * c0 + 23 * c1 + c2) / 48
-        qd = (-cm1 - 5 * c0 + 5 * c1 + c2) / (8 * h)
-        qdd = (cm1 - c0 - c1 + c2) / (2 * h * h)
+        c = (c0 - h * v0, c0, c1, c1 + h * (v1 + ab1))  # c_{k−1}, c_k, c_{k+1}, c_{k+2}
+        b = ((1 - u) ** 3 / 6, (3 * u**3 - 6 * u**2 + 4) / 6, (-3 * u**3 + 3 * u**2 + 3 * u + 1) / 6, u**3 / 6)
+        d1 = (-((1 - u) ** 2) / 2, (3 * u**2 - 4 * u) / 2, (-3 * u**2 + 2 * u + 1) / 2, u**2 / 2)
+        d2 = (1 - u, 3 * u - 2, 1 - 3 * u, u)
+        q = sum(bi * ci for bi, ci in zip(b, c))
+        qd = sum(di * ci for di, ci in zip(d1, c)) / h
+        qdd = sum(di * ci for di, ci in zip(d2, c)) / (h * h)
         return q, qd, qdd
 
     # ----------------------------------------------------------------- guess

@@ -1,0 +1,1 @@
+"""Files: scene files (TOML); later glTF, BVH and CSV."""

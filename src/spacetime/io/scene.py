@@ -1,0 +1,264 @@
+"""Scene files: a TOML mapping onto the Python API, validated field by field.
+
+A scene is never a second implementation: every entry becomes one call on ``Task``, and every
+error — of type (pydantic) or of meaning (the Task API) — comes back as one ``SceneError`` naming
+the entry's path (``constraint[2].at``), the bad value and what is expected.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from spacetime.errors import SceneError, SpacetimeError, TaskError
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", strict=False)
+
+
+class CharacterSpec(_Strict):
+    builtin: Literal["particle"] = Field(description="a built-in character")
+    mass: float = Field(1.0, gt=0, description="kg")
+    dim: Literal[2, 3] = 2
+
+
+class TimeSpec(_Strict):
+    duration: float = Field(gt=0, description="s")
+    steps: int = Field(ge=2)
+
+
+class ConstraintSpec(_Strict):
+    at: float = Field(description="time in s, a sample time of the grid")
+    pose: Any = None
+    velocity: Any = None
+
+
+class BoundSpec(_Strict):
+    coordinate: str | None = None
+    force: str | None = None
+    lower: float | None = None
+    upper: float | None = None
+
+
+class ForceLimitSpec(_Strict):
+    maximum: float = Field(gt=0, description="N")
+
+
+class ObjectiveSpec(_Strict):
+    term: Literal["effort", "acceleration"]
+    weight: float = Field(1.0, ge=0)
+    name: str | None = None
+
+
+class SolverSpec(_Strict):
+    name: Literal["ipopt", "sqp", "fatrop"] = "ipopt"
+    representation: Literal["fd", "fd-one-sided", "bspline"] = "fd"
+    max_iterations: int = Field(1000, ge=1)
+    tolerance: float = Field(1e-9, gt=0)
+
+
+class Scene(_Strict):
+    name: str | None = None
+    description: str = ""
+    character: CharacterSpec
+    time: TimeSpec
+    constraint: list[ConstraintSpec] = []
+    bound: list[BoundSpec] = []
+    force_limit: list[ForceLimitSpec] = []
+    objective: list[ObjectiveSpec] = Field(min_length=1)
+    solver: SolverSpec = SolverSpec()
+
+
+def _path(loc: tuple) -> str:
+    out = ""
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        else:
+            out += ("." if out else "") + str(part)
+    return out or "(top level)"
+
+
+def _describe(err: dict) -> str:
+    kind, msg = err["type"], err["msg"]
+    value = err.get("input")
+    if kind == "missing":
+        return "is missing; add it"
+    if kind == "extra_forbidden":
+        return f"is not a known field (value {value!r}); remove it or check its spelling"
+    shown = repr(value) if not isinstance(value, dict) else "a table"
+    return f"{msg[0].lower() + msg[1:]} (got {shown})"
+
+
+def _scene_error(e: ValidationError) -> SceneError:
+    err = e.errors()[0]
+    loc = tuple(p for p in err["loc"] if not (isinstance(p, str) and ("[" in p or p.startswith("function-"))))
+    return SceneError(_describe(err), _path(loc))
+
+
+def parse_scene(data: dict, source: str = "<scene>"):
+    """A validated ``Task`` from the scene's TOML data (a dict)."""
+    from spacetime import characters
+    from spacetime.task import Task, acceleration, effort
+
+    try:
+        scene = Scene.model_validate(data)
+    except ValidationError as e:
+        raise _scene_error(e) from None
+    ch_spec = scene.character
+    ch = characters.by_name(ch_spec.builtin, mass=ch_spec.mass, dim=ch_spec.dim)
+    name = scene.name or Path(source).stem
+    try:
+        task = Task(ch, duration=scene.time.duration, steps=scene.time.steps, name=name)
+    except TaskError as e:
+        raise SceneError(e.message, "time." + (e.field or "")) from None
+    task.description = scene.description
+
+    def call(field: str, fn, *args, **kwargs):
+        try:
+            return fn(*args, **kwargs)
+        except SpacetimeError as e:
+            raise SceneError(getattr(e, "message", str(e)), field) from None
+
+    for i, c in enumerate(scene.constraint):
+        at = call(f"constraint[{i}].at", task.at, c.at, f"constraint[{i}]")
+        if c.pose is None and c.velocity is None:
+            raise SceneError("prescribes nothing; give pose and/or velocity", f"constraint[{i}]")
+        fld = f"constraint[{i}]"
+        vel = None if c.velocity is None else _values(c.velocity, fld + ".velocity")
+        values = None if c.pose is None else _values(c.pose, fld + ".pose")
+        if isinstance(values, dict):  # some coordinates by name
+            call(fld + ".pose", at.pose, velocity=vel, **values)
+        elif values is not None:
+            call(fld + ".pose", at.pose, values, velocity=vel)
+        else:
+            call(fld + ".velocity", at.velocity, vel)
+    for i, b in enumerate(scene.bound):
+        if (b.coordinate is None) == (b.force is None):
+            raise SceneError("give exactly one of coordinate = \"...\" or force = \"...\"", f"bound[{i}]")
+        if b.lower is None and b.upper is None:
+            raise SceneError("gives neither lower nor upper", f"bound[{i}]")
+        if b.coordinate is not None:
+            call(f"bound[{i}].coordinate", task.bound, b.coordinate, b.lower, b.upper)
+        else:
+            call(f"bound[{i}].force", task.bound_force, b.force, b.lower, b.upper)
+    for i, fl in enumerate(scene.force_limit):
+        call(f"force_limit[{i}].maximum", task.limit_force, fl.maximum)
+    terms = {"effort": effort, "acceleration": acceleration}
+    for i, o in enumerate(scene.objective):
+        call(f"objective[{i}]", task.minimize, terms[o.term](), o.weight, o.name)
+    task.solver_defaults = {
+        "solver": scene.solver.name,
+        "representation": scene.solver.representation,
+        "max_iterations": scene.solver.max_iterations,
+        "tolerance": scene.solver.tolerance,
+    }
+    return task
+
+
+def _values(v, field: str):
+    """A TOML number, array or table of numbers, checked to be finite numbers."""
+    def num(x, f):
+        if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+            raise SceneError(f"expected a finite number, got {x!r}", f)
+        return float(x)
+
+    if isinstance(v, dict):
+        return {k: num(x, f"{field}.{k}") for k, x in v.items()}
+    if isinstance(v, list):
+        return [num(x, f"{field}[{j}]") for j, x in enumerate(v)]
+    return num(v, field)
+
+
+def scene_path(name_or_path: str | Path) -> Path:
+    """The file of a scene given by path, or by the name of a built-in example."""
+    p = Path(name_or_path)
+    if p.suffix == ".toml" or p.exists():
+        if not p.exists():
+            raise SceneError(f"no such file {str(p)!r}", "scene")
+        return p
+    q = EXAMPLES / f"{name_or_path}.toml"
+    if q.exists():
+        return q
+    names = ", ".join(sorted(f.stem for f in EXAMPLES.glob("*.toml")))
+    raise SceneError(f"{str(name_or_path)!r} is neither a scene file nor a built-in example ({names})", "scene")
+
+
+def load_scene(name_or_path: str | Path):
+    """A ``Task`` from a TOML scene file or a built-in example name (``spacetime examples``)."""
+    p = scene_path(name_or_path)
+    try:
+        data = tomllib.loads(p.read_text())
+    except tomllib.TOMLDecodeError as e:
+        raise SceneError(f"is not valid TOML: {e}", str(p)) from None
+    return parse_scene(data, str(p))
+
+
+def examples() -> list[tuple[str, str]]:
+    """(name, description) of every built-in scene."""
+    out = []
+    for f in sorted(EXAMPLES.glob("*.toml")):
+        data = tomllib.loads(f.read_text())
+        out.append((f.stem, data.get("description", "")))
+    return out
+
+
+def task_to_scene(task) -> dict:
+    """The scene (a dict ready for TOML) that ``parse_scene`` turns back into this task."""
+    from spacetime.model import Particle
+
+    ch = task.character
+    if not isinstance(ch, Particle):
+        raise SceneError(f"cannot write a scene for a {type(ch).__name__}", "character")
+    names = ch.coord_names
+    cons = []
+    for c in task.poses:
+        entry: dict = {"at": c.time}
+        if c.coords:
+            entry["pose"] = {names[j]: v for j, v in sorted(c.coords.items())}
+        if c.velocity:
+            if len(c.velocity) == ch.nq:
+                entry["velocity"] = [c.velocity[j] for j in range(ch.nq)]
+            else:
+                raise SceneError("a partial velocity cannot be written to a scene", "velocity")
+        cons.append(entry)
+    bounds = []
+    for b in task.bounds:
+        e = {"coordinate": names[b.index]} if b.kind == "coordinate" else {"force": ch.actuated_dofs[b.index]}
+        if math.isfinite(b.lower):
+            e["lower"] = b.lower
+        if math.isfinite(b.upper):
+            e["upper"] = b.upper
+        bounds.append(e)
+    scene = {
+        "name": task.name,
+        "description": task.description,
+        "character": {"builtin": "particle", "mass": ch.mass, "dim": ch.nq},
+        "time": {"duration": task.duration, "steps": task.steps},
+        "constraint": cons,
+        "bound": bounds,
+        "force_limit": [{"maximum": f.maximum} for f in task.force_limits],
+        "objective": [{"term": o.term.kind, "weight": o.weight, "name": o.name} for o in task.objectives],
+    }
+    sd = task.solver_defaults
+    if sd:
+        scene["solver"] = {
+            "name": sd.get("solver", "ipopt"),
+            "representation": sd.get("representation", "fd"),
+            "max_iterations": sd.get("max_iterations", 1000),
+            "tolerance": sd.get("tolerance", 1e-9),
+        }
+    return {k: v for k, v in scene.items() if v != []}
+
+
+def task_to_toml(task) -> str:
+    import tomli_w
+
+    return tomli_w.dumps(task_to_scene(task))
