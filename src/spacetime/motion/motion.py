@@ -11,7 +11,7 @@ import numpy as np
 STATUSES = ("solved", "infeasible", "iteration_limit", "diverged", "not_converged")
 
 ARRAY_KEYS = ("t", "q", "qd", "qdd", "tau", "coord_names", "dof_names",
-              "contact_name", "contact_body", "contact_point", "contact_force")
+              "contact_name", "contact_body", "contact_point", "contact_force", "dynamics_enforced")
 
 
 @dataclass
@@ -31,6 +31,7 @@ class Motion:
     coord_names: np.ndarray
     dof_names: np.ndarray
     summary: dict
+    dynamics_enforced: np.ndarray | None = None  # (K,) bool: samples where the dynamics hold
     contact_name: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=str))
     contact_body: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=str))
     contact_point: np.ndarray | None = None
@@ -45,6 +46,8 @@ class Motion:
             self.contact_point = np.zeros((K, 0, 3))
         if self.contact_force is None:
             self.contact_force = np.zeros((K, 0, 3))
+        if self.dynamics_enforced is None:
+            self.dynamics_enforced = np.ones(K, dtype=bool)
 
     @property
     def status(self) -> str:

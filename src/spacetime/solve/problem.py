@@ -90,12 +90,13 @@ class Problem:
 
         # the chain
         nlp.add(Block("gap", ca.Function("gap", [z, zn, none], [tr.gap(z, zn)]), allk, np.zeros((0, K)), 0.0, 0.0))
-        clos, where = tr.closures(z, zn)
-        if clos is not None:
-            nlp.add(Block("closure", ca.Function("closure", [z, zn, none], [clos]), where, np.zeros((0, 2)), 0.0, 0.0))
+        for k in tr.free_end_samples():
+            nlp.lbx[2 * nq :, k] = 0.0
+            nlp.ubx[2 * nq :, k] = 0.0
+        self.dynamics_samples = ds = tr.dynamics_samples()
         # the dynamics: ID(q, q̇, q̈) − B τ = 0 at every sample
         dyn = inverse_dynamics_expr(ch, q, qd, qdd) - generalized_force_expr(ch, tau)
-        self.dyn_block = nlp.add(Block("dynamics", ca.Function("dynamics", [z, zn, p2], [dyn]), allk, sp, 0.0, 0.0))
+        self.dyn_block = nlp.add(Block("dynamics", ca.Function("dynamics", [z, zn, p2], [dyn]), ds, sp[:, ds], 0.0, 0.0))
 
         # prescribed poses and velocities
         pu = ca.SX.sym("u", 1)
@@ -212,7 +213,9 @@ class Problem:
         """q, q̇, q̈ (K, nq) at the samples from a stage matrix (nz, S)."""
         K = self.K
         out = self.kin_fn.map(K)(Z[:, :K], self.sample_params)
-        return {k: np.asarray(v).T.reshape(K, self.nq) for k, v in zip(("q", "qd", "qdd"), out)}
+        kin = {k: np.asarray(v).T.reshape(K, self.nq) for k, v in zip(("q", "qd", "qdd"), out)}
+        kin["qdd"] = self.tr.reported_accelerations(kin["qdd"])
+        return kin
 
     # ---------------------------------------------------------------- residuals
     def residuals(self, w) -> dict:

@@ -6,11 +6,12 @@ import time
 
 import numpy as np
 
+from spacetime.dynamics import inverse_dynamics
 from spacetime.errors import TaskError
 from spacetime.model import to_mjcf
 from spacetime.motion import Motion
 from spacetime.solve.problem import Problem
-from spacetime.solve.solvers import SOLVERS, run_solver
+from spacetime.solve.solvers import SOLVERS, least_violation, run_solver
 
 TOLERANCE = 1e-6  # the contract's bound on every residual, unscaled
 
@@ -41,7 +42,37 @@ def solve_task(
     res = run_solver(problem, solver, w0=w0, lam_g0=lam_g0, lam_x0=lam_x0,
                      max_iterations=max_iterations, tolerance=tolerance, progress=progress,
                      solver_options=solver_options)
-    return make_motion(problem, res, solver, build_seconds=t1 - t0 + res.setup_seconds)
+    motion = make_motion(problem, res, solver, build_seconds=t1 - t0 + res.setup_seconds)
+    if motion.status in ("iteration_limit", "not_converged", "diverged") and (
+        motion.summary["max_constraint_violation"] > TOLERANCE or motion.summary["max_dynamics_residual"] > TOLERANCE
+    ):
+        _diagnose(problem, res, motion)
+    return motion
+
+
+def _diagnose(problem: Problem, res, motion: Motion) -> None:
+    """A failed solve that ends infeasible: is there any motion that meets the constraints?"""
+    t = time.perf_counter()
+    found = least_violation(problem, res.w)
+    motion.summary["diagnosis_seconds"] = time.perf_counter() - t
+    if found is None:
+        return
+    total, per_row = found
+    if total > 10 * TOLERANCE:  # no motion comes within the contract's tolerance
+        kinds = np.empty(problem.nlp.ng, dtype=object)
+        stage = np.zeros(problem.nlp.ng, dtype=np.int64)
+        for b in problem.nlp.cons:
+            kinds[b.rows] = b.name
+            stage[b.rows] = b.stages[None, :]
+        worst = int(np.argmax(per_row))
+        t_worst = min(stage[worst], problem.K - 1) * problem.tr.h
+        motion.summary["status"] = "infeasible"
+        motion.summary["least_violation"] = total
+        motion.summary["reason"] = (
+            f"no motion meets every constraint: the closest any motion comes leaves a violation of "
+            f"{total:.4g}, largest at the {kinds[worst]} constraint near t = {t_worst:.4g} s; "
+            f"the solver itself stopped with {res.message}. Relax a bound or a limit."
+        )
 
 
 def _warm(problem: Problem, guess: Motion):
@@ -62,7 +93,13 @@ def make_motion(problem: Problem, res, solver: str, build_seconds: float) -> Mot
     kin = problem.kinematics(Z)
     K = problem.K
     tau = np.zeros((K, ch.nv))
-    tau[:, np.array(ch.actuated)] = Z[problem.tau_slice, :K].T
+    act = np.array(ch.actuated)
+    tau[:, act] = Z[problem.tau_slice, :K].T
+    enforced = np.zeros(K, dtype=bool)
+    enforced[problem.dynamics_samples] = True
+    if not enforced.all():  # ends without dynamics: the force of the one-sided values
+        need = inverse_dynamics(ch, kin["q"][~enforced], kin["qd"][~enforced], kin["qdd"][~enforced])
+        tau[~enforced] = np.where(act, need, 0.0)
     resid = problem.residuals(res.w)
     ok = (
         res.success
@@ -101,6 +138,7 @@ def make_motion(problem: Problem, res, solver: str, build_seconds: float) -> Mot
         qd=kin["qd"],
         qdd=kin["qdd"],
         tau=tau,
+        dynamics_enforced=enforced,
         coord_names=np.array(ch.coord_names),
         dof_names=np.array(ch.dof_names),
         summary=summary,

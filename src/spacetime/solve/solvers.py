@@ -179,7 +179,7 @@ def run_solver(
         plugin = {"sqp": "sqpmethod"}.get(solver, solver)
         S = ca.nlpsol("spacetime", plugin, {"x": nlp.w, "f": nlp.f, "g": nlp.g}, opts)
     except RuntimeError as e:
-        raise SolverError(f"could not start {solver}: {_first_error_line(str(e))}") from (e if __debug__ and "SPACETIME_DEBUG" in __import__("os").environ else None)
+        raise SolverError(f"could not start {solver}: {_first_error_line(str(e))}") from e
     t1 = time.perf_counter()
     args = {"x0": w0, "lbg": nlp.lbg, "ubg": nlp.ubg, "lbx": nlp.flat(nlp.lbx), "ubx": nlp.flat(nlp.ubx)}
     if lam_g0 is not None:
@@ -223,3 +223,46 @@ def run_solver(
 def _first_error_line(text: str) -> str:
     lines = [ln for ln in text.splitlines() if ln.strip() and "Error in Function" not in ln]
     return lines[0].split(": ", 1)[-1] if lines else text
+
+
+def least_violation(problem, w0, max_iterations: int = 500) -> tuple[float, np.ndarray] | None:
+    """Phase-1 check: how close can any decision vector come to meeting every constraint?
+    Solves min ½‖e‖² + ½ ρ‖w − w0‖² subject to lbg ≤ g(w) + e ≤ ubg and the variable bounds (a
+    tiny ρ keeps directions that no constraint sees well-posed). A positive optimum proves
+    (locally) that the task is infeasible. Returns (max |e|, |e| per row), or None when this
+    check itself does not converge."""
+    nlp = problem.nlp
+    nw, ng = nlp.nw, nlp.ng
+    rho = 1e-8
+    x = ca.MX.sym("x", nw + ng)
+    w, e = x[:nw], x[nw:]
+    p = ca.MX.sym("p", 0)
+    g_w, J_w = nlp.jac_g_fn(w, p)
+    g = g_w + e
+    f = 0.5 * ca.sumsqr(e) + 0.5 * rho * ca.sumsqr(w - w0)
+    J = ca.horzcat(J_w, ca.MX(ca.DM.eye(ng)))
+    grad = ca.vertcat(rho * (w - w0), e)
+    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", ng)
+    H = nlp.hess_triu_fn(w, p, 0, lam_g)
+    H = ca.diagcat(H + lam_f * rho * ca.MX(ca.DM.eye(nw)), lam_f * ca.MX(ca.DM.eye(ng)))
+    opts = {
+        "print_time": False,
+        "grad_f": ca.Function("g", [x, p], [f, grad], ["x", "p"], ["f", "grad_f_x"]),
+        "jac_g": ca.Function("j", [x, p], [g, J], ["x", "p"], ["g", "jac_g_x"]),
+        "hess_lag": ca.Function("h", [x, p, lam_f, lam_g], [ca.triu(H)], ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"]),
+        "ipopt.print_level": 0,
+        "ipopt.sb": "yes",
+        "ipopt.max_iter": max_iterations,
+        "ipopt.tol": 1e-10,
+        "ipopt.mumps_mem_percent": 5,
+    }
+    S = ca.nlpsol("phase1", "ipopt", {"x": x, "f": f, "g": g}, opts)
+    g0 = np.asarray(nlp.fg_fn(w0)[1]).ravel()
+    e0 = np.clip(g0, nlp.lbg, nlp.ubg) - g0
+    lbx = np.concatenate([nlp.flat(nlp.lbx), np.full(ng, -np.inf)])
+    ubx = np.concatenate([nlp.flat(nlp.ubx), np.full(ng, np.inf)])
+    r = S(x0=np.concatenate([np.clip(w0, lbx[:nw], ubx[:nw]), e0]), lbg=nlp.lbg, ubg=nlp.ubg, lbx=lbx, ubx=ubx)
+    if not S.stats().get("success", False):
+        return None
+    e_opt = np.abs(np.asarray(r["x"]).ravel()[nw:])
+    return float(e_opt.max(initial=0.0)), e_opt

@@ -19,8 +19,9 @@ sample k are read off the stage variables:
   differences at the ends too: c_{−1} and c_{N+1} are ghost points, the dynamics hold at all
   K = N + 1 samples, the objective is the trapezoidal rule. Error O(h²).
 * ``fd-one-sided`` — as the seed writes the ends: q̇_0 = (q_1 − q_0)/h, q̇_N = (q_N − q_{N−1})/h,
-  the ghost points closed by ā_0 = ā_1 and ā_N = ā_{N−1} (the one-sided q̈), the objective
-  h Σ_{k=1}^{N−1}. Error O(h).
+  the ghost points closed by ā_0 = ā_N = 0, the dynamics only at the interior samples 1 … N−1,
+  the objective h Σ_{k=1}^{N−1}. At the two ends the motion reports the one-sided q̈ and the
+  force that inverse dynamics gives for it. Error O(h).
 * ``bspline`` — q(t) is a uniform cubic B-spline with the N + 3 coefficients c_{−1} … c_{N+1}
   (Cohen 1992) on knots t_k = k h, so q(t_k) = (c_{k−1} + 4 c_k + c_{k+1}) / 6 etc.; the forces
   are linear B-splines on the same knots (the degree of q̈: a cubic q has a piecewise-linear q̈, so
@@ -93,12 +94,25 @@ class Transcription:
         c, v, ab = z[0:nq], z[nq : 2 * nq], z[2 * nq : 3 * nq]
         return ca.vertcat(zn[0:nq] - (c + h * (v + ab)), zn[nq : 2 * nq] - (v + ab))
 
-    def closures(self, z, zn):
-        """SX closure ā_k − ā_{k+1} of the one-sided ends, and the stages where it applies."""
-        nq = self.nq
-        if self.name != "fd-one-sided":
-            return None, []
-        return z[2 * nq : 3 * nq] - zn[2 * nq : 3 * nq], [0, self.steps - 1]
+    def dynamics_samples(self) -> np.ndarray:
+        """Indices of the samples where the equations of motion are enforced."""
+        if self.name == "fd-one-sided":
+            return np.arange(1, self.K - 1)
+        return np.arange(self.K)
+
+    def free_end_samples(self) -> list[int]:
+        """Samples whose acceleration and forces are not unknowns (fixed to zero): the ends of
+        the one-sided scheme, where ā_0 = ā_N = 0 closes the ghost points (c_{−1} = 2 c_0 − c_1),
+        so v_0 = v_1 is the forward difference and v_N the backward one. Each condition involves
+        one stage only, as a structure-exploiting solver requires."""
+        return [0, self.K - 1] if self.name == "fd-one-sided" else []
+
+    def reported_accelerations(self, qdd: np.ndarray) -> np.ndarray:
+        """q̈ (K, nq) as reported: at an end without dynamics, the one-sided second difference."""
+        if self.name == "fd-one-sided":
+            qdd = qdd.copy()
+            qdd[0], qdd[-1] = qdd[1], qdd[-2]
+        return qdd
 
     # ----------------------------------------------------------------- integrals
     def quadrature(self):

@@ -1,0 +1,175 @@
+"""P1 and P1b against their analytic answers (PROBLEMS.md), for every representation and solver."""
+
+import numpy as np
+import pytest
+from conftest import J_STAR, p1_force, p1_position, p1_task, p1b_force, p1b_objective, p1b_task
+
+import spacetime as st
+
+SOLVERS = ["ipopt", "sqp", "fatrop"]
+REPS = ["fd", "fd-one-sided", "bspline"]
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+@pytest.mark.parametrize("rep", REPS)
+def test_p1_solves_near_analytic(solver, rep):
+    m = p1_task(100).solve(solver=solver, representation=rep)
+    assert m.status == "solved", m.summary.get("reason")
+    assert m.summary["solver"] == solver
+    assert m.summary["max_dynamics_residual"] < 1e-6
+    err = np.abs(m.tau - p1_force(m.t)).max()
+    # one-sided ends are first order: at N = 100 the force is off by about 0.18 N at the ends
+    assert err < {"fd": 2e-3, "fd-one-sided": 0.3, "bspline": 1e-7}[rep]
+    assert abs(m.objective - J_STAR) < {"fd": 1e-2, "fd-one-sided": 1.0, "bspline": 1e-6}[rep]
+    assert m.summary["objective_terms"] == {"fuel": pytest.approx(m.objective)}
+
+
+def _rate(errors, steps):
+    e, n = np.array(errors), np.array(steps, float)
+    return float(np.polyfit(np.log(n), np.log(e), 1)[0] * -1)
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_fd_central_is_second_order(solver):
+    steps = [25, 50, 100, 200]
+    errs, jerr = [], []
+    for n in steps:
+        m = p1_task(n).solve(solver=solver, representation="fd")
+        assert m.solved
+        errs.append(np.abs(m.tau - p1_force(m.t)).max())
+        jerr.append(abs(m.objective - J_STAR))
+    assert 1.8 < _rate(errs, steps) < 2.2
+    assert 1.8 < _rate(jerr, steps) < 2.2
+    assert jerr[-1] < jerr[0] / 50
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_fd_one_sided_is_first_order(solver):
+    steps = [25, 50, 100, 200]
+    errs, jerr = [], []
+    for n in steps:
+        m = p1_task(n).solve(solver=solver, representation="fd-one-sided")
+        assert m.solved
+        errs.append(np.abs(m.tau - p1_force(m.t)).max())
+        jerr.append(abs(m.objective - J_STAR))
+    assert 0.8 < _rate(errs, steps) < 1.2
+    assert 0.8 < _rate(jerr, steps) < 1.2
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+@pytest.mark.parametrize("steps", [3, 7, 40])
+def test_bspline_reproduces_p1_at_any_grid(solver, steps):
+    m = p1_task(steps).solve(solver=solver, representation="bspline")
+    assert m.solved
+    assert np.abs(m.tau - p1_force(m.t)).max() < 1e-7
+    assert np.abs(m.q - p1_position(m.t)).max() < 1e-9
+    assert m.objective == pytest.approx(J_STAR, abs=1e-7)
+
+
+def test_bspline_rate_on_p1b_without_knot_at_waypoint():
+    # odd N: no knot at t = 0.5, where the exact force has a kink
+    steps = [21, 41, 81, 161]
+    jstar = p1b_objective()
+    ferr, jerr = [], []
+    for n in steps:
+        m = p1b_task(n).solve(representation="bspline")
+        assert m.solved
+        ferr.append(np.abs(m.tau - p1b_force(m.t)).max())
+        jerr.append(abs(m.objective - jstar))
+    # a kink inside a knot interval: the force is first order in max norm, the objective third
+    assert 0.85 < _rate(ferr, steps) < 1.15
+    assert 2.7 < _rate(jerr, steps) < 3.3
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+@pytest.mark.parametrize("rep", REPS)
+def test_p1b_passes_through_waypoint(solver, rep):
+    m = p1b_task(100).solve(solver=solver, representation=rep)
+    assert m.solved
+    k = 50
+    assert m.t[k] == pytest.approx(0.5)
+    assert np.abs(m.q[k] - [0.5, 0.5]).max() < 1e-8
+    assert m.objective > J_STAR + 40  # the detour costs fuel
+
+
+def test_p1b_fd_converges_to_exact():
+    jstar = p1b_objective()
+    errs = [abs(p1b_task(n).solve().objective - jstar) for n in (40, 80)]
+    assert errs[1] < errs[0] / 3.5
+
+
+def test_3d_particle_matches_planar():
+    m3 = p1_task(50, dim=3).solve()
+    m2 = p1_task(50).solve()
+    assert m3.solved and m3.q.shape == (51, 3)
+    assert np.abs(m3.tau[:, [0, 2]] - m2.tau).max() < 1e-8
+    assert np.abs(m3.tau[:, 1]).max() < 1e-8
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_force_limit_that_makes_p1_infeasible(solver):
+    task = p1_task(50)
+    task.limit_force(5.0)  # hovering alone needs 9.81 N
+    m = task.solve(solver=solver, max_iterations=300)
+    assert m.status in ("infeasible", "not_converged", "iteration_limit", "diverged")
+    assert m.status != "solved"
+    assert m.summary["max_constraint_violation"] > 1e-3
+    assert "reason" in m.summary
+
+
+def test_ipopt_reports_infeasible_by_name():
+    task = p1_task(50)
+    task.limit_force(5.0)
+    m = task.solve(max_iterations=500)
+    assert m.status == "infeasible", m.summary["solver_status"]
+
+
+def test_feasible_force_limit_is_respected():
+    task = p1_task(100)
+    task.limit_force(13.0)  # the unconstrained optimum peaks at |f| = sqrt(36 + 9.81²) ≈ 11.5 N
+    m = task.solve()
+    assert m.solved
+    task.limit_force(11.0)
+    m2 = task.solve()
+    assert m2.solved
+    assert np.linalg.norm(m2.tau, axis=1).max() <= 11.0 + 1e-6
+    assert m2.objective > m.objective
+
+
+def test_bounds_on_coordinate_and_force():
+    task = p1_task(100)
+    task.bound("z", lower=-0.05)
+    task.bound_force("x", lower=-5.0, upper=5.0)
+    m = task.solve()
+    assert m.solved
+    assert m.q[:, 1].min() >= -0.05 - 1e-7
+    assert np.abs(m.tau[:, 0]).max() <= 5.0 + 1e-7
+    assert m.objective > J_STAR
+
+
+def test_weight_scales_objective_terms():
+    task = st.Task(st.characters.particle(), 1.0, 50)
+    task.at(0).pose([0, 0], velocity=0)
+    task.at(1).pose([1, 0], velocity=0)
+    task.minimize(st.effort(), weight=2.0, name="fuel")
+    task.minimize(st.acceleration(), weight=0.0, name="smooth")
+    m = task.solve()
+    assert m.solved
+    assert m.summary["objective_terms"]["fuel"] == pytest.approx(2 * p1_task(50).solve().objective, rel=1e-8)
+    assert m.summary["objective_terms"]["smooth"] == 0.0
+
+
+def test_warm_start_from_previous_motion_takes_no_more_iterations():
+    task = p1b_task(100)
+    cold = task.solve()
+    warm = task.solve(guess=cold)
+    assert warm.solved
+    assert warm.summary["iterations"] <= cold.summary["iterations"]
+    assert warm.objective == pytest.approx(cold.objective, rel=1e-9)
+
+
+def test_off_grid_time_for_fd_names_the_field():
+    task = p1_task(100)
+    task.at(0.503).position(x=0.5)
+    with pytest.raises(st.TaskError, match=r"at\(0.503\).*not a sample time.*bspline"):
+        task.solve()
