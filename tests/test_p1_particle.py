@@ -2,9 +2,9 @@
 
 import numpy as np
 import pytest
-from conftest import J_STAR, p1_force, p1_position, p1_task, p1b_force, p1b_objective, p1b_task
 
 import spacetime as st
+from conftest import J_STAR, p1_force, p1_position, p1_task, p1b_force, p1b_objective, p1b_task
 
 SOLVERS = ["ipopt", "sqp", "fatrop"]
 REPS = ["fd", "fd-one-sided", "bspline"]

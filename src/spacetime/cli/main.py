@@ -28,10 +28,16 @@ def _fail_input(message: str) -> None:
 @app.command()
 def solve(
     scene: Annotated[str, typer.Argument(help="a scene file (.toml) or a built-in example name")],
-    out: Annotated[Optional[Path], typer.Option("-o", "--out", help="output folder [default: out/<scene name>]")] = None,
+    out: Annotated[
+        Optional[Path], typer.Option("-o", "--out", help="output folder [default: out/<scene name>]")
+    ] = None,
     steps: Annotated[Optional[int], typer.Option("--steps", help="number of time steps N")] = None,
-    solver: Annotated[Optional[str], typer.Option("--solver", help="ipopt | sqp | fatrop [default: the scene's, else ipopt]")] = None,
-    representation: Annotated[Optional[str], typer.Option("--representation", help="fd | fd-one-sided | bspline")] = None,
+    solver: Annotated[
+        Optional[str], typer.Option("--solver", help="ipopt | sqp | fatrop [default: the scene's, else ipopt]")
+    ] = None,
+    representation: Annotated[
+        Optional[str], typer.Option("--representation", help="fd | fd-one-sided | bspline")
+    ] = None,
     max_iterations: Annotated[Optional[int], typer.Option("--max-iterations", help="iteration limit")] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="no progress display")] = False,
 ) -> None:
@@ -44,7 +50,9 @@ def solve(
     if solver is not None and solver not in SOLVERS:
         _fail_input(f"--solver: unknown solver {solver!r}; choose one of {', '.join(SOLVERS)}")
     if representation is not None and representation not in REPRESENTATIONS:
-        _fail_input(f"--representation: unknown representation {representation!r}; choose one of {', '.join(REPRESENTATIONS)}")
+        _fail_input(
+            f"--representation: unknown representation {representation!r}; choose one of {', '.join(REPRESENTATIONS)}"
+        )
     try:
         task = load_scene(scene)
         if steps is not None:
@@ -61,15 +69,20 @@ def solve(
         task.solver_defaults = {**task.solver_defaults, **opts}
         out = out or Path("out") / task.name
         if not quiet:
-            print(f"solving {task.name}: {task.character.name}, N = {task.steps}, T = {task.duration} s, "
-                  f"{opts.get('solver', 'ipopt')} on {opts.get('representation', 'fd')}", file=sys.stderr)
+            print(
+                f"solving {task.name}: {task.character.name}, N = {task.steps}, T = {task.duration} s, "
+                f"{opts.get('solver', 'ipopt')} on {opts.get('representation', 'fd')}",
+                file=sys.stderr,
+            )
         motion = task.solve(progress=not quiet)
     except SpacetimeError as e:
         _fail_input(str(e))
     motion.save(out)
     s = motion.summary
-    line = (f"{s['status']}: objective {s['objective']:.8g} in {s['iterations']} iterations "
-            f"(build {s['build_seconds']:.2f} s, solve {s['solve_seconds']:.2f} s); wrote {out}/")
+    line = (
+        f"{s['status']}: objective {s['objective']:.8g} in {s['iterations']} iterations "
+        f"(build {s['build_seconds']:.2f} s, solve {s['solve_seconds']:.2f} s); wrote {out}/"
+    )
     if motion.solved:
         if not quiet:
             print(line, file=sys.stderr)

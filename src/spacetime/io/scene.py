@@ -125,7 +125,10 @@ def parse_scene(data: dict, source: str = "<scene>"):
         try:
             return fn(*args, **kwargs)
         except SpacetimeError as e:
-            raise SceneError(getattr(e, "message", str(e)), field) from None
+            # the API may know the exact entry (constraint[0].velocity rather than .pose)
+            inner = getattr(e, "field", None)
+            where = inner if inner and inner.startswith(field.split(".")[0] + ".") else field
+            raise SceneError(getattr(e, "message", str(e)), where) from None
 
     for i, c in enumerate(scene.constraint):
         at = call(f"constraint[{i}].at", task.at, c.at, f"constraint[{i}]")
@@ -142,7 +145,7 @@ def parse_scene(data: dict, source: str = "<scene>"):
             call(fld + ".velocity", at.velocity, vel)
     for i, b in enumerate(scene.bound):
         if (b.coordinate is None) == (b.force is None):
-            raise SceneError("give exactly one of coordinate = \"...\" or force = \"...\"", f"bound[{i}]")
+            raise SceneError('give exactly one of coordinate = "..." or force = "..."', f"bound[{i}]")
         if b.lower is None and b.upper is None:
             raise SceneError("gives neither lower nor upper", f"bound[{i}]")
         if b.coordinate is not None:
@@ -165,6 +168,7 @@ def parse_scene(data: dict, source: str = "<scene>"):
 
 def _values(v, field: str):
     """A TOML number, array or table of numbers, checked to be finite numbers."""
+
     def num(x, f):
         if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
             raise SceneError(f"expected a finite number, got {x!r}", f)

@@ -48,8 +48,7 @@ class Character:
             return self.coord_names.index(name)
         except ValueError:
             raise ModelError(
-                f"unknown coordinate {name!r} of {self.name}; its coordinates are "
-                + ", ".join(self.coord_names)
+                f"unknown coordinate {name!r} of {self.name}; its coordinates are " + ", ".join(self.coord_names)
             ) from None
 
     def pose_vector(self, value, what: str = "pose") -> np.ndarray:
@@ -58,8 +57,7 @@ class Character:
             unknown = [k for k in value if k not in self.coord_names]
             if unknown:
                 raise ModelError(
-                    f"{what} names unknown coordinate {unknown[0]!r}; {self.name} has "
-                    + ", ".join(self.coord_names)
+                    f"{what} names unknown coordinate {unknown[0]!r}; {self.name} has " + ", ".join(self.coord_names)
                 )
             missing = [k for k in self.coord_names if k not in value]
             if missing:
@@ -92,7 +90,7 @@ class Particle(Character):
     gravity: tuple[float, ...] = field(default=(0.0, -GRAVITY))
 
     @classmethod
-    def make(cls, mass: float = 1.0, dim: int = 2, name: str = "particle") -> "Particle":
+    def make(cls, mass: float = 1.0, dim: int = 2, name: str = "particle") -> Particle:
         if not (isinstance(mass, (int, float)) and np.isfinite(mass) and mass > 0):
             raise ModelError(f"particle mass must be a positive number of kg, got {mass!r}")
         if dim not in (2, 3):

@@ -18,8 +18,7 @@ def to_mjcf(character: Character) -> str:
 def _particle(p: Particle) -> str:
     # a point mass: MuJoCo needs a positive inertia, which slide joints never feel
     joints = "\n".join(
-        f'      <joint name="{c}" type="slide" axis="{_AXES[c]}" damping="0" armature="0"/>'
-        for c in p.coord_names
+        f'      <joint name="{c}" type="slide" axis="{_AXES[c]}" damping="0" armature="0"/>' for c in p.coord_names
     )
     return f"""<mujoco model="{p.name}">
   <compiler angle="radian"/>

@@ -10,8 +10,20 @@ import numpy as np
 
 STATUSES = ("solved", "infeasible", "iteration_limit", "diverged", "not_converged")
 
-ARRAY_KEYS = ("t", "q", "qd", "qdd", "tau", "coord_names", "dof_names",
-              "contact_name", "contact_body", "contact_point", "contact_force", "dynamics_enforced")
+ARRAY_KEYS = (
+    "t",
+    "q",
+    "qd",
+    "qdd",
+    "tau",
+    "coord_names",
+    "dof_names",
+    "contact_name",
+    "contact_body",
+    "contact_point",
+    "contact_force",
+    "dynamics_enforced",
+)
 
 
 @dataclass
@@ -84,7 +96,7 @@ class Motion:
         return out
 
     @classmethod
-    def load(cls, out) -> "Motion":
+    def load(cls, out) -> Motion:
         """Read a folder written by ``save`` (the task itself stays as task.toml)."""
         out = Path(out)
         data = np.load(out / "motion.npz", allow_pickle=False)

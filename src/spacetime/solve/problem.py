@@ -7,8 +7,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from spacetime.errors import TaskError
 from spacetime.dynamics import generalized_force_expr, inverse_dynamics, inverse_dynamics_expr
+from spacetime.errors import TaskError
 from spacetime.solve.stage_nlp import Block, StageNLP
 from spacetime.task import Task
 from spacetime.transcription import make_transcription
@@ -96,7 +96,9 @@ class Problem:
         self.dynamics_samples = ds = tr.dynamics_samples()
         # the dynamics: ID(q, q̇, q̈) − B τ = 0 at every sample
         dyn = inverse_dynamics_expr(ch, q, qd, qdd) - generalized_force_expr(ch, tau)
-        self.dyn_block = nlp.add(Block("dynamics", ca.Function("dynamics", [z, zn, p2], [dyn]), ds, sp[:, ds], 0.0, 0.0))
+        self.dyn_block = nlp.add(
+            Block("dynamics", ca.Function("dynamics", [z, zn, p2], [dyn]), ds, sp[:, ds], 0.0, 0.0)
+        )
 
         # prescribed poses and velocities
         pu = ca.SX.sym("u", 1)
@@ -170,7 +172,7 @@ class Problem:
         raise TaskError(
             f"time {c.time!r} s is not a sample time of a grid with {N} steps of {h:.6g} s; finite "
             f"differences know the motion only at samples: choose a number of steps that puts a sample "
-            f"at {c.time!r} s, or use representation \"bspline\", which is defined at every time",
+            f'at {c.time!r} s, or use representation "bspline", which is defined at every time',
             c.field + ".at",
         )
 
@@ -190,7 +192,6 @@ class Problem:
             if keys:
                 kt, kv = zip(*keys)
                 q[:, j] = np.interp(t, kt, kv)
-        qd = np.gradient(q, t, axis=0)
         for c in task.poses:
             k, u = self._where(c)
             if u:
@@ -266,6 +267,18 @@ class Problem:
         rng = np.random.default_rng(seed)
         nlp = self.nlp
         w0 = self.initial_guess()
+
+        def g_of(x):
+            return np.asarray(nlp.fg_fn(x)[1]).ravel()
+
+        def f_of(x):
+            return float(nlp.fg_fn(x)[0])
+
+        def grad_lagrangian(x, lam):
+            _, gx = nlp.grad_f_fn(x, [])
+            _, Jx = nlp.jac_g_fn(x, [])
+            return np.asarray(gx).ravel() + np.asarray(ca.mtimes(Jx.T, ca.DM(lam))).ravel()
+
         worst_j = worst_h = worst_g = 0.0
         for _ in range(points):
             w = w0 + 0.1 * rng.standard_normal(w0.size)
@@ -274,22 +287,12 @@ class Problem:
             _, J = nlp.jac_g_fn(w, [])
             _, gr = nlp.grad_f_fn(w, [])
             H = nlp.hess_full_fn(w, [], 1.0, lam)
-            J, H = J.sparse() if hasattr(J, "sparse") else J, H
             Jd = np.asarray(ca.mtimes(J, ca.DM(d))).ravel()
-            gp = np.asarray(nlp.fg_fn(w + eps * d)[1]).ravel()
-            gm = np.asarray(nlp.fg_fn(w - eps * d)[1]).ravel()
-            fd = (gp - gm) / (2 * eps)
-            worst_j = max(worst_j, _rel(Jd, fd))
-            fp, fm = float(nlp.fg_fn(w + eps * d)[0]), float(nlp.fg_fn(w - eps * d)[0])
-            worst_g = max(worst_g, _rel(np.array([float(np.dot(np.asarray(gr).ravel(), d))]), np.array([(fp - fm) / (2 * eps)])))
-
-            def grad_l(x):
-                _, gx = nlp.grad_f_fn(x, [])
-                _, Jx = nlp.jac_g_fn(x, [])
-                return np.asarray(gx).ravel() + np.asarray(ca.mtimes(Jx.T, ca.DM(lam))).ravel()
-
+            worst_j = max(worst_j, _rel(Jd, (g_of(w + eps * d) - g_of(w - eps * d)) / (2 * eps)))
+            gd = np.array([float(np.dot(np.asarray(gr).ravel(), d))])
+            worst_g = max(worst_g, _rel(gd, np.array([(f_of(w + eps * d) - f_of(w - eps * d)) / (2 * eps)])))
             Hd = np.asarray(ca.mtimes(H, ca.DM(d))).ravel()
-            fdh = (grad_l(w + eps * d) - grad_l(w - eps * d)) / (2 * eps)
+            fdh = (grad_lagrangian(w + eps * d, lam) - grad_lagrangian(w - eps * d, lam)) / (2 * eps)
             worst_h = max(worst_h, _rel(Hd, fdh))
         return DerivativeCheck(worst_j, worst_h, worst_g, points)
 

@@ -39,9 +39,17 @@ def solve_task(
     if guess is not None:
         w0, lam_g0, lam_x0 = _warm(problem, guess)
     t1 = time.perf_counter()
-    res = run_solver(problem, solver, w0=w0, lam_g0=lam_g0, lam_x0=lam_x0,
-                     max_iterations=max_iterations, tolerance=tolerance, progress=progress,
-                     solver_options=solver_options)
+    res = run_solver(
+        problem,
+        solver,
+        w0=w0,
+        lam_g0=lam_g0,
+        lam_x0=lam_x0,
+        max_iterations=max_iterations,
+        tolerance=tolerance,
+        progress=progress,
+        solver_options=solver_options,
+    )
     motion = make_motion(problem, res, solver, build_seconds=t1 - t0 + res.setup_seconds)
     if motion.status in ("iteration_limit", "not_converged", "diverged") and (
         motion.summary["max_constraint_violation"] > TOLERANCE or motion.summary["max_dynamics_residual"] > TOLERANCE
@@ -101,11 +109,7 @@ def make_motion(problem: Problem, res, solver: str, build_seconds: float) -> Mot
         need = inverse_dynamics(ch, kin["q"][~enforced], kin["qd"][~enforced], kin["qdd"][~enforced])
         tau[~enforced] = np.where(act, need, 0.0)
     resid = problem.residuals(res.w)
-    ok = (
-        res.success
-        and resid["max_dynamics_residual"] <= TOLERANCE
-        and resid["max_constraint_violation"] <= TOLERANCE
-    )
+    ok = res.success and resid["max_dynamics_residual"] <= TOLERANCE and resid["max_constraint_violation"] <= TOLERANCE
     status = "solved" if ok else (res.outcome if res.outcome != "solved" else "not_converged")
     summary = {
         "status": status,

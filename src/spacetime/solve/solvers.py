@@ -67,8 +67,7 @@ class _Progress(ca.Callback):
         f = float(arg[1])
         g = np.asarray(arg[2]).ravel()
         inf_pr = float(np.max(np.maximum(self.lbg - g, 0) + np.maximum(g - self.ubg, 0), initial=0.0))
-        row = {"iteration": len(self.rows), "objective": f, "inf_pr": inf_pr,
-               "elapsed": time.perf_counter() - self.t0}
+        row = {"iteration": len(self.rows), "objective": f, "inf_pr": inf_pr, "elapsed": time.perf_counter() - self.t0}
         self.rows.append(row)
         if self.printer is not None:
             self.printer(row)
@@ -78,8 +77,11 @@ class _Progress(ca.Callback):
 def stderr_printer(row: dict) -> None:
     if row["iteration"] == 0:
         print(f"{'iter':>5} {'objective':>14} {'inf_pr':>10} {'time s':>8}", file=sys.stderr)
-    print(f"{row['iteration']:5d} {row['objective']:14.7g} {row['inf_pr']:10.2e} {row['elapsed']:8.3f}",
-          file=sys.stderr, flush=True)
+    print(
+        f"{row['iteration']:5d} {row['objective']:14.7g} {row['inf_pr']:10.2e} {row['elapsed']:8.3f}",
+        file=sys.stderr,
+        flush=True,
+    )
 
 
 def _outcome_ipopt(status: str) -> str:
@@ -153,8 +155,7 @@ def run_solver(
             "jac_fg": nlp.jac_fg_fn,
             "hess_lag": nlp.hess_full_fn,
             "qpsol": "qrqp",
-            "qpsol_options": {"print_iter": False, "print_header": False, "print_info": False,
-                              "error_on_fail": False},
+            "qpsol_options": {"print_iter": False, "print_header": False, "print_info": False, "error_on_fail": False},
             "max_iter": int(max_iterations),
             "tol_pr": tolerance,
             "tol_du": tolerance,
@@ -197,12 +198,14 @@ def run_solver(
     if isinstance(its, dict) and "obj" in its:
         n = len(its["obj"])
         for i in range(n):
-            log.append({
-                "iteration": i,
-                "objective": float(its["obj"][i]),
-                "inf_pr": float(its["inf_pr"][i]) if "inf_pr" in its else None,
-                "inf_du": float(its["inf_du"][i]) if "inf_du" in its else None,
-            })
+            log.append(
+                {
+                    "iteration": i,
+                    "objective": float(its["obj"][i]),
+                    "inf_pr": float(its["inf_pr"][i]) if "inf_pr" in its else None,
+                    "inf_du": float(its["inf_du"][i]) if "inf_du" in its else None,
+                }
+            )
     elif cb is not None:
         log = [{k: r_[k] for k in ("iteration", "objective", "inf_pr")} | {"inf_du": None} for r_ in cb.rows]
     iterations = int(st.get("iter_count", max(len(log) - 1, 0)))
@@ -249,7 +252,9 @@ def least_violation(problem, w0, max_iterations: int = 500) -> tuple[float, np.n
         "print_time": False,
         "grad_f": ca.Function("g", [x, p], [f, grad], ["x", "p"], ["f", "grad_f_x"]),
         "jac_g": ca.Function("j", [x, p], [g, J], ["x", "p"], ["g", "jac_g_x"]),
-        "hess_lag": ca.Function("h", [x, p, lam_f, lam_g], [ca.triu(H)], ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"]),
+        "hess_lag": ca.Function(
+            "h", [x, p, lam_f, lam_g], [ca.triu(H)], ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"]
+        ),
         "ipopt.print_level": 0,
         "ipopt.sb": "yes",
         "ipopt.max_iter": max_iterations,

@@ -141,11 +141,7 @@ class StageNLP:
             m = b.fn.size1_out(0)
             n = b.stages.size
             stage = np.broadcast_to(b.stages[None, :], (m, n))
-            keys.append(
-                np.stack(
-                    [stage.ravel(order="F"), np.full(m * n, bi), np.tile(np.arange(m), n)], axis=0
-                )
-            )
+            keys.append(np.stack([stage.ravel(order="F"), np.full(m * n, bi), np.tile(np.arange(m), n)], axis=0))
             owners.append((b, m, n))
         if keys:
             allk = np.concatenate(keys, axis=1)
@@ -202,7 +198,6 @@ class StageNLP:
         if self.nterm < nz:
             last = ca.vertcat(last, ca.MX.zeros(nz - self.nterm, 1))
         Z = ca.horzcat(body, last)
-        nw_pad = nz * S
         lam_f = ca.MX.sym("lam_f")
         lam_g = ca.MX.sym("lam_g", self.ng)
         p = ca.MX.sym("p", 0)
@@ -305,9 +300,7 @@ class StageNLP:
         self.w, self.f, self.g = w, f, g
         self.f_by_name = f_by_name
         self.fg_fn = ca.Function("nlp_fg", [w], [f, g])
-        self.terms_fn = ca.Function(
-            "nlp_terms", [w], [ca.vertcat(*f_by_name.values()) if f_by_name else ca.MX(0, 1)]
-        )
+        self.terms_fn = ca.Function("nlp_terms", [w], [ca.vertcat(*f_by_name.values()) if f_by_name else ca.MX(0, 1)])
         self.grad_f_fn = ca.Function("nlp_grad_f", [w, p], [f, grad], ["x", "p"], ["f", "grad_f_x"])
         self.jac_g_fn = ca.Function("nlp_jac_g", [w, p], [g, jac_g], ["x", "p"], ["g", "jac_g_x"])
         self.jac_fg_fn = ca.Function(

@@ -27,8 +27,7 @@ class ObjectiveTerm:
         raise ValueError(self.kind)
 
 
-TERMS = {"effort": "∫ Σ τ² dt (muscle effort; a particle's fuel ∫|f|² dt)",
-         "acceleration": "∫ Σ q̈² dt (smoothness)"}
+TERMS = {"effort": "∫ Σ τ² dt (muscle effort; a particle's fuel ∫|f|² dt)", "acceleration": "∫ Σ q̈² dt (smoothness)"}
 
 
 def effort() -> ObjectiveTerm:

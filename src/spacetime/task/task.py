@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -63,10 +63,10 @@ def _number(value, field: str, what: str, positive: bool = False) -> float:
 class At:
     """What must hold at one time; returned by ``Task.at(t)``. Methods chain."""
 
-    def __init__(self, task: "Task", time: float, field: str):
+    def __init__(self, task: Task, time: float, field: str):
         self._task, self.time, self._field = task, time, field
 
-    def pose(self, values=None, velocity=None, **coords) -> "At":
+    def pose(self, values=None, velocity=None, **coords) -> At:
         """Prescribe coordinates (m or rad) and optionally velocities (m/s or rad/s).
 
         ``values``: all nq coordinates (a sequence, or a mapping name -> value), or None with
@@ -92,11 +92,11 @@ class At:
         self._task._add_pose(PoseConstraint(self.time, cdict, vdict, fld))
         return self
 
-    def position(self, **coords) -> "At":
+    def position(self, **coords) -> At:
         """Prescribe some coordinates by name, e.g. ``at(0.5).position(x=0.5, z=0.5)``."""
         return self.pose(**coords)
 
-    def velocity(self, value=0.0) -> "At":
+    def velocity(self, value=0.0) -> At:
         """Prescribe the velocity (0: at rest)."""
         ch = self._task.character
         try:
@@ -106,7 +106,7 @@ class At:
         self._task._add_pose(PoseConstraint(self.time, {}, {i: float(v) for i, v in enumerate(vvec)}, self._field))
         return self
 
-    def rest(self, pose=None) -> "At":
+    def rest(self, pose=None) -> At:
         """At rest (zero velocity), in ``pose`` if given."""
         return self.pose(pose, velocity=0.0) if pose is not None else self.velocity(0.0)
 
@@ -125,7 +125,9 @@ class Task:
 
     def __init__(self, character: Character, duration: float, steps: int, name: str | None = None):
         if not isinstance(character, Character):
-            raise TaskError(f"expected a character (e.g. spacetime.characters.particle()), got {character!r}", "character")
+            raise TaskError(
+                f"expected a character (e.g. spacetime.characters.particle()), got {character!r}", "character"
+            )
         self.character = character
         self.duration = _number(duration, "duration", "duration (s)", positive=True)
         if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 2:
@@ -152,7 +154,7 @@ class Task:
             raise TaskError(f"time {t!r} s lies outside the task's duration [0, {self.duration}] s", field)
         return min(max(t, 0.0), self.duration)
 
-    def with_steps(self, steps: int) -> "Task":
+    def with_steps(self, steps: int) -> Task:
         """The same task on another grid (its times must still be sample times)."""
         t = Task(self.character, self.duration, steps, self.name)
         t.description = self.description
@@ -172,11 +174,11 @@ class Task:
     def _add_pose(self, c: PoseConstraint) -> None:
         self.poses.append(c)
 
-    def bound(self, coordinate: str, lower: float | None = None, upper: float | None = None) -> "Task":
+    def bound(self, coordinate: str, lower: float | None = None, upper: float | None = None) -> Task:
         """Keep a coordinate within [lower, upper] (m or rad) over the whole motion."""
         return self._bound("coordinate", coordinate, lower, upper, f"bound({coordinate!r})")
 
-    def bound_force(self, dof: str, lower: float | None = None, upper: float | None = None) -> "Task":
+    def bound_force(self, dof: str, lower: float | None = None, upper: float | None = None) -> Task:
         """Keep an actuator's force (N) or torque (N·m) on ``dof`` within [lower, upper]."""
         return self._bound("force", dof, lower, upper, f"bound_force({dof!r})")
 
@@ -201,7 +203,7 @@ class Task:
         self.bounds.append(Bound(kind, index, lo, hi, fld))
         return self
 
-    def limit_force(self, maximum: float) -> "Task":
+    def limit_force(self, maximum: float) -> Task:
         """|τ| ≤ maximum (N) at every sample: the Euclidean norm over the actuated degrees of
         freedom (for the particle, the jet's thrust)."""
         m = _number(maximum, "limit_force", "maximum force (N)", positive=True)
@@ -209,16 +211,20 @@ class Task:
         return self
 
     # ------------------------------------------------------------- objective
-    def minimize(self, term: ObjectiveTerm, weight: float = 1.0, name: str | None = None) -> "Task":
+    def minimize(self, term: ObjectiveTerm, weight: float = 1.0, name: str | None = None) -> Task:
         """Add ``weight · term`` to the objective; its value is reported under ``name``."""
         if not isinstance(term, ObjectiveTerm):
             raise TaskError(f"expected an objective term such as spacetime.effort(), got {term!r}", "minimize")
         w = _number(weight, "minimize.weight", "weight")
         if w < 0:
-            raise TaskError(f"weight must be ≥ 0 (a negative weight rewards the term), got {weight!r}", "minimize.weight")
+            raise TaskError(
+                f"weight must be ≥ 0 (a negative weight rewards the term), got {weight!r}", "minimize.weight"
+            )
         nm = name or term.default_name
         if any(o.name == nm for o in self.objectives):
-            raise TaskError(f"an objective term named {nm!r} exists already; give this one another name", "minimize.name")
+            raise TaskError(
+                f"an objective term named {nm!r} exists already; give this one another name", "minimize.name"
+            )
         self.objectives.append(Objective(nm, term, w))
         return self
 

@@ -1,0 +1,150 @@
+"""The command line: contract files, shapes and keys, exit codes 0 / 1 / 2."""
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+EXE = [sys.executable, "-m", "spacetime.cli.main"]
+SUMMARY_KEYS = {
+    "status",
+    "solver",
+    "iterations",
+    "objective",
+    "objective_terms",
+    "max_dynamics_residual",
+    "max_constraint_violation",
+    "build_seconds",
+    "solve_seconds",
+    "steps",
+    "duration",
+    "nq",
+    "nv",
+    "character",
+    "log",
+}
+
+
+def run(*args, cwd=None):
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    return subprocess.run([*EXE, *map(str, args)], capture_output=True, text=True, cwd=cwd, env=env, timeout=300)
+
+
+def test_solve_particle_writes_contract(tmp_path):
+    out = tmp_path / "p"
+    r = run("solve", "particle", "-o", out)
+    assert r.returncode == 0, r.stderr
+    s = json.loads((out / "summary.json").read_text())
+    assert SUMMARY_KEYS <= set(s)
+    assert s["status"] == "solved" and s["solver"] == "ipopt"
+    assert s["steps"] == 100 and s["nq"] == 2 and s["nv"] == 2 and s["duration"] == 1.0
+    assert s["objective_terms"]["fuel"] == pytest.approx(s["objective"])
+    assert s["log"] and {"objective", "inf_pr", "inf_du"} <= set(s["log"][-1])
+    m = np.load(out / "motion.npz")
+    K = 101
+    assert m["t"].shape == (K,)
+    for key in ("q", "qd", "qdd", "tau"):
+        assert m[key].shape == (K, 2), key
+    assert list(m["coord_names"]) == ["x", "z"] and list(m["dof_names"]) == ["x", "z"]
+    assert m["contact_name"].shape == (0,) and m["contact_body"].shape == (0,)
+    assert m["contact_point"].shape == (K, 0, 3) and m["contact_force"].shape == (K, 0, 3)
+    assert (out / "model.xml").read_text().startswith("<mujoco")
+    assert "[[constraint]]" in (out / "task.toml").read_text()
+    # progress went to stderr, not stdout
+    assert "iter" in r.stderr and r.stdout == ""
+
+
+def test_solve_options(tmp_path):
+    out = tmp_path / "x"
+    r = run(
+        "solve",
+        "particle-waypoint",
+        "--steps",
+        40,
+        "--solver",
+        "sqp",
+        "--representation",
+        "bspline",
+        "-o",
+        out,
+        "--quiet",
+    )
+    assert r.returncode == 0, r.stderr
+    assert r.stderr == ""
+    s = json.loads((out / "summary.json").read_text())
+    assert (s["solver"], s["steps"], s["representation"]) == ("sqp", 40, "bspline")
+    assert np.load(out / "motion.npz")["q"].shape == (41, 2)
+    # task.toml is the task as solved: solving it again gives the same motion
+    again = tmp_path / "again"
+    assert run("solve", out / "task.toml", "-o", again, "-q").returncode == 0
+    s2 = json.loads((again / "summary.json").read_text())
+    assert s2["objective"] == pytest.approx(s["objective"], rel=1e-9)
+
+
+def test_default_out_folder(tmp_path):
+    r = run("solve", "particle", "-q", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "out" / "particle" / "summary.json").exists()
+
+
+def test_infeasible_exits_1_and_still_writes(tmp_path):
+    scene = tmp_path / "inf.toml"
+    from spacetime.io.scene import EXAMPLES
+
+    scene.write_text((EXAMPLES / "particle.toml").read_text() + "\n[[force_limit]]\nmaximum = 5.0\n")
+    out = tmp_path / "inf"
+    r = run("solve", scene, "-o", out, "--steps", 30, "--max-iterations", 200, "-q")
+    assert r.returncode == 1
+    assert "infeasible" in r.stderr and "error:" in r.stderr
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "infeasible"
+    assert (out / "motion.npz").exists()
+
+
+@pytest.mark.parametrize(
+    "args,words",
+    [
+        (["solve", "nope"], "neither a scene file"),
+        (["solve", "particle", "--solver", "snopt"], "--solver"),
+        (["solve", "particle", "--representation", "splines"], "--representation"),
+        (["solve", "particle", "--steps", "1"], "--steps"),
+        (["solve", "particle", "--steps", "33"], "not a sample time"),  # P1b-free: particle has t=1 only
+    ],
+)
+def test_bad_input_exits_2(args, words, tmp_path):
+    if words == "not a sample time":
+        args = ["solve", "particle-waypoint", "--steps", "33"]
+    r = run(*args, "-o", tmp_path / "o")
+    assert r.returncode == 2, (r.returncode, r.stderr)
+    assert words in r.stderr
+    assert "Traceback" not in r.stderr
+
+
+def test_malformed_scene_exits_2_naming_the_field(tmp_path):
+    scene = tmp_path / "bad.toml"
+    scene.write_text(
+        '[character]\nbuiltin = "particle"\n[time]\nduration = 1.0\nsteps = 10\n'
+        '[[constraint]]\nat = "soon"\npose = [0, 0]\n[[objective]]\nterm = "effort"\n'
+    )
+    r = run("solve", scene)
+    assert r.returncode == 2
+    assert "constraint[0].at" in r.stderr and "'soon'" in r.stderr
+    assert "Traceback" not in r.stderr
+
+
+def test_examples_lists_name_and_description():
+    r = run("examples")
+    assert r.returncode == 0
+    rows = [line.split("\t") for line in r.stdout.strip().splitlines()]
+    assert {"particle", "particle-waypoint"} <= {n for n, _ in rows}
+    assert all(len(d) > 10 for _, d in rows)
+
+
+def test_help_is_fast_to_import():
+    # the command's import must not pull in CasADi (measured for speed in benchmarks/)
+    code = "import sys, spacetime.cli.main; print('casadi' in sys.modules)"
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.stdout.strip() == "False"

@@ -1,0 +1,124 @@
+"""Scene files: valid ones become tasks; malformed ones name the field, the value and the fix."""
+
+import textwrap
+
+import pytest
+
+import spacetime as st
+from spacetime.io.scene import examples, load_scene, parse_scene, task_to_toml
+
+BASE = textwrap.dedent(
+    """
+    name = "t"
+    [character]
+    builtin = "particle"
+    [time]
+    duration = 1.0
+    steps = 10
+    [[constraint]]
+    at = 0.0
+    pose = [0.0, 0.0]
+    velocity = 0.0
+    [[constraint]]
+    at = 1.0
+    pose = { x = 1.0, z = 0.0 }
+    velocity = 0.0
+    [[objective]]
+    term = "effort"
+    """
+)
+
+
+def _parse(text):
+    import tomllib
+
+    return parse_scene(tomllib.loads(text))
+
+
+def test_base_scene_parses():
+    task = _parse(BASE)
+    assert task.steps == 10 and len(task.poses) == 2
+    assert task.solve().solved
+
+
+MALFORMED = [
+    # (replace this, with this, field in message, words in message)
+    ("steps = 10", "steps = 1", "time.steps", "greater than or equal to 2"),
+    ("steps = 10", 'steps = "ten"', "time.steps", "integer"),
+    ("duration = 1.0", "duration = -1.0", "time.duration", "greater than 0"),
+    ("duration = 1.0\n", "", "time.duration", "missing"),
+    ('builtin = "particle"', 'builtin = "robot"', "character.builtin", "particle"),
+    ('builtin = "particle"', 'builtin = "particle"\nmass = 0', "character.mass", "greater than 0"),
+    ('builtin = "particle"', 'builtin = "particle"\ncolor = "red"', "character.color", "not a known field"),
+    ("at = 1.0", "at = 2.0", "constraint[1].at", "outside the task's duration"),
+    ("at = 1.0", "at = 0.55", "constraint[1].at", "not a sample time"),
+    ("pose = [0.0, 0.0]", "pose = [0.0, 0.0, 0.0]", "constraint[0].pose", "3 values"),
+    ("pose = { x = 1.0, z = 0.0 }", "pose = { x = 1.0, y = 0.0 }", "constraint[1].pose", "unknown coordinate 'y'"),
+    ("pose = [0.0, 0.0]", 'pose = [0.0, "a"]', "constraint[0].pose[1]", "finite number"),
+    ("velocity = 0.0\n[[constraint]]", "velocity = [1.0]\n[[constraint]]", "constraint[0].velocity", "1 values"),
+    ('term = "effort"', 'term = "comfort"', "objective[0].term", "effort"),
+    ('term = "effort"', 'term = "effort"\nweight = -1', "objective[0].weight", "greater than or equal to 0"),
+    ('[[objective]]\nterm = "effort"', "", "objective", "missing"),
+    ("[[objective]]", '[solver]\nname = "snopt"\n[[objective]]', "solver.name", "ipopt"),
+    (
+        "[[objective]]",
+        '[[bound]]\ncoordinate = "w"\nlower = 0\n[[objective]]',
+        "bound[0].coordinate",
+        "unknown coordinate",
+    ),
+    ("[[objective]]", '[[bound]]\nforce = "x"\nlower = 2\nupper = 1\n[[objective]]', "bound[0].force", "above upper"),
+    ("[[objective]]", "[[force_limit]]\nmaximum = 0\n[[objective]]", "force_limit[0].maximum", "greater than 0"),
+    ("at = 0.0", "when = 0.0", "constraint[0].at", "missing"),
+]
+
+
+@pytest.mark.parametrize("old,new,field,words", MALFORMED)
+def test_malformed_scene_names_the_field(old, new, field, words):
+    text = BASE.replace(old, new, 1)
+    assert text != BASE
+    with pytest.raises(st.TaskError) as e:  # SceneError, or TaskError from the solve
+        task = _parse(text)
+        task.solve()  # some errors (a time off the grid) are found when the grid is known
+    assert e.value.field == field, str(e.value)
+    assert words in str(e.value)
+    assert "\n" not in str(e.value)
+
+
+def test_invalid_toml_and_missing_file(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("name = \n")
+    with pytest.raises(st.SceneError, match="not valid TOML"):
+        load_scene(bad)
+    with pytest.raises(st.SceneError, match="no such file"):
+        load_scene(tmp_path / "none.toml")
+    with pytest.raises(st.SceneError, match="neither a scene file nor a built-in example"):
+        load_scene("no-such-example")
+
+
+def test_examples_listed_and_solvable():
+    names = dict(examples())
+    assert {"particle", "particle-waypoint"} <= set(names)
+    for name in names:
+        assert names[name], f"{name} has no description"
+        assert load_scene(name).solve().solved
+
+
+def test_every_example_states_its_goal_on_line_one():
+    from spacetime.io.scene import EXAMPLES
+
+    for f in EXAMPLES.glob("*.toml"):
+        first = f.read_text().splitlines()[0]
+        assert first.startswith("# ") and len(first) > 20, f
+
+
+def test_task_round_trips_through_toml(tmp_path):
+    task = load_scene("particle-waypoint")
+    task.bound("z", upper=0.7)
+    task.limit_force(40.0)
+    p = tmp_path / "rt.toml"
+    p.write_text(task_to_toml(task))
+    again = load_scene(p)
+    a, b = task.solve(), again.solve()
+    assert a.solved and b.solved
+    assert a.objective == pytest.approx(b.objective, rel=1e-12)
+    assert [(c.time, c.coords, c.velocity) for c in again.poses] == [(c.time, c.coords, c.velocity) for c in task.poses]

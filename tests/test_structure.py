@@ -1,0 +1,90 @@
+"""The NLP's structure: a banded Jacobian, exact derivatives, and the plot of the pattern."""
+
+import numpy as np
+import pytest
+
+import spacetime as st
+from conftest import p1b_task
+
+
+@pytest.mark.parametrize("rep", ["fd", "fd-one-sided", "bspline"])
+def test_jacobian_is_banded_by_stage(rep):
+    task = p1b_task(30)
+    pat = task.jacobian_sparsity(rep)
+    # every row touches only its own stage and the next one (the chain's link)
+    d = pat.stage_of_col[pat.cols] - pat.stage_of_row[pat.rows]
+    assert d.min() >= 0 and d.max() <= 1
+    assert pat.bandwidth_in_stages() == 1
+    # dynamics rows touch only their own stage
+    dyn = pat.row_kind[pat.rows] == "dynamics"
+    assert dyn.any()
+    assert np.all(pat.stage_of_col[pat.cols[dyn]] == pat.stage_of_row[pat.rows[dyn]])
+    # constraint rows are ordered by stage
+    assert np.all(np.diff(pat.stage_of_row) >= 0)
+
+
+def test_jacobian_pattern_matches_dense_finite_differences():
+    from spacetime.solve import build_problem
+
+    task = p1b_task(8)
+    prob = build_problem(task, "bspline")
+    nlp = prob.nlp
+    w = prob.initial_guess() + 0.01 * np.random.default_rng(1).standard_normal(nlp.nw)
+    g0 = np.asarray(nlp.fg_fn(w)[1]).ravel()
+    nz = np.zeros((nlp.ng, nlp.nw), dtype=bool)
+    for j in range(nlp.nw):
+        e = np.zeros(nlp.nw)
+        e[j] = 1e-6
+        nz[:, j] = np.abs(np.asarray(nlp.fg_fn(w + e)[1]).ravel() - g0) > 1e-12
+    pat = task.jacobian_sparsity("bspline")
+    structural = np.zeros_like(nz)
+    structural[pat.rows, pat.cols] = True
+    assert not (nz & ~structural).any()  # nothing the pattern misses
+    assert structural.sum() == pat.nnz
+
+
+@pytest.mark.parametrize("rep", ["fd", "fd-one-sided", "bspline"])
+def test_check_derivatives(rep):
+    task = p1b_task(20)
+    task.limit_force(30.0)  # a nonlinear constraint, so the Hessian is not constant
+    chk = task.check_derivatives(rep)
+    assert chk.ok, str(chk)
+    assert chk.jacobian_error < 1e-6 and chk.hessian_error < 1e-6
+
+
+def test_check_derivatives_catches_a_wrong_hessian(monkeypatch):
+    from spacetime.solve import build_problem
+
+    prob = build_problem(p1b_task(10), "fd")
+    good = prob.nlp.hess_full_fn
+    monkeypatch.setattr(prob.nlp, "hess_full_fn", lambda w, p, lf, lg: 2 * good(w, p, lf, lg))
+    assert not prob.check_derivatives().ok
+
+
+def test_sparsity_plot_draws_the_pattern(tmp_path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    task = p1b_task(12)
+    pat = task.jacobian_sparsity()
+    fig, ax = plt.subplots()
+    out = pat.plot(ax=ax)
+    assert out is fig
+    pts = np.vstack([c.get_offsets() for c in ax.collections])
+    drawn = {(int(x), int(y)) for x, y in pts}
+    assert drawn == set(zip(pat.cols.tolist(), pat.rows.tolist()))
+    labels = {t.get_text() for t in ax.get_legend().get_texts()}
+    assert {"gap", "dynamics", "pose"} <= labels
+    fig.savefig(tmp_path / "jac.png")
+    assert (tmp_path / "jac.png").stat().st_size > 1000
+
+
+def test_problem_sizes_grow_linearly():
+    from spacetime.solve import build_problem
+
+    a = build_problem(p1b_task(100)).nlp
+    b = build_problem(p1b_task(200)).nlp
+    assert b.nw - a.nw == 100 * a.nz
+    assert st  # the public package is importable alongside
