@@ -186,7 +186,7 @@ class StageNLP:
 
     @staticmethod
     def _mapped(fn: ca.Function, n: int) -> ca.Function:
-        return fn if n == 1 else fn.map(n, "serial")
+        return fn if n == 1 else fn.map(fn.name() + "_map", "serial", n, [], [])
 
     def build(self):
         """Create the CasADi functions: f, g, grad_f, jac_g, hess_lag (upper triangle and full)."""

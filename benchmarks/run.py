@@ -1,0 +1,134 @@
+"""Benchmarks: `make bench` (or `python benchmarks/run.py [--quick] [--compare OLD.json]`).
+
+Measures P1 (the jet particle) on N = 100 … 100 000 steps for each solver, end-to-end times of
+`spacetime solve`, and the import time of the package and its command. Prints a table and writes
+benchmarks/results/latest.json. The machine is small and noisy: compare ratios within one run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+sys.path.insert(0, str(ROOT / "src"))
+
+# solver → largest N measured (sqpmethod+qrqp and FATROP's CasADi front end grow faster than
+# linearly in setup time: 49 s and 130 s at N = 10 000 when first measured)
+SOLVER_MAX_N = {"ipopt": 100_000, "sqp": 1_000, "fatrop": 1_000}
+
+
+def p1(steps: int, representation: str, solver: str) -> dict:
+    import spacetime as st
+
+    task = st.load_scene("particle").with_steps(steps)
+    t0 = time.perf_counter()
+    m = task.solve(solver=solver, representation=representation)
+    wall = time.perf_counter() - t0
+    s = m.summary
+    return {
+        "problem": "P1",
+        "representation": representation,
+        "solver": solver,
+        "N": steps,
+        "status": s["status"],
+        "iterations": s["iterations"],
+        "build_s": s["build_seconds"],
+        "solve_s": s["solve_seconds"],
+        "wall_s": wall,
+        "s_per_iter": s["solve_seconds"] / max(1, s["iterations"]),
+        "objective": s["objective"],
+    }
+
+
+def cli_wall(args: list[str], repeat: int = 1) -> float:
+    exe = [sys.executable, "-m", "spacetime.cli.main"]
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        r = subprocess.run([*exe, *args], capture_output=True, text=True, cwd="/tmp")
+        best = min(best, time.perf_counter() - t0)
+        if r.returncode != 0:
+            raise RuntimeError(r.stderr)
+    return best
+
+
+def import_time(code: str, repeat: int = 5) -> float:
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-c", code], check=True, capture_output=True)
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--quick", action="store_true", help="N up to 10 000 only")
+    ap.add_argument("--compare", type=Path, help="a previous results JSON to compare with")
+    ap.add_argument("--out", type=Path, default=HERE / "results" / "latest.json")
+    a = ap.parse_args()
+
+    rows = []
+    sizes = [100, 1_000, 10_000] + ([] if a.quick else [100_000])
+    for solver in ("ipopt", "sqp", "fatrop"):
+        for rep in ("fd", "bspline"):
+            for n in sizes:
+                if n <= SOLVER_MAX_N[solver]:
+                    rows.append(p1(n, rep, solver))
+                    print(_row(rows[-1]), flush=True)
+    cli = {}
+    for n in sizes:
+        cli[n] = cli_wall(["solve", "particle", "--steps", str(n), "-o", f"/tmp/st-bench-{n}", "--quiet"])
+        print(f"spacetime solve particle --steps {n}: {cli[n]:.2f} s end to end", flush=True)
+    imp = {
+        "import spacetime": import_time("import spacetime"),
+        "import spacetime.cli.main": import_time("import spacetime.cli.main"),
+        "python -c pass": import_time("pass"),
+    }
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "spacetime.cli.main", "--help"], check=True, capture_output=True)
+    imp["spacetime --help"] = time.perf_counter() - t0
+    result = {"machine": os.uname().nodename, "cpus": os.cpu_count(), "p1": rows,
+              "cli_end_to_end_s": cli, "import_s": imp, "when": time.strftime("%Y-%m-%d %H:%M:%S")}
+    a.out.parent.mkdir(parents=True, exist_ok=True)
+    a.out.write_text(json.dumps(result, indent=2) + "\n")
+    print()
+    print(table(result, json.loads(a.compare.read_text()) if a.compare else None))
+    print(f"\nwrote {a.out}")
+
+
+def _row(r: dict) -> str:
+    return (f"| P1 | {r['representation']} | {r['solver']} | {r['N']} | {r['status']} | {r['iterations']} | "
+            f"{r['build_s']:.3f} | {r['solve_s']:.3f} | {r['s_per_iter']:.4f} |")
+
+
+def table(result: dict, old: dict | None = None) -> str:
+    out = ["| problem | representation | solver | N | status | iterations | build s | solve s | s/iteration |"
+           + (" solve s before |" if old else ""),
+           "|---|---|---|---|---|---|---|---|---|" + ("---|" if old else "")]
+    prev = {(r["representation"], r["solver"], r["N"]): r for r in (old or {}).get("p1", [])}
+    for r in result["p1"]:
+        line = _row(r)
+        if old:
+            p = prev.get((r["representation"], r["solver"], r["N"]))
+            line += f" {p['solve_s']:.3f} |" if p else " – |"
+        out.append(line)
+    out.append("")
+    out.append("| command | seconds |")
+    out.append("|---|---|")
+    for n, s in result["cli_end_to_end_s"].items():
+        out.append(f"| spacetime solve particle --steps {n} (end to end) | {s:.2f} |")
+    for k, v in result["import_s"].items():
+        out.append(f"| {k} | {v:.3f} |")
+    return "\n".join(out)
+
+
+if __name__ == "__main__":
+    main()
