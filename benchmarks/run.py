@@ -95,8 +95,14 @@ def main() -> None:
     t0 = time.perf_counter()
     subprocess.run([sys.executable, "-m", "spacetime.cli.main", "--help"], check=True, capture_output=True)
     imp["spacetime --help"] = time.perf_counter() - t0
-    result = {"machine": os.uname().nodename, "cpus": os.cpu_count(), "p1": rows,
-              "cli_end_to_end_s": cli, "import_s": imp, "when": time.strftime("%Y-%m-%d %H:%M:%S")}
+    result = {
+        "machine": os.uname().nodename,
+        "cpus": os.cpu_count(),
+        "p1": rows,
+        "cli_end_to_end_s": cli,
+        "import_s": imp,
+        "when": time.strftime("%Y-%m-%d %H:%M:%S"),
+    }
     a.out.parent.mkdir(parents=True, exist_ok=True)
     a.out.write_text(json.dumps(result, indent=2) + "\n")
     print()
@@ -105,14 +111,18 @@ def main() -> None:
 
 
 def _row(r: dict) -> str:
-    return (f"| P1 | {r['representation']} | {r['solver']} | {r['N']} | {r['status']} | {r['iterations']} | "
-            f"{r['build_s']:.3f} | {r['solve_s']:.3f} | {r['s_per_iter']:.4f} |")
+    return (
+        f"| P1 | {r['representation']} | {r['solver']} | {r['N']} | {r['status']} | {r['iterations']} | "
+        f"{r['build_s']:.3f} | {r['solve_s']:.3f} | {r['s_per_iter']:.4f} |"
+    )
 
 
 def table(result: dict, old: dict | None = None) -> str:
-    out = ["| problem | representation | solver | N | status | iterations | build s | solve s | s/iteration |"
-           + (" solve s before |" if old else ""),
-           "|---|---|---|---|---|---|---|---|---|" + ("---|" if old else "")]
+    out = [
+        "| problem | representation | solver | N | status | iterations | build s | solve s | s/iteration |"
+        + (" solve s before |" if old else ""),
+        "|---|---|---|---|---|---|---|---|---|" + ("---|" if old else ""),
+    ]
     prev = {(r["representation"], r["solver"], r["N"]): r for r in (old or {}).get("p1", [])}
     for r in result["p1"]:
         line = _row(r)

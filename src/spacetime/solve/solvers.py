@@ -12,6 +12,7 @@ import numpy as np
 from spacetime.errors import SolverError
 
 SOLVERS = ("ipopt", "sqp", "fatrop")
+LARGE = 200_000  # decision variables from which IPOPT gets the large-problem linear algebra settings
 
 
 @dataclass
@@ -144,6 +145,18 @@ def run_solver(
             "ipopt.max_iter": int(max_iterations),
             "ipopt.mumps_mem_percent": 5,
         }
+        if nlp.nw >= LARGE:
+            # measured on P1 at N = 100 000: MUMPS's analysis with its default ordering and
+            # scaling, and IPOPT's least-squares multiplier estimate, took 8.3 s of a 1-iteration
+            # solve; AMD ordering, no MUMPS scaling and zero initial multipliers take 2.9 s
+            opts.update(
+                {
+                    "ipopt.mumps_pivot_order": 0,
+                    "ipopt.mumps_scaling": 0,
+                    "ipopt.mumps_permuting_scaling": 0,
+                    "ipopt.constr_mult_init_max": 0.0,
+                }
+            )
         if nlp.linear_constraints:
             opts["ipopt.jac_c_constant"] = "yes"
             opts["ipopt.jac_d_constant"] = "yes"
