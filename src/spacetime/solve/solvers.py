@@ -128,7 +128,9 @@ def run_solver(
         w0 = problem.initial_guess()
     printer = stderr_printer if progress is True else (progress if callable(progress) else None)
     cb = _Progress(nlp, printer) if solver != "fatrop" else None
-    base = {"print_time": False}
+    # no multipliers for parameters (there are none) and no clipping pass afterwards: each cost
+    # a derivative of the whole mapped graph at setup (0.9 s of 1.4 s at N = 100 000)
+    base = {"print_time": False, "calc_lam_p": False, "bound_consistency": False}
     if cb is not None:
         base["iteration_callback"] = cb
     t0 = time.perf_counter()

@@ -70,13 +70,9 @@ def _nonzeros(x: ca.SX) -> ca.SX:
 def _ccs(nrow: int, ncol: int, rows: np.ndarray, cols: np.ndarray):
     """Compressed-column sparsity from unique (row, col) pairs; returns (Sparsity, position of
     each pair in the nonzero vector)."""
-    order = np.lexsort((rows, cols))
-    colind = np.zeros(ncol + 1, dtype=np.int64)
-    np.cumsum(np.bincount(cols, minlength=ncol), out=colind[1:])
-    sp = ca.Sparsity(nrow, ncol, colind.tolist(), rows[order].tolist())
-    pos = np.empty_like(order)
-    pos[order] = np.arange(order.size)
-    return sp, pos
+    # lists, not numpy arrays: CasADi's typemap walks numpy arrays element by element
+    sp, pos = ca.Sparsity.triplet(nrow, ncol, rows.tolist(), cols.tolist(), True)
+    return sp, np.asarray(pos, dtype=np.int64)
 
 
 def _summed(nrow: int, ncol: int, rows: np.ndarray, cols: np.ndarray):
@@ -171,9 +167,8 @@ class StageNLP:
                 np.add.at(counts, b.stages, b.fn.size1_out(0))
         return counts.tolist()
 
-    def _args(self, Z, b: Block):
-        """MX arguments (z_k, z_{k+1}, p) of a block's mapped call."""
-        s = b.stages
+    def _args(self, Z, s: np.ndarray):
+        """MX arguments (z_k, z_{k+1}) of a mapped call over the stages s."""
         n = s.size
         if n == self.S - 1 and np.array_equal(s, np.arange(n)):
             zk, zn = Z[:, 0 : self.S - 1], Z[:, 1 : self.S]
@@ -182,7 +177,7 @@ class StageNLP:
         else:
             zk = ca.horzcat(*[Z[:, int(i)] for i in s])
             zn = ca.horzcat(*[Z[:, int(i) + 1] for i in s])
-        return zk, zn, ca.DM(b.params)
+        return zk, zn
 
     @staticmethod
     def _mapped(fn: ca.Function, n: int) -> ca.Function:
@@ -213,51 +208,61 @@ class StageNLP:
 
         self.linear_constraints = True
         self.constant_hessian = True
-        for bi, b in enumerate(self.objs + self.cons):
-            n = b.stages.size
-            fname = f"block{bi}"
-            pk = ca.SX.sym("p", b.params.shape[0])
-            r = b.fn(zs, zn, pk)
+        # blocks that act on the same stages share one kernel: two maps per group instead of
+        # three per block (creating a map over 100 000 stages costs about 0.1 s)
+        groups: dict[tuple, list[Block]] = {}
+        for b in self.objs + self.cons:
+            groups.setdefault(tuple(b.stages.tolist()), []).append(b)
+        for gi, blocks in enumerate(groups.values()):
+            stages = blocks[0].stages
+            n = stages.size
+            cons = [b for b in blocks if not b.objective]
+            objs = [b for b in blocks if b.objective]
+            pks = [ca.SX.sym(f"p{j}", b.params.shape[0]) for j, b in enumerate(blocks)]
+            out = {id(b): b.fn(zs, zn, pk) for b, pk in zip(blocks, pks)}
+            r = ca.vertcat(*[out[id(b)] for b in cons]) if cons else ca.SX(0, 1)
+            terms = ca.vertcat(*[out[id(b)] for b in objs]) if objs else ca.SX(0, 1)
             m = r.shape[0]
             jac = ca.jacobian(r, zz)
+            grad = ca.jacobian(ca.sum1(terms), zz) if objs else ca.SX(1, 2 * nz)
             lam = ca.SX.sym("lam", m)
-            hess = ca.triu(ca.hessian(ca.dot(lam, r), zz)[0])
-            jsp, hsp = jac.sparsity(), hess.sparsity()
+            sigma = ca.SX.sym("sigma")
+            lagr = (sigma * ca.sum1(terms) if objs else 0) + (ca.dot(lam, r) if m else 0)
+            hess = ca.triu(ca.hessian(lagr, zz)[0]) if (m or objs) else ca.SX(2 * nz, 2 * nz)
+            jsp, gsp, hsp = jac.sparsity(), grad.sparsity(), hess.sparsity()
             if hess.nnz() and ca.depends_on(hess, zz):
                 self.constant_hessian = False
-            if not b.objective and jac.nnz() and ca.depends_on(jac, zz):
+            if jac.nnz() and ca.depends_on(jac, zz):
                 self.linear_constraints = False
-            f0 = ca.Function(fname, [zs, zn, pk], [r])
-            f1 = ca.Function(fname + "_d1", [zs, zn, pk], [_nonzeros(jac)])
-            f2 = ca.Function(fname + "_d2", [zs, zn, pk, lam], [_nonzeros(hess)])
-            zk_, zn_, P = self._args(Z, b)
-            if b.objective:
-                lam_b = ca.repmat(lam_f, 1, n)
-            else:
-                lam_b = ca.reshape(lam_g[b.rows.ravel(order="F").tolist()], m, n)
-            rv = self._mapped(f0, n)(zk_, zn_, P)
-            jv = self._mapped(f1, n)(zk_, zn_, P)
-            hv = self._mapped(f2, n)(zk_, zn_, P, lam_b)
-            jr, jc = jsp.get_triplet()
-            jr, jc = np.asarray(jr, np.int64), np.asarray(jc, np.int64)
-            base = (b.stages * nz)[None, :]
-            if b.objective:
-                total = ca.sum2(rv)
-                f_terms.append(total)
-                f_by_name[b.name] = f_by_name.get(b.name, 0) + total
-                if jr.size:
-                    grad_vals.append(ca.vec(jv))
-                    grad_idx.append((jc[:, None] + base).ravel(order="F"))
-            else:
+            P = ca.vertcat(*pks)
+            k1 = ca.Function(f"group{gi}", [zs, zn, P], [r, terms, _nonzeros(jac), _nonzeros(grad)])
+            k2 = ca.Function(f"group{gi}_hess", [zs, zn, P, lam, sigma], [_nonzeros(hess)])
+            zk_, zn_ = self._args(Z, stages)
+            Pv = ca.DM(np.vstack([b.params for b in blocks])) if P.numel() else ca.DM(0, n)
+            rows = np.vstack([b.rows for b in cons]) if cons else np.zeros((0, n), dtype=np.int64)
+            lam_b = ca.reshape(lam_g[rows.ravel(order="F").tolist()], m, n) if m else ca.MX(0, n)
+            rv, tv, jv, gv = self._mapped(k1, n)(zk_, zn_, Pv)
+            hv = self._mapped(k2, n)(zk_, zn_, Pv, lam_b, ca.repmat(lam_f, 1, n))
+            base = (stages * nz)[None, :]
+            if objs:
+                sums = ca.sum2(tv)
+                f_terms.append(ca.sum1(sums))
+                for j, b in enumerate(objs):
+                    f_by_name[b.name] = f_by_name.get(b.name, 0) + sums[j]
+                gr, gc = (np.asarray(a, np.int64) for a in gsp.get_triplet())
+                if gc.size:
+                    grad_vals.append(ca.vec(gv))
+                    grad_idx.append((gc[:, None] + base).ravel(order="F"))
+            if m:
                 g_vals.append(ca.vec(rv))
-                g_rows.append(b.rows.ravel(order="F"))
+                g_rows.append(rows.ravel(order="F"))
+                jr, jc = (np.asarray(a, np.int64) for a in jsp.get_triplet())
                 if jr.size:
                     j_vals.append(ca.vec(jv))
-                    j_rows.append(b.rows[jr, :].ravel(order="F"))
+                    j_rows.append(rows[jr, :].ravel(order="F"))
                     j_cols.append((jc[:, None] + base).ravel(order="F"))
-            hr, hc = hsp.get_triplet()
-            if len(hr):
-                hr, hc = np.asarray(hr, np.int64), np.asarray(hc, np.int64)
+            hr, hc = (np.asarray(a, np.int64) for a in hsp.get_triplet())
+            if hr.size:
                 h_vals.append(ca.vec(hv))
                 h_rows.append((hr[:, None] + base).ravel(order="F"))
                 h_cols.append((hc[:, None] + base).ravel(order="F"))
