@@ -30,30 +30,19 @@ def _rate(errors, steps):
 
 
 @pytest.mark.parametrize("solver", SOLVERS)
-def test_fd_central_is_second_order(solver):
+@pytest.mark.parametrize("rep,order", [("fd", 2), ("fd-one-sided", 1)])
+def test_finite_difference_convergence_rate(solver, rep, order):
+    # central ends are second order, the seed's one-sided ends first order (PROBLEMS.md)
     steps = [25, 50, 100, 200]
     errs, jerr = [], []
     for n in steps:
-        m = p1_task(n).solve(solver=solver, representation="fd")
+        m = p1_task(n).solve(solver=solver, representation=rep)
         assert m.solved
         errs.append(np.abs(m.tau - p1_force(m.t)).max())
         jerr.append(abs(m.objective - J_STAR))
-    assert 1.8 < _rate(errs, steps) < 2.2
-    assert 1.8 < _rate(jerr, steps) < 2.2
-    assert jerr[-1] < jerr[0] / 50
-
-
-@pytest.mark.parametrize("solver", SOLVERS)
-def test_fd_one_sided_is_first_order(solver):
-    steps = [25, 50, 100, 200]
-    errs, jerr = [], []
-    for n in steps:
-        m = p1_task(n).solve(solver=solver, representation="fd-one-sided")
-        assert m.solved
-        errs.append(np.abs(m.tau - p1_force(m.t)).max())
-        jerr.append(abs(m.objective - J_STAR))
-    assert 0.8 < _rate(errs, steps) < 1.2
-    assert 0.8 < _rate(jerr, steps) < 1.2
+    assert order - 0.2 < _rate(errs, steps) < order + 0.2
+    assert order - 0.2 < _rate(jerr, steps) < order + 0.2
+    assert jerr[-1] < jerr[0] / (0.8 * 2 ** (3 * order))
 
 
 @pytest.mark.parametrize("solver", SOLVERS)
