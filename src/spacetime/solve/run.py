@@ -134,6 +134,8 @@ def make_motion(problem: Problem, res, solver: str, build_seconds: float) -> Mot
         "constraints": problem.nlp.ng,
         "log": res.log,
     }
+    if not res.log:
+        summary["log_note"] = f"{solver} reports no per-iteration values through CasADi"
     if status != "solved":
         summary["reason"] = _reason(status, res, resid)
     return Motion(

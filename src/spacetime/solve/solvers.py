@@ -127,7 +127,10 @@ def run_solver(
     if w0 is None:
         w0 = problem.initial_guess()
     printer = stderr_printer if progress is True else (progress if callable(progress) else None)
+    # FATROP's CasADi interface calls no iteration callback: no live progress, no log
     cb = _Progress(nlp, printer) if solver != "fatrop" else None
+    if solver == "fatrop" and printer is not None:
+        print("(FATROP reports no per-iteration progress; the result follows when it is done)", file=sys.stderr)
     # no multipliers for parameters (there are none) and no clipping pass afterwards: each cost
     # a derivative of the whole mapped graph at setup (0.9 s of 1.4 s at N = 100 000)
     base = {"print_time": False, "calc_lam_p": False, "bound_consistency": False}
@@ -206,6 +209,8 @@ def run_solver(
     t2 = time.perf_counter()
     st = S.stats()
     status = str(st.get("return_status", "unknown"))
+    if solver == "fatrop":  # its return_status is a number; the unified one is a word
+        status = str(st.get("unified_return_status", status))
     success = bool(st.get("success", False)) and status not in ("Solved_To_Acceptable_Level",)
     outcome = _outcome_ipopt(status) if solver == "ipopt" else _outcome_generic(status, success)
     log = []
