@@ -6,13 +6,17 @@ import casadi as ca
 import numpy as np
 
 from spacetime.errors import ModelError
-from spacetime.model import Character, Particle
+from spacetime.model import Character, Particle, Tree
 
 
 def inverse_dynamics_expr(character: Character, q, qd, qdd):
     """Symbolic inverse dynamics ID(q, q̇, q̈) = M(q) q̈ + C(q, q̇) − G(q): (nv,) N or N·m."""
     if isinstance(character, Particle):
         return character.mass * (qdd - ca.DM(character.gravity))
+    if isinstance(character, Tree):
+        from spacetime.dynamics.tree import inverse_dynamics_tree
+
+        return inverse_dynamics_tree(character, q, qd, qdd)
     raise ModelError(f"no dynamics for characters of kind {type(character).__name__}")
 
 

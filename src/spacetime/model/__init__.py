@@ -2,5 +2,6 @@
 
 from spacetime.model.character import Character, Particle
 from spacetime.model.mjcf import to_mjcf
+from spacetime.model.tree import Body, Joint, Tree
 
-__all__ = ["Character", "Particle", "to_mjcf"]
+__all__ = ["Body", "Character", "Joint", "Particle", "Tree", "to_mjcf"]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from spacetime.errors import ModelError
 from spacetime.model.character import GRAVITY, Character, Particle
+from spacetime.model.tree import Tree
 
 _AXES = {"x": "1 0 0", "y": "0 1 0", "z": "0 0 1"}
 
@@ -12,6 +13,8 @@ def to_mjcf(character: Character) -> str:
     """MJCF text of the character (the ``model.xml`` of the output contract)."""
     if isinstance(character, Particle):
         return _particle(character)
+    if isinstance(character, Tree):
+        return _tree(character)
     raise ModelError(f"no MJCF export for characters of kind {type(character).__name__}")
 
 
@@ -29,6 +32,60 @@ def _particle(p: Particle) -> str:
       <inertial pos="0 0 0" mass="{p.mass!r}" diaginertia="1e-06 1e-06 1e-06"/>
       <geom type="sphere" size="0.05" contype="0" conaffinity="0" mass="0"/>
     </body>
+  </worldbody>
+</mujoco>
+"""
+
+
+def _v(x) -> str:
+    return " ".join(repr(float(a)) for a in x)
+
+
+def _tree(t: Tree) -> str:
+    children: dict[int, list[int]] = {}
+    for i, b in enumerate(t.bodies):
+        children.setdefault(b.parent, []).append(i)
+
+    def body(i: int, depth: int) -> list[str]:
+        b = t.bodies[i]
+        pad = "  " * depth
+        I = b.inertia
+        out = [f'{pad}<body name="{b.name}" pos="{_v(b.pos)}" quat="{_v(b.quat)}">']
+        for j in b.joints:
+            out.append(
+                f'{pad}  <joint name="{j.name}" type="{j.type}" axis="{_v(j.axis)}" pos="{_v(j.anchor)}" '
+                f'damping="0" armature="0" stiffness="0" limited="false"/>'
+            )
+        full = (I[0][0], I[1][1], I[2][2], I[0][1], I[0][2], I[1][2])
+        out.append(f'{pad}  <inertial pos="{_v(b.com)}" mass="{b.mass!r}" fullinertia="{_v(full)}"/>')
+        for n, p in b.points:
+            out.append(f'{pad}  <site name="{n}" pos="{_v(p)}" size="0.01"/>')
+        if b.shape is not None:
+            kind, size = b.shape
+            if kind == "capsule":
+                out.append(f'{pad}  <geom type="capsule" size="{size[0]!r}" fromto="{_v(size[1:7])}" '
+                           'contype="0" conaffinity="0" mass="0"/>')
+            elif kind == "box":
+                out.append(f'{pad}  <geom type="box" size="{_v(size[0:3])}" pos="{_v(size[3:6])}" '
+                           'contype="0" conaffinity="0" mass="0"/>')
+            elif kind == "sphere":
+                out.append(f'{pad}  <geom type="sphere" size="{size[0]!r}" pos="{_v(size[1:4])}" '
+                           'contype="0" conaffinity="0" mass="0"/>')
+        for c in children.get(i, []):
+            out += body(c, depth + 1)
+        out.append(f"{pad}</body>")
+        return out
+
+    lines = []
+    for r in children.get(-1, []):
+        lines += body(r, 2)
+    g = t.gravity_vector
+    bodies = "\n".join(lines)
+    return f"""<mujoco model="{t.name}">
+  <compiler angle="radian" autolimits="false"/>
+  <option gravity="{_v(g)}" timestep="0.001"/>
+  <worldbody>
+{bodies}
   </worldbody>
 </mujoco>
 """

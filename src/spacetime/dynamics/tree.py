@@ -1,0 +1,127 @@
+"""Kinematics and recursive Newton–Euler inverse dynamics of a kinematic tree, in CasADi SX.
+
+Everything is propagated in world coordinates from the root outwards: each body's orientation R,
+origin p, angular velocity ω, origin velocity v and their time derivatives; every joint's world
+axis u and anchor c. The backward pass sums each subtree's wrench (force F, moment about the world
+origin M); a hinge's generalized force is u · (M − c × F), a slide's is u · F.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from spacetime.model.tree import Tree
+
+
+def _quat_matrix(q) -> np.ndarray:
+    w, x, y, z = np.asarray(q, float) / np.linalg.norm(q)
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def _axis_rotation(u, angle):
+    """Rodrigues: rotation by ``angle`` about the unit vector u (SX 3-vector)."""
+    K = ca.vertcat(
+        ca.horzcat(0, -u[2], u[1]),
+        ca.horzcat(u[2], 0, -u[0]),
+        ca.horzcat(-u[1], u[0], 0),
+    )
+    return ca.SX.eye(3) + ca.sin(angle) * K + (1 - ca.cos(angle)) * (K @ K)
+
+
+@dataclass
+class BodyState:
+    R: ca.SX
+    p: ca.SX
+    w: ca.SX  # angular velocity (world)
+    v: ca.SX  # velocity of the origin (world)
+    dw: ca.SX
+    a: ca.SX
+
+
+def forward_kinematics_sx(tree: Tree, q, qd=None, qdd=None):
+    """World states of every body, and (axis, anchor, type) of every joint, as SX."""
+    zero = ca.SX.zeros(3, 1)
+    qd = qd if qd is not None else ca.SX.zeros(tree.nq, 1)
+    qdd = qdd if qdd is not None else ca.SX.zeros(tree.nq, 1)
+    states: list[BodyState] = []
+    joints = []
+    k = 0
+    for b in tree.bodies:
+        if b.parent < 0:
+            P = BodyState(ca.SX.eye(3), zero, zero, zero, zero, zero)
+        else:
+            P = states[b.parent]
+        R = P.R @ ca.DM(_quat_matrix(b.quat))
+        r = P.R @ ca.DM(b.pos)
+        s = BodyState(R, P.p + r, P.w, P.v + ca.cross(P.w, r), P.dw,
+                      P.a + ca.cross(P.dw, r) + ca.cross(P.w, ca.cross(P.w, r)))
+        for j in b.joints:
+            axis = np.asarray(j.axis, float) / np.linalg.norm(j.axis)
+            u = s.R @ ca.DM(axis)
+            x, xd, xdd = q[k], qd[k], qdd[k]
+            if j.type == "hinge":
+                c = s.p + s.R @ ca.DM(j.anchor)
+                rc = c - s.p
+                vc = s.v + ca.cross(s.w, rc)
+                ac = s.a + ca.cross(s.dw, rc) + ca.cross(s.w, ca.cross(s.w, rc))
+                Rot = _axis_rotation(u, x)
+                p_new = c + Rot @ (s.p - c)
+                w_new = s.w + u * xd
+                dw_new = s.dw + u * xdd + ca.cross(s.w, u) * xd
+                d = p_new - c
+                s = BodyState(Rot @ s.R, p_new, w_new, vc + ca.cross(w_new, d), dw_new,
+                              ac + ca.cross(dw_new, d) + ca.cross(w_new, ca.cross(w_new, d)))
+                joints.append(("hinge", u, c))
+            else:
+                d = u * x
+                s = BodyState(s.R, s.p + d, s.w,
+                              s.v + ca.cross(s.w, d) + u * xd, s.dw,
+                              s.a + ca.cross(s.dw, d) + ca.cross(s.w, ca.cross(s.w, d))
+                              + 2 * ca.cross(s.w, u) * xd + u * xdd)
+                joints.append(("slide", u, s.p))
+            k += 1
+        states.append(s)
+    return states, joints
+
+
+def inverse_dynamics_tree(tree: Tree, q, qd, qdd):
+    """ID(q, q̇, q̈) = M(q) q̈ + C(q, q̇) − G(q), (nv,) SX, N·m or N."""
+    states, joints = forward_kinematics_sx(tree, q, qd, qdd)
+    g = ca.DM(tree.gravity_vector)
+    F = [None] * len(tree.bodies)
+    M = [None] * len(tree.bodies)
+    for i, (b, s) in enumerate(zip(tree.bodies, states)):
+        rc = s.R @ ca.DM(b.com)
+        c = s.p + rc
+        acom = s.a + ca.cross(s.dw, rc) + ca.cross(s.w, ca.cross(s.w, rc))
+        Iw = s.R @ ca.DM(np.asarray(b.inertia, float)) @ s.R.T
+        f = b.mass * (acom - g)
+        n = Iw @ s.dw + ca.cross(s.w, Iw @ s.w)
+        F[i], M[i] = f, n + ca.cross(c, f)
+    for i in range(len(tree.bodies) - 1, -1, -1):  # subtree sums, children first
+        p = tree.bodies[i].parent
+        if p >= 0:
+            F[p] = F[p] + F[i]
+            M[p] = M[p] + M[i]
+    tau = []
+    k = 0
+    for i, b in enumerate(tree.bodies):
+        for _ in b.joints:
+            kind, u, c = joints[k]
+            tau.append(ca.dot(u, M[i] - ca.cross(c, F[i])) if kind == "hinge" else ca.dot(u, F[i]))
+            k += 1
+    return ca.vertcat(*tau)
+
+
+def point_position_tree(tree: Tree, q, body: int, local) -> ca.SX:
+    """World position (m) of a point fixed in a body, (3,) SX."""
+    states, _ = forward_kinematics_sx(tree, q)
+    s = states[body]
+    return s.p + s.R @ ca.DM(np.asarray(local, float))

@@ -1,0 +1,130 @@
+"""Articulated characters: a kinematic tree of rigid bodies joined by hinge and slide joints.
+
+The conventions are MuJoCo's, so that a tree exports to MJCF with exactly the same generalized
+coordinates: bodies are listed parents first; a body's frame sits at ``pos`` with orientation
+``quat`` (w, x, y, z) in its parent's frame when its joints are at zero; each of its joints moves
+the body relative to that frame — a hinge rotates it by q (rad) about ``axis`` through ``anchor``,
+a slide translates it by q (m) along ``axis`` — in the order the joints are listed. Coordinates
+are the joints in body order (MuJoCo's qpos order).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from spacetime.errors import ModelError
+from spacetime.model.character import GRAVITY, Character
+
+
+@dataclass(frozen=True)
+class Joint:
+    """One degree of freedom: "hinge" (rad) or "slide" (m), axis in the body frame."""
+
+    name: str
+    type: str
+    axis: tuple[float, float, float] = (0.0, 1.0, 0.0)
+    anchor: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    limits: tuple[float, float] | None = None  # rad or m
+    actuated: bool = True
+    torque_limit: float | None = None  # N·m or N
+
+
+@dataclass(frozen=True)
+class Body:
+    """A rigid body: mass (kg), centre of mass (m, body frame), inertia about the centre of mass
+    (kg·m², body frame, 3×3 as a tuple of rows), named points (m, body frame)."""
+
+    name: str
+    parent: int  # index of the parent body, −1 for the world
+    pos: tuple[float, float, float]
+    mass: float
+    com: tuple[float, float, float]
+    inertia: tuple[tuple[float, float, float], ...]
+    joints: tuple[Joint, ...] = ()
+    quat: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
+    points: tuple[tuple[str, tuple[float, float, float]], ...] = ()
+    shape: tuple[str, tuple[float, ...]] | None = None  # ("capsule", (radius, x0, y0, z0, x1, y1, z1)) …
+
+
+@dataclass(frozen=True)
+class Tree(Character):
+    """A character made of bodies in a tree (see the module docstring for the conventions)."""
+
+    bodies: tuple[Body, ...] = field(default=())
+    gravity_vector: tuple[float, float, float] = (0.0, 0.0, -GRAVITY)
+    rest_pose: tuple[float, ...] = ()
+
+    @classmethod
+    def make(cls, name: str, bodies, planar: bool = False, rest=None) -> "Tree":
+        bodies = tuple(bodies)
+        names = [b.name for b in bodies]
+        if len(set(names)) != len(names):
+            raise ModelError(f"{name}: two bodies share a name ({names})")
+        joints = []
+        for i, b in enumerate(bodies):
+            if not -1 <= b.parent < i:
+                raise ModelError(f"{name}: body {b.name!r} has parent {b.parent}; parents come before their children")
+            if not b.mass > 0:
+                raise ModelError(f"{name}: body {b.name!r} has mass {b.mass!r}; every body needs a positive mass")
+            I = np.asarray(b.inertia, float)
+            if I.shape != (3, 3) or not np.allclose(I, I.T) or np.linalg.eigvalsh(I).min() <= 0:
+                raise ModelError(f"{name}: body {b.name!r} needs a symmetric positive-definite inertia, got {I.tolist()}")
+            for j in b.joints:
+                if j.type not in ("hinge", "slide"):
+                    raise ModelError(f"{name}: joint {j.name!r} has type {j.type!r}; supported: hinge, slide")
+                if np.linalg.norm(j.axis) == 0:
+                    raise ModelError(f"{name}: joint {j.name!r} has a zero axis")
+                joints.append(j)
+        coords = tuple(j.name for j in joints)
+        if len(set(coords)) != len(coords):
+            raise ModelError(f"{name}: two joints share a name ({coords})")
+        rest = tuple(float(v) for v in (rest if rest is not None else np.zeros(len(coords))))
+        return cls(
+            name=name,
+            coord_names=coords,
+            dof_names=coords,
+            actuated=tuple(j.actuated for j in joints),
+            actuator="torque",
+            planar=planar,
+            bodies=bodies,
+            rest_pose=rest,
+        )
+
+    @property
+    def joints(self) -> tuple[Joint, ...]:
+        return tuple(j for b in self.bodies for j in b.joints)
+
+    @property
+    def rest(self) -> np.ndarray:
+        return np.array(self.rest_pose)
+
+    @property
+    def total_mass(self) -> float:
+        return float(sum(b.mass for b in self.bodies))
+
+    def body_index(self, name: str) -> int:
+        for i, b in enumerate(self.bodies):
+            if b.name == name:
+                return i
+        raise ModelError(f"unknown body {name!r} of {self.name}; bodies: " + ", ".join(b.name for b in self.bodies))
+
+    def point(self, name: str) -> tuple[int, np.ndarray]:
+        """(body index, position in the body frame) of a named point."""
+        for i, b in enumerate(self.bodies):
+            for n, p in b.points:
+                if n == name:
+                    return i, np.asarray(p, float)
+        known = [n for b in self.bodies for n, _ in b.points]
+        raise ModelError(f"unknown point {name!r} of {self.name}; named points: " + (", ".join(known) or "none"))
+
+
+def rod_inertia(mass: float, length: float, axis: int = 2, radius: float = 0.0) -> tuple:
+    """Inertia about the centre of a uniform rod along ``axis`` (m l²/12 across it); a tiny
+    ``radius`` term along the rod keeps the tensor positive definite, as MuJoCo requires."""
+    across = mass * length**2 / 12
+    along = max(0.5 * mass * radius**2, 1e-6 * across)
+    d = [across, across, across]
+    d[axis] = along
+    return tuple(tuple(d[i] if i == j else 0.0 for j in range(3)) for i in range(3))

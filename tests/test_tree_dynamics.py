@@ -1,0 +1,102 @@
+"""Articulated dynamics against MuJoCo: inverse dynamics, mass matrix, point positions and Jacobians."""
+
+import casadi as ca
+import numpy as np
+import pytest
+
+import spacetime as st
+from spacetime.dynamics import inverse_dynamics
+from spacetime.dynamics.tree import inverse_dynamics_tree, point_position_tree
+from spacetime.model import Body, Joint, Tree, to_mjcf
+
+mujoco = pytest.importorskip("mujoco")
+
+
+def _mixed_tree():
+    """A 3D tree in the style other projects write: slide/hinge root, branches, off-axis anchors,
+    tilted body frames, full inertia tensors."""
+    I = ((0.02, 0.001, -0.002), (0.001, 0.03, 0.0005), (-0.002, 0.0005, 0.025))
+    q = np.array([0.9, 0.1, -0.3, 0.2])
+    q = tuple(q / np.linalg.norm(q))
+    bodies = [
+        Body("root", -1, (0.1, 0.0, 1.0), 3.0, (0.01, 0.02, -0.03), I,
+             joints=(Joint("rx", "slide", (1, 0, 0)), Joint("rz", "slide", (0, 0, 1)), Joint("ry", "hinge", (0, 1, 0)))),
+        Body("a", 0, (0.2, 0.1, 0.0), 1.5, (0.0, 0.0, -0.2), I, quat=q,
+             joints=(Joint("a1", "hinge", (0.3, 0.5, 0.8), anchor=(0.01, 0.0, 0.02)),)),
+        Body("b", 1, (0.0, 0.0, -0.4), 0.7, (0.05, 0.0, -0.1), I,
+             joints=(Joint("b1", "hinge", (1, 0, 0)), Joint("b2", "slide", (0, 0.6, 0.8))),
+             points=(("tip", (0.0, 0.1, -0.3)),)),
+        Body("c", 0, (-0.2, 0.0, 0.0), 1.1, (0.0, 0.0, -0.15), I, quat=(0.0, 0.0, 0.0, 1.0),
+             joints=(Joint("c1", "hinge", (0, 1, 0)),)),
+    ]
+    return Tree.make("mixed", bodies)
+
+
+TREES = {"arm3": st.characters.arm3, "mixed": _mixed_tree}
+
+
+@pytest.fixture(params=list(TREES))
+def tree_and_model(request, tmp_path):
+    tree = TREES[request.param]()
+    path = tmp_path / "m.xml"
+    path.write_text(to_mjcf(tree))
+    model = mujoco.MjModel.from_xml_path(str(path))
+    return tree, model
+
+
+def test_coordinates_match_mujoco(tree_and_model):
+    tree, model = tree_and_model
+    assert model.nq == tree.nq and model.nv == tree.nv
+    assert [model.joint(i).name for i in range(model.njnt)] == list(tree.coord_names)
+
+
+def test_inverse_dynamics_and_mass_matrix_equal_mujoco(tree_and_model):
+    tree, model = tree_and_model
+    data = mujoco.MjData(model)
+    q, qd, qdd = (ca.SX.sym(n, tree.nq) for n in ("q", "qd", "qdd"))
+    idf = ca.Function("id", [q, qd, qdd], [inverse_dynamics_tree(tree, q, qd, qdd)])
+    Mf = ca.Function("M", [q], [ca.jacobian(inverse_dynamics_tree(tree, q, qd, qdd), qdd)])
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        x, v, a = (rng.uniform(-2, 2, tree.nq) for _ in range(3))
+        data.qpos[:], data.qvel[:], data.qacc[:] = x, v, a
+        mujoco.mj_inverse(model, data)
+        np.testing.assert_allclose(np.asarray(idf(x, v, a)).ravel(), data.qfrc_inverse, atol=1e-9, rtol=0)
+        M = np.zeros((model.nv, model.nv))
+        mujoco.mj_fullM(model, data, M)
+        np.testing.assert_allclose(np.asarray(Mf(x)), M, atol=1e-9, rtol=0)
+
+
+def test_point_positions_and_jacobians_equal_mujoco(tree_and_model):
+    tree, model = tree_and_model
+    data = mujoco.MjData(model)
+    names = [n for b in tree.bodies for n, _ in b.points]
+    q = ca.SX.sym("q", tree.nq)
+    rng = np.random.default_rng(1)
+    for name in names:
+        bi, local = tree.point(name)
+        pos = point_position_tree(tree, q, bi, local)
+        f = ca.Function("p", [q], [pos, ca.jacobian(pos, q)])
+        sid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, name)
+        for _ in range(50):
+            x = rng.uniform(-2, 2, tree.nq)
+            data.qpos[:] = x
+            mujoco.mj_forward(model, data)
+            jp = np.zeros((3, model.nv))
+            mujoco.mj_jacSite(model, data, jp, None, sid)
+            p, J = f(x)
+            np.testing.assert_allclose(np.asarray(p).ravel(), data.site_xpos[sid], atol=1e-9, rtol=0)
+            np.testing.assert_allclose(np.asarray(J), jp, atol=1e-9, rtol=0)
+
+
+def test_numeric_inverse_dynamics_uses_the_same_equations():
+    arm = st.characters.arm3()
+    # hanging at rest needs no torque; held horizontal, the shoulder carries the whole arm
+    assert np.abs(inverse_dynamics(arm, np.zeros(3), np.zeros(3), np.zeros(3))).max() < 1e-12
+    # q1 = π/2 turns the hanging arm to −x; gravity then pulls it about −y, so holding it takes
+    # +Σ m g |x_com| at the shoulder and +m g l/2 at the wrist
+    tau = inverse_dynamics(arm, [np.pi / 2, 0, 0], np.zeros(3), np.zeros(3))[0]
+    g, m, l = 9.81, 1.0, 0.5
+    assert tau[0] == pytest.approx(g * m * (l / 2 + 3 * l / 2 + 5 * l / 2), rel=1e-12)
+    assert tau[1] == pytest.approx(g * m * (l / 2 + 3 * l / 2), rel=1e-12)
+    assert tau[2] == pytest.approx(g * m * l / 2, rel=1e-12)
