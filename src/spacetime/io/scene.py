@@ -24,9 +24,15 @@ class _Strict(BaseModel):
 
 
 class CharacterSpec(_Strict):
-    builtin: Literal["particle"] = Field(description="a built-in character")
-    mass: float = Field(1.0, gt=0, description="kg")
+    builtin: Literal["particle", "arm3"] = Field(description="a built-in character")
+    mass: float = Field(1.0, gt=0, description="kg (particle: the point; arm3: each link)")
     dim: Literal[2, 3] = 2
+    length: float = Field(0.5, gt=0, description="m (arm3: each link)")
+
+    def params(self) -> dict:
+        if self.builtin == "particle":
+            return {"mass": self.mass, "dim": self.dim}
+        return {"mass": self.mass, "length": self.length}
 
 
 class TimeSpec(_Strict):
@@ -113,7 +119,10 @@ def parse_scene(data: dict, source: str = "<scene>"):
     except ValidationError as e:
         raise _scene_error(e) from None
     ch_spec = scene.character
-    ch = characters.by_name(ch_spec.builtin, mass=ch_spec.mass, dim=ch_spec.dim)
+    unknown = {"dim"} if ch_spec.builtin != "particle" else {"length"}
+    for k in unknown & ch_spec.model_fields_set:
+        raise SceneError(f"{ch_spec.builtin} has no parameter {k!r}; remove it", f"character.{k}")
+    ch = characters.by_name(ch_spec.builtin, **ch_spec.params())
     name = scene.name or Path(source).stem
     try:
         task = Task(ch, duration=scene.time.duration, steps=scene.time.steps, name=name)
@@ -219,8 +228,12 @@ def task_to_scene(task) -> dict:
     from spacetime.model import Particle
 
     ch = task.character
-    if not isinstance(ch, Particle):
-        raise SceneError(f"cannot write a scene for a {type(ch).__name__}", "character")
+    if isinstance(ch, Particle):
+        char = {"builtin": "particle", "mass": ch.mass, "dim": ch.nq}
+    elif ch.name == "arm3":
+        char = {"builtin": "arm3", "mass": ch.bodies[0].mass, "length": -ch.bodies[1].pos[2]}
+    else:
+        raise SceneError(f"cannot write a scene for the character {ch.name!r}", "character")
     names = ch.coord_names
     cons = []
     for c in task.poses:
@@ -244,7 +257,7 @@ def task_to_scene(task) -> dict:
     scene = {
         "name": task.name,
         "description": task.description,
-        "character": {"builtin": "particle", "mass": ch.mass, "dim": ch.nq},
+        "character": char,
         "time": {"duration": task.duration, "steps": task.steps},
         "constraint": cons,
         "bound": bounds,
