@@ -148,3 +148,24 @@ def test_help_is_fast_to_import():
     code = "import sys, spacetime.cli.main; print('casadi' in sys.modules)"
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.stdout.strip() == "False"
+
+
+@pytest.mark.parametrize("scene,rep", [("particle-waypoint", "fd-one-sided"), ("particle-waypoint", "bspline"), ("arm3-reach", "fd")])
+def test_check_passes_on_a_solved_motion_and_fails_on_a_tampered_one(tmp_path, scene, rep):
+    out = tmp_path / "o"
+    assert run("solve", scene, "--representation", rep, "-o", out, "-q").returncode == 0
+    r = run("check", out)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "passed" in r.stdout and "MuJoCo" in r.stdout
+    data = dict(np.load(out / "motion.npz"))
+    data["tau"] = data["tau"].copy()
+    data["tau"][7, 0] += 1e-3  # a millinewton off at one sample
+    np.savez(out / "motion.npz", **data)
+    r = run("check", out)
+    assert r.returncode == 1
+    assert "FAILED" in r.stdout and "sample 7" in r.stdout
+
+
+def test_check_of_a_folder_without_results_exits_2(tmp_path):
+    r = run("check", tmp_path)
+    assert r.returncode == 2 and "motion.npz" in r.stderr

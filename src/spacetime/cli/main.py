@@ -93,6 +93,43 @@ def solve(
 
 
 @app.command()
+def check(
+    out: Annotated[Path, typer.Argument(help="a folder written by `spacetime solve`")],
+    tolerance: Annotated[float, typer.Option("--tolerance", help="largest residual accepted (N, N·m, m, rad)")] = 1e-6,
+) -> None:
+    """Recompute OUT's dynamics with MuJoCo and its task's constraints; exit 0 only within tolerance."""
+    from spacetime.errors import SpacetimeError
+    from spacetime.io.scene import load_scene
+    from spacetime.motion import Motion
+    from spacetime.motion.check import mujoco_residuals
+    from spacetime.solve import constraint_residuals
+
+    for name in ("motion.npz", "model.xml", "summary.json", "task.toml"):
+        if not (out / name).exists():
+            _fail_input(f"{out}: no {name}; give a folder written by `spacetime solve`")
+    try:
+        motion = Motion.load(out)
+        physics = mujoco_residuals(motion.model_xml, motion)
+        task = load_scene(out / "task.toml")
+        rep = motion.summary.get("representation", task.solver_defaults.get("representation", "fd"))
+        own = constraint_residuals(task, motion, rep)
+    except SpacetimeError as e:
+        _fail_input(str(e))
+    rows = [("dynamics (MuJoCo mj_inverse)", physics["max_dynamics_residual"],
+             f"sample {physics['at_sample']}, {physics['dof']}" if physics["dof"] else "")]
+    rows.append(("dynamics (spacetime)", own["max_dynamics_residual"], ""))
+    for kind, v in sorted(own["constraint_violation_by_kind"].items()):
+        rows.append((kind, v, ""))
+    ok = all(v <= tolerance for _, v, _ in rows)
+    for name, v, where in rows:
+        mark = "ok " if v <= tolerance else "BAD"
+        print(f"{mark} {name:32s} {v:10.3e}  {where}")
+    print(f"{'passed' if ok else 'FAILED'}: largest residual {max(v for _, v, _ in rows):.3e} (tolerance {tolerance:g}); "
+          f"{physics['samples_checked']} samples checked against MuJoCo")
+    raise typer.Exit(0 if ok else 1)
+
+
+@app.command()
 def examples() -> None:
     """List the built-in scenes: name, then a short description."""
     from spacetime.io.scene import examples as list_examples

@@ -1,7 +1,7 @@
 """Assembling and solving: stage-wise NLPs, solvers by name, initial guesses."""
 
-from spacetime.solve.problem import DerivativeCheck, JacobianPattern, Problem, build_problem
+from spacetime.solve.problem import DerivativeCheck, JacobianPattern, Problem, build_problem, constraint_residuals
 from spacetime.solve.run import solve_task
 from spacetime.solve.solvers import SOLVERS
 
-__all__ = ["DerivativeCheck", "JacobianPattern", "Problem", "SOLVERS", "build_problem", "solve_task"]
+__all__ = ["constraint_residuals", "DerivativeCheck", "JacobianPattern", "Problem", "SOLVERS", "build_problem", "solve_task"]

@@ -303,3 +303,30 @@ def _rel(a: np.ndarray, b: np.ndarray) -> float:
 
 def build_problem(task: Task, representation: str = "fd") -> Problem:
     return Problem(task, representation)
+
+
+def constraint_residuals(task: Task, motion, representation: str) -> dict:
+    """The task's own residuals (poses, bounds, limits, dynamics) re-evaluated on a motion's arrays,
+    rebuilt into the representation's stage variables; see ``Problem.residuals``."""
+    prob = Problem(task, representation)
+    K, nq = prob.K, prob.nq
+    if motion.q.shape != (K, nq):
+        raise TaskError(
+            f"the motion has {motion.q.shape[0]} samples of {motion.q.shape[1]} coordinates, the task "
+            f"{K} of {nq}", "motion"
+        )
+    h = prob.tr.h
+    p = prob.sample_params
+    ab = np.asarray(motion.qdd, float).T * h
+    for k in prob.tr.free_end_samples():  # the reported one-sided q̈ is not a variable there
+        ab[:, k] = 0.0
+    Z = np.zeros((prob.nz, prob.S))
+    Z[0:nq, :K] = motion.q.T - p[1] * ab
+    Z[nq : 2 * nq, :K] = motion.qd.T - p[0] * ab
+    Z[2 * nq : 3 * nq, :K] = ab
+    Z[prob.tau_slice, :K] = np.asarray(motion.tau, float)[:, np.array(task.character.actuated)].T
+    for k in prob.tr.free_end_samples():  # nor are the forces reported there
+        Z[prob.tau_slice, k] = 0.0
+    Z[0:nq, K] = Z[0:nq, K - 1] + h * (Z[nq : 2 * nq, K - 1] + ab[:, K - 1])
+    Z[nq : 2 * nq, K] = Z[nq : 2 * nq, K - 1] + ab[:, K - 1]
+    return prob.residuals(prob.nlp.flat(Z))

@@ -1,0 +1,44 @@
+"""The physics check against an independent engine: MuJoCo's inverse dynamics of the motion."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from spacetime.errors import ModelError
+
+
+def mujoco_residuals(model_xml: str, motion) -> dict:
+    """Largest |MuJoCo's inverse dynamics − (τ + Σ Jᵀ f_contact)| (N or N·m) over the samples where
+    the dynamics were enforced, and where it occurs. Needs the ``mujoco`` package."""
+    try:
+        import mujoco
+    except ImportError:  # pragma: no cover - mujoco is a test dependency
+        raise ModelError("the physics check needs the mujoco package: pip install mujoco") from None
+    try:
+        model = mujoco.MjModel.from_xml_string(model_xml)
+    except ValueError as e:
+        raise ModelError(f"model.xml does not load in MuJoCo: {e}") from None
+    if model.nq != motion.q.shape[1] or model.nv != motion.qd.shape[1]:
+        raise ModelError(
+            f"model.xml has nq = {model.nq}, nv = {model.nv} but motion.npz has {motion.q.shape[1]} "
+            f"and {motion.qd.shape[1]} columns"
+        )
+    data = mujoco.MjData(model)
+    worst, where, per_dof = 0.0, None, np.zeros(model.nv)
+    samples = np.flatnonzero(motion.dynamics_enforced)
+    for k in samples:
+        data.qpos[:] = motion.q[k]
+        data.qvel[:] = motion.qd[k]
+        data.qacc[:] = motion.qdd[k]
+        mujoco.mj_inverse(model, data)
+        r = np.abs(data.qfrc_inverse - motion.tau[k])
+        per_dof = np.maximum(per_dof, r)
+        if r.max() > worst:
+            worst, where = float(r.max()), (int(k), str(motion.dof_names[int(np.argmax(r))]))
+    return {
+        "max_dynamics_residual": worst,
+        "at_sample": where[0] if where else None,
+        "dof": where[1] if where else None,
+        "samples_checked": int(samples.size),
+        "per_dof": {str(n): float(v) for n, v in zip(motion.dof_names, per_dof)},
+    }

@@ -1,0 +1,32 @@
+"""P2: the three-link arm from hanging to upright, checked against MuJoCo."""
+
+import numpy as np
+import pytest
+
+import spacetime as st
+from spacetime.motion.check import mujoco_residuals
+
+pytest.importorskip("mujoco")
+
+
+@pytest.mark.parametrize("rep", ["fd", "bspline"])
+def test_arm3_reach_solves_and_passes_mujoco(rep):
+    task = st.load_scene("arm3-reach")
+    m = task.solve(representation=rep)
+    assert m.solved, m.summary.get("reason")
+    assert np.abs(m.q[0]).max() < 1e-9 and np.abs(m.qd[0]).max() < 1e-9
+    np.testing.assert_allclose(m.q[-1], [np.pi, 0, 0], atol=1e-9)
+    assert np.abs(m.qd[-1]).max() < 1e-9
+    phys = mujoco_residuals(m.model_xml, m)
+    assert phys["max_dynamics_residual"] < 1e-6 and phys["samples_checked"] == 101
+
+
+@pytest.mark.parametrize("rep", ["fd", "bspline"])
+def test_arm3_work_equals_potential_energy_gained(rep):
+    # rest to rest, so the torques' work ∫ τ·q̇ dt is the potential energy gained: three 1 kg links
+    # whose centres rise by 0.5, 1.5 and 2.5 m. At N = 100 the whip-like optimum (joint speeds near
+    # 40 rad/s) is under-resolved and the balance is off by up to 8 %; at N = 200 within 2 %.
+    m = st.load_scene("arm3-reach").with_steps(200).solve(representation=rep)
+    assert m.solved
+    work = float(np.trapezoid((m.tau * m.qd).sum(axis=1), m.t))
+    assert work == pytest.approx(9.81 * (0.5 + 1.5 + 2.5), rel=0.02)
