@@ -150,7 +150,9 @@ def test_help_is_fast_to_import():
     assert r.stdout.strip() == "False"
 
 
-@pytest.mark.parametrize("scene,rep", [("particle-waypoint", "fd-one-sided"), ("particle-waypoint", "bspline"), ("arm3-reach", "fd")])
+@pytest.mark.parametrize(
+    "scene,rep", [("particle-waypoint", "fd-one-sided"), ("particle-waypoint", "bspline"), ("arm3-reach", "fd")]
+)
 def test_check_passes_on_a_solved_motion_and_fails_on_a_tampered_one(tmp_path, scene, rep):
     out = tmp_path / "o"
     assert run("solve", scene, "--representation", rep, "-o", out, "-q").returncode == 0

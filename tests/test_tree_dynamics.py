@@ -19,15 +19,45 @@ def _mixed_tree():
     q = np.array([0.9, 0.1, -0.3, 0.2])
     q = tuple(q / np.linalg.norm(q))
     bodies = [
-        Body("root", -1, (0.1, 0.0, 1.0), 3.0, (0.01, 0.02, -0.03), I,
-             joints=(Joint("rx", "slide", (1, 0, 0)), Joint("rz", "slide", (0, 0, 1)), Joint("ry", "hinge", (0, 1, 0)))),
-        Body("a", 0, (0.2, 0.1, 0.0), 1.5, (0.0, 0.0, -0.2), I, quat=q,
-             joints=(Joint("a1", "hinge", (0.3, 0.5, 0.8), anchor=(0.01, 0.0, 0.02)),)),
-        Body("b", 1, (0.0, 0.0, -0.4), 0.7, (0.05, 0.0, -0.1), I,
-             joints=(Joint("b1", "hinge", (1, 0, 0)), Joint("b2", "slide", (0, 0.6, 0.8))),
-             points=(("tip", (0.0, 0.1, -0.3)),)),
-        Body("c", 0, (-0.2, 0.0, 0.0), 1.1, (0.0, 0.0, -0.15), I, quat=(0.0, 0.0, 0.0, 1.0),
-             joints=(Joint("c1", "hinge", (0, 1, 0)),)),
+        Body(
+            "root",
+            -1,
+            (0.1, 0.0, 1.0),
+            3.0,
+            (0.01, 0.02, -0.03),
+            I,
+            joints=(Joint("rx", "slide", (1, 0, 0)), Joint("rz", "slide", (0, 0, 1)), Joint("ry", "hinge", (0, 1, 0))),
+        ),
+        Body(
+            "a",
+            0,
+            (0.2, 0.1, 0.0),
+            1.5,
+            (0.0, 0.0, -0.2),
+            I,
+            quat=q,
+            joints=(Joint("a1", "hinge", (0.3, 0.5, 0.8), anchor=(0.01, 0.0, 0.02)),),
+        ),
+        Body(
+            "b",
+            1,
+            (0.0, 0.0, -0.4),
+            0.7,
+            (0.05, 0.0, -0.1),
+            I,
+            joints=(Joint("b1", "hinge", (1, 0, 0)), Joint("b2", "slide", (0, 0.6, 0.8))),
+            points=(("tip", (0.0, 0.1, -0.3)),),
+        ),
+        Body(
+            "c",
+            0,
+            (-0.2, 0.0, 0.0),
+            1.1,
+            (0.0, 0.0, -0.15),
+            I,
+            quat=(0.0, 0.0, 0.0, 1.0),
+            joints=(Joint("c1", "hinge", (0, 1, 0)),),
+        ),
     ]
     return Tree.make("mixed", bodies)
 

@@ -23,17 +23,19 @@ def arm3(length: float = 0.5, mass: float = 1.0) -> Tree:
     +x, as a MuJoCo hinge with axis 0 1 0)."""
     bodies = []
     for i in range(3):
-        bodies.append(Body(
-            name=f"link{i + 1}",
-            parent=i - 1,
-            pos=(0.0, 0.0, 0.0) if i == 0 else (0.0, 0.0, -length),
-            mass=mass,
-            com=(0.0, 0.0, -length / 2),
-            inertia=rod_inertia(mass, length, axis=2, radius=0.02),
-            joints=(Joint(f"q{i + 1}", "hinge", axis=(0.0, 1.0, 0.0)),),
-            points=((f"tip{i + 1}", (0.0, 0.0, -length)),),
-            shape=("capsule", (0.02, 0.0, 0.0, 0.0, 0.0, 0.0, -length)),
-        ))
+        bodies.append(
+            Body(
+                name=f"link{i + 1}",
+                parent=i - 1,
+                pos=(0.0, 0.0, 0.0) if i == 0 else (0.0, 0.0, -length),
+                mass=mass,
+                com=(0.0, 0.0, -length / 2),
+                inertia=rod_inertia(mass, length, axis=2, radius=0.02),
+                joints=(Joint(f"q{i + 1}", "hinge", axis=(0.0, 1.0, 0.0)),),
+                points=((f"tip{i + 1}", (0.0, 0.0, -length)),),
+                shape=("capsule", (0.02, 0.0, 0.0, 0.0, 0.0, 0.0, -length)),
+            )
+        )
     return Tree.make("arm3", bodies, planar=True)
 
 

@@ -115,8 +115,13 @@ def check(
         own = constraint_residuals(task, motion, rep)
     except SpacetimeError as e:
         _fail_input(str(e))
-    rows = [("dynamics (MuJoCo mj_inverse)", physics["max_dynamics_residual"],
-             f"sample {physics['at_sample']}, {physics['dof']}" if physics["dof"] else "")]
+    rows = [
+        (
+            "dynamics (MuJoCo mj_inverse)",
+            physics["max_dynamics_residual"],
+            f"sample {physics['at_sample']}, {physics['dof']}" if physics["dof"] else "",
+        )
+    ]
     rows.append(("dynamics (spacetime)", own["max_dynamics_residual"], ""))
     for kind, v in sorted(own["constraint_violation_by_kind"].items()):
         rows.append((kind, v, ""))
@@ -124,8 +129,10 @@ def check(
     for name, v, where in rows:
         mark = "ok " if v <= tolerance else "BAD"
         print(f"{mark} {name:32s} {v:10.3e}  {where}")
-    print(f"{'passed' if ok else 'FAILED'}: largest residual {max(v for _, v, _ in rows):.3e} (tolerance {tolerance:g}); "
-          f"{physics['samples_checked']} samples checked against MuJoCo")
+    print(
+        f"{'passed' if ok else 'FAILED'}: largest residual {max(v for _, v, _ in rows):.3e} (tolerance {tolerance:g}); "
+        f"{physics['samples_checked']} samples checked against MuJoCo"
+    )
     raise typer.Exit(0 if ok else 1)
 
 

@@ -18,11 +18,13 @@ from spacetime.model.tree import Tree
 
 def _quat_matrix(q) -> np.ndarray:
     w, x, y, z = np.asarray(q, float) / np.linalg.norm(q)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 def _axis_rotation(u, angle):
@@ -60,8 +62,9 @@ def forward_kinematics_sx(tree: Tree, q, qd=None, qdd=None):
             P = states[b.parent]
         R = P.R @ ca.DM(_quat_matrix(b.quat))
         r = P.R @ ca.DM(b.pos)
-        s = BodyState(R, P.p + r, P.w, P.v + ca.cross(P.w, r), P.dw,
-                      P.a + ca.cross(P.dw, r) + ca.cross(P.w, ca.cross(P.w, r)))
+        s = BodyState(
+            R, P.p + r, P.w, P.v + ca.cross(P.w, r), P.dw, P.a + ca.cross(P.dw, r) + ca.cross(P.w, ca.cross(P.w, r))
+        )
         for j in b.joints:
             axis = np.asarray(j.axis, float) / np.linalg.norm(j.axis)
             u = s.R @ ca.DM(axis)
@@ -76,15 +79,25 @@ def forward_kinematics_sx(tree: Tree, q, qd=None, qdd=None):
                 w_new = s.w + u * xd
                 dw_new = s.dw + u * xdd + ca.cross(s.w, u) * xd
                 d = p_new - c
-                s = BodyState(Rot @ s.R, p_new, w_new, vc + ca.cross(w_new, d), dw_new,
-                              ac + ca.cross(dw_new, d) + ca.cross(w_new, ca.cross(w_new, d)))
+                s = BodyState(
+                    Rot @ s.R,
+                    p_new,
+                    w_new,
+                    vc + ca.cross(w_new, d),
+                    dw_new,
+                    ac + ca.cross(dw_new, d) + ca.cross(w_new, ca.cross(w_new, d)),
+                )
                 joints.append(("hinge", u, c))
             else:
                 d = u * x
-                s = BodyState(s.R, s.p + d, s.w,
-                              s.v + ca.cross(s.w, d) + u * xd, s.dw,
-                              s.a + ca.cross(s.dw, d) + ca.cross(s.w, ca.cross(s.w, d))
-                              + 2 * ca.cross(s.w, u) * xd + u * xdd)
+                s = BodyState(
+                    s.R,
+                    s.p + d,
+                    s.w,
+                    s.v + ca.cross(s.w, d) + u * xd,
+                    s.dw,
+                    s.a + ca.cross(s.dw, d) + ca.cross(s.w, ca.cross(s.w, d)) + 2 * ca.cross(s.w, u) * xd + u * xdd,
+                )
                 joints.append(("slide", u, s.p))
             k += 1
         states.append(s)

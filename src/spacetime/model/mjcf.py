@@ -63,14 +63,20 @@ def _tree(t: Tree) -> str:
         if b.shape is not None:
             kind, size = b.shape
             if kind == "capsule":
-                out.append(f'{pad}  <geom type="capsule" size="{size[0]!r}" fromto="{_v(size[1:7])}" '
-                           'contype="0" conaffinity="0" mass="0"/>')
+                out.append(
+                    f'{pad}  <geom type="capsule" size="{size[0]!r}" fromto="{_v(size[1:7])}" '
+                    'contype="0" conaffinity="0" mass="0"/>'
+                )
             elif kind == "box":
-                out.append(f'{pad}  <geom type="box" size="{_v(size[0:3])}" pos="{_v(size[3:6])}" '
-                           'contype="0" conaffinity="0" mass="0"/>')
+                out.append(
+                    f'{pad}  <geom type="box" size="{_v(size[0:3])}" pos="{_v(size[3:6])}" '
+                    'contype="0" conaffinity="0" mass="0"/>'
+                )
             elif kind == "sphere":
-                out.append(f'{pad}  <geom type="sphere" size="{size[0]!r}" pos="{_v(size[1:4])}" '
-                           'contype="0" conaffinity="0" mass="0"/>')
+                out.append(
+                    f'{pad}  <geom type="sphere" size="{size[0]!r}" pos="{_v(size[1:4])}" '
+                    'contype="0" conaffinity="0" mass="0"/>'
+                )
         for c in children.get(i, []):
             out += body(c, depth + 1)
         out.append(f"{pad}</body>")

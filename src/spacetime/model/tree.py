@@ -57,7 +57,7 @@ class Tree(Character):
     rest_pose: tuple[float, ...] = ()
 
     @classmethod
-    def make(cls, name: str, bodies, planar: bool = False, rest=None) -> "Tree":
+    def make(cls, name: str, bodies, planar: bool = False, rest=None) -> Tree:
         bodies = tuple(bodies)
         names = [b.name for b in bodies]
         if len(set(names)) != len(names):
@@ -70,7 +70,9 @@ class Tree(Character):
                 raise ModelError(f"{name}: body {b.name!r} has mass {b.mass!r}; every body needs a positive mass")
             I = np.asarray(b.inertia, float)
             if I.shape != (3, 3) or not np.allclose(I, I.T) or np.linalg.eigvalsh(I).min() <= 0:
-                raise ModelError(f"{name}: body {b.name!r} needs a symmetric positive-definite inertia, got {I.tolist()}")
+                raise ModelError(
+                    f"{name}: body {b.name!r} needs a symmetric positive-definite inertia, got {I.tolist()}"
+                )
             for j in b.joints:
                 if j.type not in ("hinge", "slide"):
                     raise ModelError(f"{name}: joint {j.name!r} has type {j.type!r}; supported: hinge, slide")

@@ -4,4 +4,12 @@ from spacetime.solve.problem import DerivativeCheck, JacobianPattern, Problem, b
 from spacetime.solve.run import solve_task
 from spacetime.solve.solvers import SOLVERS
 
-__all__ = ["constraint_residuals", "DerivativeCheck", "JacobianPattern", "Problem", "SOLVERS", "build_problem", "solve_task"]
+__all__ = [
+    "constraint_residuals",
+    "DerivativeCheck",
+    "JacobianPattern",
+    "Problem",
+    "SOLVERS",
+    "build_problem",
+    "solve_task",
+]

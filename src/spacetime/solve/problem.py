@@ -312,8 +312,8 @@ def constraint_residuals(task: Task, motion, representation: str) -> dict:
     K, nq = prob.K, prob.nq
     if motion.q.shape != (K, nq):
         raise TaskError(
-            f"the motion has {motion.q.shape[0]} samples of {motion.q.shape[1]} coordinates, the task "
-            f"{K} of {nq}", "motion"
+            f"the motion has {motion.q.shape[0]} samples of {motion.q.shape[1]} coordinates, the task {K} of {nq}",
+            "motion",
         )
     h = prob.tr.h
     p = prob.sample_params
