@@ -62,7 +62,7 @@ def _mixed_tree():
     return Tree.make("mixed", bodies)
 
 
-TREES = {"arm3": st.characters.arm3, "mixed": _mixed_tree}
+TREES = {"arm3": st.characters.arm3, "luxo": st.characters.luxo, "mixed": _mixed_tree}
 
 
 @pytest.fixture(params=list(TREES))
@@ -130,3 +130,16 @@ def test_numeric_inverse_dynamics_uses_the_same_equations():
     assert tau[0] == pytest.approx(g * m * (l / 2 + 3 * l / 2 + 5 * l / 2), rel=1e-12)
     assert tau[1] == pytest.approx(g * m * (l / 2 + 3 * l / 2), rel=1e-12)
     assert tau[2] == pytest.approx(g * m * l / 2, rel=1e-12)
+
+
+def test_luxo_parameters_and_rest_pose():
+    lamp = st.characters.luxo()
+    assert lamp.coord_names == ("x", "z", "phi", "theta1", "theta2", "theta3")
+    assert lamp.actuated_dofs == ("theta1", "theta2", "theta3")
+    assert lamp.total_mass == pytest.approx(2.1)
+    np.testing.assert_array_equal(lamp.rest, [0, 0, 0, 0.4, -0.9, 0.6])
+    # standing still in the rest pose the joints hold the arms, the root needs the floor: the
+    # vertical generalized force is the whole weight
+    tau = inverse_dynamics(lamp, lamp.rest, np.zeros(6), np.zeros(6))[0]
+    assert tau[1] == pytest.approx(2.1 * 9.81, rel=1e-12)
+    assert tau[0] == pytest.approx(0.0, abs=1e-12)

@@ -8,6 +8,7 @@ from spacetime.model.tree import Body, Joint, Tree, rod_inertia
 BUILTINS = {
     "particle": "a point mass with a jet force, planar (x, z) or 3D",
     "arm3": "P2: a three-link planar arm on a fixed base, rods of 0.5 m and 1 kg, three torques",
+    "luxo": "P3: Witkin & Kass's jumping lamp: base, two arms, head; planar root (x, z, pitch)",
 }
 
 
@@ -39,6 +40,38 @@ def arm3(length: float = 0.5, mass: float = 1.0) -> Tree:
     return Tree.make("arm3", bodies, planar=True)
 
 
+def _diag(a: float, b: float, c: float) -> tuple:
+    return ((a, 0.0, 0.0), (0.0, b, 0.0), (0.0, 0.0, c))
+
+
+def luxo(head_mass: float = 0.5) -> Tree:
+    """P3's lamp (PROBLEMS.md, exact parameters). Coordinates q = (x, z, phi, theta1, theta2,
+    theta3): the sole centre's position (m) and the base's pitch (rad), then the three relative
+    joint angles (rad; 0 continues the parent's axis, the lower arm's axis at 0 is the base's +z).
+    Only the three joints are actuated. Named points: ``heel`` and ``toe`` on the sole (±0.1 m)."""
+    arm = 0.4
+    rod = rod_inertia(0.3, arm, axis=2, radius=0.01)
+    planar_root = (
+        Joint("x", "slide", (1.0, 0.0, 0.0), actuated=False),
+        Joint("z", "slide", (0.0, 0.0, 1.0), actuated=False),
+        Joint("phi", "hinge", (0.0, 1.0, 0.0), actuated=False),
+    )
+    hinge = (0.0, 1.0, 0.0)
+    bodies = [
+        Body("base", -1, (0.0, 0.0, 0.0), 1.0, (0.0, 0.0, 0.025), _diag(0.0035, 0.0035, 0.0035),
+             joints=planar_root, points=(("heel", (-0.1, 0.0, 0.0)), ("toe", (0.1, 0.0, 0.0))),
+             shape=("box", (0.1, 0.04, 0.025, 0.0, 0.0, 0.025))),
+        Body("lower_arm", 0, (0.0, 0.0, 0.05), 0.3, (0.0, 0.0, arm / 2), rod,
+             joints=(Joint("theta1", "hinge", hinge),), shape=("capsule", (0.015, 0, 0, 0, 0, 0, arm))),
+        Body("upper_arm", 1, (0.0, 0.0, arm), 0.3, (0.0, 0.0, arm / 2), rod,
+             joints=(Joint("theta2", "hinge", hinge),), shape=("capsule", (0.015, 0, 0, 0, 0, 0, arm))),
+        Body("head", 2, (0.0, 0.0, arm), head_mass, (0.0, 0.0, 0.1), _diag(0.005, 0.005, 0.005),
+             joints=(Joint("theta3", "hinge", hinge),), points=(("head_tip", (0.0, 0.0, 0.2)),),
+             shape=("sphere", (0.08, 0.0, 0.0, 0.1))),
+    ]
+    return Tree.make("luxo", bodies, planar=True, rest=(0.0, 0.0, 0.0, 0.4, -0.9, 0.6))
+
+
 def by_name(name: str, **params) -> Character:
     from spacetime.errors import ModelError
 
@@ -46,4 +79,6 @@ def by_name(name: str, **params) -> Character:
         return particle(**params)
     if name == "arm3":
         return arm3(**params)
+    if name == "luxo":
+        return luxo(**params)
     raise ModelError(f"unknown character {name!r}; built-in characters: " + ", ".join(BUILTINS))
