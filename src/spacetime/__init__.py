@@ -23,6 +23,7 @@ _LAZY = {
     "acceleration": "spacetime.task",
     "Motion": "spacetime.motion",
     "Character": "spacetime.model",
+    "load_character": "spacetime.model",
     "load_scene": "spacetime.io.scene",
     "characters": "spacetime.characters",
     "SpacetimeError": "spacetime.errors",

@@ -58,16 +58,48 @@ def luxo(head_mass: float = 0.5) -> Tree:
     )
     hinge = (0.0, 1.0, 0.0)
     bodies = [
-        Body("base", -1, (0.0, 0.0, 0.0), 1.0, (0.0, 0.0, 0.025), _diag(0.0035, 0.0035, 0.0035),
-             joints=planar_root, points=(("heel", (-0.1, 0.0, 0.0)), ("toe", (0.1, 0.0, 0.0))),
-             shape=("box", (0.1, 0.04, 0.025, 0.0, 0.0, 0.025))),
-        Body("lower_arm", 0, (0.0, 0.0, 0.05), 0.3, (0.0, 0.0, arm / 2), rod,
-             joints=(Joint("theta1", "hinge", hinge),), shape=("capsule", (0.015, 0, 0, 0, 0, 0, arm))),
-        Body("upper_arm", 1, (0.0, 0.0, arm), 0.3, (0.0, 0.0, arm / 2), rod,
-             joints=(Joint("theta2", "hinge", hinge),), shape=("capsule", (0.015, 0, 0, 0, 0, 0, arm))),
-        Body("head", 2, (0.0, 0.0, arm), head_mass, (0.0, 0.0, 0.1), _diag(0.005, 0.005, 0.005),
-             joints=(Joint("theta3", "hinge", hinge),), points=(("head_tip", (0.0, 0.0, 0.2)),),
-             shape=("sphere", (0.08, 0.0, 0.0, 0.1))),
+        Body(
+            "base",
+            -1,
+            (0.0, 0.0, 0.0),
+            1.0,
+            (0.0, 0.0, 0.025),
+            _diag(0.0035, 0.0035, 0.0035),
+            joints=planar_root,
+            points=(("heel", (-0.1, 0.0, 0.0)), ("toe", (0.1, 0.0, 0.0))),
+            shape=("box", (0.1, 0.04, 0.025, 0.0, 0.0, 0.025)),
+        ),
+        Body(
+            "lower_arm",
+            0,
+            (0.0, 0.0, 0.05),
+            0.3,
+            (0.0, 0.0, arm / 2),
+            rod,
+            joints=(Joint("theta1", "hinge", hinge),),
+            shape=("capsule", (0.015, 0, 0, 0, 0, 0, arm)),
+        ),
+        Body(
+            "upper_arm",
+            1,
+            (0.0, 0.0, arm),
+            0.3,
+            (0.0, 0.0, arm / 2),
+            rod,
+            joints=(Joint("theta2", "hinge", hinge),),
+            shape=("capsule", (0.015, 0, 0, 0, 0, 0, arm)),
+        ),
+        Body(
+            "head",
+            2,
+            (0.0, 0.0, arm),
+            head_mass,
+            (0.0, 0.0, 0.1),
+            _diag(0.005, 0.005, 0.005),
+            joints=(Joint("theta3", "hinge", hinge),),
+            points=(("head_tip", (0.0, 0.0, 0.2)),),
+            shape=("sphere", (0.08, 0.0, 0.0, 0.1)),
+        ),
     ]
     return Tree.make("luxo", bodies, planar=True, rest=(0.0, 0.0, 0.0, 0.4, -0.9, 0.6))
 

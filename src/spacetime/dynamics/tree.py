@@ -13,18 +13,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from spacetime.model.tree import Tree
-
-
-def _quat_matrix(q) -> np.ndarray:
-    w, x, y, z = np.asarray(q, float) / np.linalg.norm(q)
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
+from spacetime.model.tree import Tree, quat_matrix
 
 
 def _axis_rotation(u, angle):
@@ -60,7 +49,7 @@ def forward_kinematics_sx(tree: Tree, q, qd=None, qdd=None):
             P = BodyState(ca.SX.eye(3), zero, zero, zero, zero, zero)
         else:
             P = states[b.parent]
-        R = P.R @ ca.DM(_quat_matrix(b.quat))
+        R = P.R @ ca.DM(quat_matrix(b.quat))
         r = P.R @ ca.DM(b.pos)
         s = BodyState(
             R, P.p + r, P.w, P.v + ca.cross(P.w, r), P.dw, P.a + ca.cross(P.dw, r) + ca.cross(P.w, ca.cross(P.w, r))

@@ -1,0 +1,105 @@
+"""Load an MJCF or URDF file into a ``Tree`` through MuJoCo's own parser and compiler."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from spacetime.errors import ModelError
+from spacetime.model.tree import Body, Joint, Tree, quat_matrix
+
+_TYPES = {2: "slide", 3: "hinge"}  # mjtJoint: 0 free, 1 ball, 2 slide, 3 hinge
+_UNSUPPORTED = {0: "free", 1: "ball"}
+
+
+def load_character(path, name: str | None = None, passive: str = "error") -> Tree:
+    """A character from an MJCF (.xml) or URDF (.urdf) file.
+
+    Bodies, masses, centres of mass, inertia tensors, hinge and slide joints (axes, anchors,
+    limits), sites (as named points) and gravity are read from MuJoCo's compiled model; bodies that
+    URDF joins by fixed joints are merged by MuJoCo's compiler. A joint is actuated when an
+    actuator drives it (every joint, when the file has no actuators). ``passive``: "error" (the
+    default) refuses joints with damping, stiffness or armature, which spacetime does not model
+    yet; "ignore" drops them. Free and ball joints are not supported yet (ModelError).
+    """
+    try:
+        import mujoco
+    except ImportError:  # pragma: no cover
+        raise ModelError("loading MJCF/URDF needs the mujoco package: pip install mujoco") from None
+    p = Path(path)
+    if not p.exists():
+        raise ModelError(f"no such model file {str(p)!r}")
+    try:
+        m = mujoco.MjModel.from_xml_path(str(p))
+    except ValueError as e:
+        msg = " ".join(str(e).split())
+        raise ModelError(f"{p.name}: MuJoCo cannot load it: {msg}") from None
+    driven = set()
+    for a in range(m.nu):
+        if m.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT:
+            driven.add(int(m.actuator_trnid[a, 0]))
+    bodies = []
+    for i in range(1, m.nbody):
+        bname = m.body(i).name or f"body{i}"
+        joints = []
+        for j in range(m.body_jntadr[i], m.body_jntadr[i] + m.body_jntnum[i]):
+            jname = m.joint(j).name or f"joint{j}"
+            t = int(m.jnt_type[j])
+            if t in _UNSUPPORTED:
+                raise ModelError(
+                    f"{p.name}: joint {jname!r} of body {bname!r} is a {_UNSUPPORTED[t]} joint; spacetime "
+                    "supports hinge and slide joints so far (a planar root is three of them: slide x, slide z, hinge y)"
+                )
+            dof = int(m.jnt_dofadr[j])
+            for what, val in (
+                ("damping", m.dof_damping[dof]),
+                ("armature", m.dof_armature[dof]),
+                ("stiffness", m.jnt_stiffness[j]),
+            ):
+                if val != 0 and passive == "error":
+                    raise ModelError(
+                        f"{p.name}: joint {jname!r} has {what} {val:g}; spacetime does not model joint "
+                        f'{what} yet — remove it from the file or load with passive="ignore"'
+                    )
+            limits = tuple(float(v) for v in m.jnt_range[j]) if m.jnt_limited[j] else None
+            joints.append(
+                Joint(
+                    jname,
+                    _TYPES[t],
+                    tuple(float(v) for v in m.jnt_axis[j]),
+                    tuple(float(v) for v in m.jnt_pos[j]),
+                    limits,
+                    actuated=(not driven) or j in driven,
+                )
+            )
+        R = quat_matrix(m.body_iquat[i])
+        inertia = R @ np.diag(m.body_inertia[i]) @ R.T
+        if m.body_mass[i] <= 0:
+            raise ModelError(f"{p.name}: body {bname!r} has no mass; give it an <inertial> or a geom with mass")
+        points = tuple(
+            (m.site(s).name or f"site{s}", tuple(float(v) for v in m.site_pos[s]))
+            for s in range(m.nsite)
+            if m.site_bodyid[s] == i
+        )
+        bodies.append(
+            Body(
+                bname,
+                int(m.body_parentid[i]) - 1,
+                tuple(float(v) for v in m.body_pos[i]),
+                float(m.body_mass[i]),
+                tuple(float(v) for v in m.body_ipos[i]),
+                tuple(tuple(float(v) for v in row) for row in inertia),
+                tuple(joints),
+                tuple(float(v) for v in m.body_quat[i]),
+                points,
+            )
+        )
+    g = tuple(float(v) for v in m.opt.gravity)
+    planar = all(
+        j.type == "slide" and abs(j.axis[1]) < 1e-12 or j.type == "hinge" and abs(abs(j.axis[1]) - 1) < 1e-12
+        for b in bodies
+        for j in b.joints
+    )
+    return replace(Tree.make(name or p.stem, bodies, planar=planar), gravity_vector=g)
