@@ -1,9 +1,24 @@
 """Equations of motion, symbolic (CasADi SX) and numeric. No time grids, no tasks."""
 
-from spacetime.dynamics.equations import (
-    generalized_force_expr,
+from spacetime.dynamics.equations import generalized_force_expr, inverse_dynamics_expr
+from spacetime.dynamics.tools import (
+    IKResult,
+    Simulation,
+    forward_dynamics,
+    forward_kinematics,
     inverse_dynamics,
-    inverse_dynamics_expr,
+    inverse_kinematics,
+    simulate,
 )
 
-__all__ = ["generalized_force_expr", "inverse_dynamics", "inverse_dynamics_expr"]
+__all__ = [
+    "IKResult",
+    "Simulation",
+    "forward_dynamics",
+    "forward_kinematics",
+    "generalized_force_expr",
+    "inverse_dynamics",
+    "inverse_dynamics_expr",
+    "inverse_kinematics",
+    "simulate",
+]

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import casadi as ca
-import numpy as np
 
 from spacetime.errors import ModelError
 from spacetime.model import Character, Particle, Tree
@@ -33,14 +32,3 @@ def generalized_force_expr(character: Character, tau):
         else:
             rows.append(ca.SX(0))
     return ca.vertcat(*rows)
-
-
-def inverse_dynamics(character: Character, q, qd, qdd) -> np.ndarray:
-    """Numeric inverse dynamics at K states: q (K, nq), qd (K, nv), qdd (K, nv) -> (K, nv)."""
-    q, qd, qdd = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (q, qd, qdd))
-    sq = ca.SX.sym("q", character.nq)
-    sv = ca.SX.sym("qd", character.nv)
-    sa = ca.SX.sym("qdd", character.nv)
-    fn = ca.Function("id", [sq, sv, sa], [inverse_dynamics_expr(character, sq, sv, sa)])
-    out = fn.map(q.shape[0])(q.T, qd.T, qdd.T)
-    return np.asarray(out).T.reshape(q.shape[0], character.nv)

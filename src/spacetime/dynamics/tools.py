@@ -1,0 +1,226 @@
+"""The five tools of the field, numeric and public: forward and inverse kinematics, forward and
+inverse dynamics, and forward simulation (optimal control is ``Task.solve``)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import casadi as ca
+import numpy as np
+
+from spacetime.dynamics.equations import generalized_force_expr, inverse_dynamics_expr
+from spacetime.dynamics.tree import forward_kinematics_sx
+from spacetime.errors import ModelError
+from spacetime.model import Character, Tree
+
+
+def _tree(robot: Character) -> Tree:
+    if not isinstance(robot, Tree):
+        raise ModelError(f"{robot.name} is not an articulated character (a kinematic tree)")
+    return robot
+
+
+@lru_cache(maxsize=32)
+def _fk_fn(robot: Tree) -> ca.Function:
+    q = ca.SX.sym("q", robot.nq)
+    states, _ = forward_kinematics_sx(robot, q)
+    pts = []
+    for b_i, b in enumerate(robot.bodies):
+        for _, local in b.points:
+            s = states[b_i]
+            pts.append(s.p + s.R @ ca.DM(local))
+    pos = ca.horzcat(*[s.p for s in states])
+    rot = ca.horzcat(*[ca.vec(s.R) for s in states])
+    return ca.Function("fk", [q], [pos, rot, ca.horzcat(*pts) if pts else ca.SX(3, 0)])
+
+
+def forward_kinematics(robot: Character, q) -> dict:
+    """World poses at configuration q (nq,) or at K configurations (K, nq).
+
+    Returns {"body_position": {body: (3,) or (K, 3) m}, "body_rotation": {body: (3, 3) or
+    (K, 3, 3)}, "point": {name: (3,) or (K, 3) m}}: the body frames' origins and orientations and
+    the named points (contact sites, end effectors)."""
+    t = _tree(robot)
+    q = np.asarray(q, dtype=float)
+    single = q.ndim == 1
+    Q = np.atleast_2d(q)
+    if Q.shape[1] != t.nq:
+        raise ModelError(f"q has {Q.shape[1]} columns, {t.name} has {t.nq} coordinates")
+    fn = _fk_fn(t).map(Q.shape[0])
+    pos, rot, pts = (np.asarray(a) for a in fn(Q.T))
+    K, nb = Q.shape[0], len(t.bodies)
+    pos = pos.reshape(3, nb, K, order="F").transpose(2, 1, 0)
+    rot = rot.reshape(9, nb, K, order="F").transpose(2, 1, 0).reshape(K, nb, 3, 3).transpose(0, 1, 3, 2)
+    names = [n for b in t.bodies for n, _ in b.points]
+    pts = pts.reshape(3, len(names), K, order="F").transpose(2, 1, 0) if names else np.zeros((K, 0, 3))
+
+    def pick(a, i):
+        return a[0, i] if single else a[:, i]
+
+    return {
+        "body_position": {b.name: pick(pos, i) for i, b in enumerate(t.bodies)},
+        "body_rotation": {b.name: pick(rot, i) for i, b in enumerate(t.bodies)},
+        "point": {n: pick(pts, i) for i, n in enumerate(names)},
+    }
+
+
+@dataclass
+class IKResult:
+    """q (nq,) rad or m; ``reached`` when every target is met within ``tolerance`` (m);
+    ``errors`` the distance to each target (m)."""
+
+    q: np.ndarray
+    reached: bool
+    errors: dict
+    tolerance: float
+
+    def __bool__(self) -> bool:
+        return self.reached
+
+
+def inverse_kinematics(robot: Character, targets: dict, q0=None, tolerance: float = 1e-6, fixed=None) -> IKResult:
+    """A configuration that puts named points at world positions: ``targets`` {point: (3,) m}.
+
+    Minimizes Σ |p(q) − target|² (plus 1e-6 |q − q0|², which picks the solution nearest q0 when
+    there are many), within the joints' limits; coordinates named in ``fixed`` {name: value} are
+    held. An unreachable target is reported (``reached`` False, ``errors`` how far), not raised."""
+    t = _tree(robot)
+    q0 = t.rest if q0 is None else np.asarray(q0, dtype=float)
+    q = ca.SX.sym("q", t.nq)
+    states, _ = forward_kinematics_sx(t, q)
+    resid = []
+    for name, target in targets.items():
+        bi, local = t.point(name)
+        s = states[bi]
+        target = np.asarray(target, dtype=float)
+        if target.shape != (3,):
+            raise ModelError(f"target of {name!r} must be a world position (3,), got {target.tolist()}")
+        resid.append(s.p + s.R @ ca.DM(local) - ca.DM(target))
+    r = ca.vertcat(*resid)
+    lbx = np.full(t.nq, -np.inf)
+    ubx = np.full(t.nq, np.inf)
+    for i, j in enumerate(t.joints):
+        if j.limits is not None:
+            lbx[i], ubx[i] = j.limits
+    for name, v in (fixed or {}).items():
+        i = t.coordinate_index(name)
+        lbx[i] = ubx[i] = float(v)
+    opts = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-14, "ipopt.max_iter": 500}
+    # first near q0 (the small pull picks among many solutions), then polished without the pull
+    qs = np.clip(q0, lbx, ubx)
+    for pull in (1e-6, 0.0):
+        S = ca.nlpsol("ik", "ipopt", {"x": q, "f": ca.sumsqr(r) + pull * ca.sumsqr(q - ca.DM(q0))}, opts)
+        qs = np.asarray(S(x0=qs, lbx=lbx, ubx=ubx)["x"]).ravel()
+    rv = np.asarray(ca.Function("r", [q], [r])(qs)).ravel().reshape(-1, 3)
+    errors = {n: float(np.linalg.norm(e)) for n, e in zip(targets, rv)}
+    return IKResult(qs, max(errors.values(), default=0.0) <= tolerance, errors, tolerance)
+
+
+def _point_forces_expr(robot: Tree, q, forces: dict | None):
+    """Σ Jᵀ f of world forces f (N) applied at named points, as SX (nv,), and their SX symbols."""
+    if not forces:
+        return ca.SX.zeros(robot.nv, 1), []
+    states, _ = forward_kinematics_sx(robot, q)
+    total = ca.SX.zeros(robot.nv, 1)
+    syms = []
+    for name in forces:
+        bi, local = robot.point(name)
+        s = states[bi]
+        p = s.p + s.R @ ca.DM(local)
+        f = ca.SX.sym(f"f_{name}", 3)
+        syms.append(f)
+        total += ca.jacobian(p, q).T @ f
+    return total, syms
+
+
+def _stack_forces(forces, K):
+    return [np.broadcast_to(np.asarray(v, float), (K, 3)) for v in forces.values()]
+
+
+def inverse_dynamics(robot: Character, q, qd, qdd, forces: dict | None = None) -> np.ndarray:
+    """Generalized forces τ (K, nv) N·m or N that produce q̈ at (q, q̇), K states (or one).
+
+    ``forces`` {point: (3,) or (K, 3) N}: world forces on the character at named points (ground
+    reactions); what they supply, Σ Jᵀ f, is not needed from the actuators."""
+    q, qd, qdd = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (q, qd, qdd))
+    K = q.shape[0]
+    sq, sv, sa = ca.SX.sym("q", robot.nq), ca.SX.sym("qd", robot.nv), ca.SX.sym("qdd", robot.nv)
+    expr = inverse_dynamics_expr(robot, sq, sv, sa)
+    ext, syms = _point_forces_expr(robot, sq, forces) if forces else (0, [])
+    fn = ca.Function("id", [sq, sv, sa, *syms], [expr - ext])
+    args = [q.T, qd.T, qdd.T] + [f.T for f in _stack_forces(forces or {}, K)]
+    return np.asarray(fn.map(K)(*args)).T.reshape(K, robot.nv)
+
+
+def _fd_function(robot: Character, n_forces: int = 0, names=()) -> ca.Function:
+    sq, sv = ca.SX.sym("q", robot.nq), ca.SX.sym("qd", robot.nv)
+    tau = ca.SX.sym("tau", robot.nu)
+    zero = ca.SX.zeros(robot.nv, 1)
+    a = ca.SX.sym("a", robot.nv)
+    idx = inverse_dynamics_expr(robot, sq, sv, a)
+    M = ca.jacobian(idx, a)
+    bias = ca.substitute(idx, a, zero)
+    ext, syms = _point_forces_expr(robot, sq, dict.fromkeys(names)) if names else (0, [])
+    rhs = generalized_force_expr(robot, tau) + ext - bias
+    return ca.Function("fd", [sq, sv, tau, *syms], [ca.solve(M, rhs)])
+
+
+def forward_dynamics(robot: Character, q, qd, tau, forces: dict | None = None) -> np.ndarray:
+    """Accelerations q̈ (K, nv) from (q, q̇) and actuator forces τ (K, nu) on the actuated degrees
+    of freedom (N·m or N), with optional world forces at named points (see inverse_dynamics)."""
+    q, qd, tau = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (q, qd, tau))
+    K = q.shape[0]
+    if tau.shape[1] != robot.nu:
+        raise ModelError(
+            f"tau has {tau.shape[1]} columns; {robot.name} has {robot.nu} actuators ({', '.join(robot.actuated_dofs)})"
+        )
+    fn = _fd_function(robot, names=tuple(forces or ()))
+    args = [q.T, qd.T, tau.T] + [f.T for f in _stack_forces(forces or {}, K)]
+    return np.asarray(fn.map(K)(*args)).T.reshape(K, robot.nv)
+
+
+@dataclass
+class Simulation:
+    t: np.ndarray  # (K,) s
+    q: np.ndarray  # (K, nq)
+    qd: np.ndarray  # (K, nv)
+    tau: np.ndarray  # (K, nu)
+
+
+def simulate(robot: Character, q0, qd0, tau, duration: float, dt: float = 1e-3) -> Simulation:
+    """Integrate the equations of motion forward (classical Runge–Kutta, step ``dt`` s).
+
+    ``tau``: a function t -> (nu,) actuator forces, or a pair (times (M,), values (M, nu)) that is
+    interpolated linearly (a solved motion's ``(motion.t, motion.tau[:, actuated])``)."""
+    if callable(tau):
+        u_of_t = tau
+    else:
+        ts, us = (np.asarray(a, dtype=float) for a in tau)
+
+        def u_of_t(t):
+            return np.array([np.interp(t, ts, us[:, j]) for j in range(us.shape[1])])
+
+    f = _fd_function(robot)
+    steps = int(np.ceil(duration / dt - 1e-9))
+    h = duration / steps
+    nq = robot.nq
+    x = ca.SX.sym("x", 2 * nq)
+    u0, u1, u2 = (ca.SX.sym(n, robot.nu) for n in ("u0", "u1", "u2"))
+
+    def rhs(xx, uu):
+        return ca.vertcat(xx[nq:], f(xx[:nq], xx[nq:], uu))
+
+    k1 = rhs(x, u0)
+    k2 = rhs(x + h / 2 * k1, u1)
+    k3 = rhs(x + h / 2 * k2, u1)
+    k4 = rhs(x + h * k3, u2)
+    step = ca.Function("rk4", [x, u0, u1, u2], [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
+    T = np.arange(steps + 1) * h
+    X = np.zeros((steps + 1, 2 * nq))
+    X[0] = np.concatenate([np.asarray(q0, float), np.asarray(qd0, float)])
+    U = np.array([u_of_t(t) for t in T])
+    Um = np.array([u_of_t(t + h / 2) for t in T[:-1]])
+    for k in range(steps):
+        X[k + 1] = np.asarray(step(X[k], U[k], Um[k], U[k + 1])).ravel()
+    return Simulation(T, X[:, :nq], X[:, nq:], U)

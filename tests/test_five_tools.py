@@ -1,0 +1,104 @@
+"""Forward and inverse kinematics, forward and inverse dynamics, simulation."""
+
+import numpy as np
+import pytest
+
+import spacetime as st
+
+mujoco = pytest.importorskip("mujoco")
+
+
+def test_forward_kinematics_matches_mujoco():
+    lamp = st.characters.luxo()
+    model = mujoco.MjModel.from_xml_string(st.model.to_mjcf(lamp))
+    data = mujoco.MjData(model)
+    rng = np.random.default_rng(3)
+    Q = rng.uniform(-1, 1, (20, lamp.nq))
+    fk = st.forward_kinematics(lamp, Q)
+    for k, q in enumerate(Q):
+        data.qpos[:] = q
+        mujoco.mj_kinematics(model, data)
+        for i, b in enumerate(lamp.bodies):
+            np.testing.assert_allclose(fk["body_position"][b.name][k], data.xpos[i + 1], atol=1e-12)
+            np.testing.assert_allclose(fk["body_rotation"][b.name][k], data.xmat[i + 1].reshape(3, 3), atol=1e-12)
+        for name in ("heel", "toe", "head_tip"):
+            sid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, name)
+            np.testing.assert_allclose(fk["point"][name][k], data.site_xpos[sid], atol=1e-12)
+    one = st.forward_kinematics(lamp, lamp.rest)
+    assert one["point"]["toe"].shape == (3,)
+    np.testing.assert_allclose(one["point"]["toe"], [0.1, 0, 0], atol=1e-12)
+
+
+def test_forward_dynamics_inverts_inverse_dynamics():
+    arm = st.characters.arm3()
+    rng = np.random.default_rng(4)
+    K = 30
+    q, qd, qdd = (rng.uniform(-2, 2, (K, arm.nq)) for _ in range(3))
+    forces = {"tip3": rng.normal(size=(K, 3)), "tip1": [0.0, 0.0, 5.0]}  # pushes on the arm
+    tau = st.inverse_dynamics(arm, q, qd, qdd, forces=forces)
+    np.testing.assert_allclose(st.forward_dynamics(arm, q, qd, tau, forces=forces), qdd, atol=1e-9)
+    # the pushes supply Jᵀf, so the actuators need less by exactly that
+    bare = st.inverse_dynamics(arm, q, qd, qdd)
+    assert np.abs(bare - tau).max() > 1e-3
+
+
+def test_forward_dynamics_of_an_underactuated_lamp_falls_freely():
+    lamp = st.characters.luxo()
+    qdd = st.forward_dynamics(lamp, lamp.rest, np.zeros(6), np.zeros(3))[0]
+    # no ground, no torques: the whole lamp falls at g; the internal joints do not accelerate
+    # relative to each other from rest (gravity acts on all bodies alike)
+    assert qdd[1] == pytest.approx(-9.81, abs=1e-9)
+    assert np.abs(qdd[[0, 2, 3, 4, 5]]).max() < 1e-9
+    # with its weight supplied at the sole it stands: the accelerations vanish if the joints hold
+    hold = st.inverse_dynamics(lamp, lamp.rest, np.zeros(6), np.zeros(6))[0]
+    assert hold[1] == pytest.approx(lamp.total_mass * 9.81)
+
+
+def test_inverse_kinematics_reaches_and_reports_unreachable():
+    arm = st.characters.arm3()
+    target = np.array([0.6, 0.0, -0.9])
+    res = st.inverse_kinematics(arm, {"tip3": target}, q0=[0.3, 0.3, 0.3])
+    assert res.reached and res.errors["tip3"] < 1e-6
+    np.testing.assert_allclose(st.forward_kinematics(arm, res.q)["point"]["tip3"], target, atol=1e-6)
+    far = st.inverse_kinematics(arm, {"tip3": [2.0, 0.0, 0.0]})
+    assert not far.reached
+    assert far.errors["tip3"] == pytest.approx(0.5, abs=1e-4)  # it stretches to 1.5 m and stops
+    with pytest.raises(st.ModelError, match="unknown point"):
+        st.inverse_kinematics(arm, {"elbow": [0, 0, 0]})
+
+
+def test_inverse_kinematics_with_fixed_coordinates():
+    lamp = st.characters.luxo()
+    rest_tip = st.forward_kinematics(lamp, lamp.rest)["point"]["head_tip"]
+    goal = rest_tip + np.array([0.05, 0.0, -0.05])
+    res = st.inverse_kinematics(lamp, {"head_tip": goal, "heel": [-0.1, 0, 0], "toe": [0.1, 0, 0]}, q0=lamp.rest)
+    assert res.reached
+    assert abs(res.q[0]) < 1e-6 and abs(res.q[1]) < 1e-6 and abs(res.q[2]) < 1e-6  # the sole stays put
+
+
+@pytest.mark.parametrize("rep", ["fd", "bspline"])
+def test_simulate_reproduces_a_solved_motion_over_a_short_horizon(rep):
+    # re-integrating a solved motion's own torques (interpolated linearly) must follow it; at
+    # N = 100 P2 is under-resolved (PROBLEMS.md), at N = 800 the drift over 0.25 s is < 1e-3 rad
+    task = st.load_scene("arm3-reach").with_steps(800)
+    m = task.solve(representation=rep)
+    assert m.solved
+    arm = task.character
+    T = 0.25
+    sim = st.simulate(arm, m.q[0], m.qd[0], (m.t, m.tau), duration=T, dt=m.t[1] / 10)
+    k = int(round(T / m.t[1]))
+    err = np.abs(sim.q[-1] - m.q[k]).max()
+    assert err < 1e-3, err
+
+
+def test_free_fall_matches_mujoco_rk4():
+    arm = st.characters.arm3()
+    model = mujoco.MjModel.from_xml_string(st.model.to_mjcf(arm))
+    model.opt.timestep = 1e-4
+    model.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
+    data = mujoco.MjData(model)
+    data.qpos[:] = [0.5, -0.3, 0.2]
+    for _ in range(2000):
+        mujoco.mj_step(model, data)
+    ours = st.simulate(arm, [0.5, -0.3, 0.2], np.zeros(3), lambda t: np.zeros(3), duration=0.2, dt=1e-4)
+    np.testing.assert_allclose(ours.q[-1], data.qpos, atol=1e-8)
