@@ -122,3 +122,19 @@ def test_task_round_trips_through_toml(tmp_path):
     assert a.solved and b.solved
     assert a.objective == pytest.approx(b.objective, rel=1e-12)
     assert [(c.time, c.coords, c.velocity) for c in again.poses] == [(c.time, c.coords, c.velocity) for c in task.poses]
+
+
+def test_muscles_in_a_scene_round_trip(tmp_path):
+    text = BASE.replace('builtin = "particle"', 'builtin = "arm3"\nmuscles = { stiffness = 40.0, damping = 0.2 }')
+    text = text.replace("pose = [0.0, 0.0]", "pose = [0.0, 0.0, 0.0]").replace(
+        "pose = { x = 1.0, z = 0.0 }", "pose = { q1 = 0.5, q2 = 0.0, q3 = 0.0 }"
+    )
+    task = _parse(text)
+    assert task.character.muscles == ((40.0, 0.2),) * 3
+    p = tmp_path / "m.toml"
+    p.write_text(task_to_toml(task))
+    assert load_scene(p).character.muscles == task.character.muscles
+    bad = text.replace("stiffness = 40.0", "stiffness = -1")
+    with pytest.raises(st.SceneError) as e:
+        _parse(bad)
+    assert e.value.field == "character.muscles.stiffness"

@@ -1,6 +1,6 @@
 """Equations of motion, symbolic (CasADi SX) and numeric. No time grids, no tasks."""
 
-from spacetime.dynamics.equations import generalized_force_expr, inverse_dynamics_expr
+from spacetime.dynamics.equations import actuator_force_expr, generalized_force_expr, inverse_dynamics_expr
 from spacetime.dynamics.tools import (
     IKResult,
     Simulation,
@@ -12,6 +12,7 @@ from spacetime.dynamics.tools import (
 )
 
 __all__ = [
+    "actuator_force_expr",
     "IKResult",
     "Simulation",
     "forward_dynamics",

@@ -32,3 +32,20 @@ def generalized_force_expr(character: Character, tau):
         else:
             rows.append(ca.SX(0))
     return ca.vertcat(*rows)
+
+
+def actuator_force_expr(character: Character, u, q, qd):
+    """Actuator forces (nu,) SX from the controls u (nu,): a plain torque is its control; a muscle's
+    control is its rest angle θ̄ and its torque k_s (θ̄ − θ) − k_d θ̇ (N·m)."""
+    muscles = character.muscles
+    if all(m is None for m in muscles):
+        return u
+    index = [i for i, a in enumerate(character.actuated) if a]
+    out = []
+    for k, m in enumerate(muscles):
+        if m is None:
+            out.append(u[k])
+        else:
+            ks, kd = m
+            out.append(ks * (u[k] - q[index[k]]) - kd * qd[index[k]])
+    return ca.vertcat(*out)

@@ -23,8 +23,15 @@ class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", strict=False)
 
 
+class MuscleSpec(_Strict):
+    stiffness: float = Field(50.0, gt=0, description="k_s, N·m/rad")
+    damping: float = Field(0.5, ge=0, description="k_d, N·m·s/rad")
+    joints: list[str] | None = None
+
+
 class CharacterSpec(_Strict):
-    builtin: Literal["particle", "arm3"] = Field(description="a built-in character")
+    builtin: Literal["particle", "arm3", "luxo"] = Field(description="a built-in character")
+    muscles: MuscleSpec | None = None
     mass: float = Field(1.0, gt=0, description="kg (particle: the point; arm3: each link)")
     dim: Literal[2, 3] = 2
     length: float = Field(0.5, gt=0, description="m (arm3: each link)")
@@ -32,6 +39,8 @@ class CharacterSpec(_Strict):
     def params(self) -> dict:
         if self.builtin == "particle":
             return {"mass": self.mass, "dim": self.dim}
+        if self.builtin == "luxo":
+            return {}
         return {"mass": self.mass, "length": self.length}
 
 
@@ -119,10 +128,16 @@ def parse_scene(data: dict, source: str = "<scene>"):
     except ValidationError as e:
         raise _scene_error(e) from None
     ch_spec = scene.character
-    unknown = {"dim"} if ch_spec.builtin != "particle" else {"length"}
-    for k in unknown & ch_spec.model_fields_set:
+    unknown = {"particle": {"length", "muscles"}, "arm3": {"dim"}, "luxo": {"dim", "length", "mass"}}[ch_spec.builtin]
+    for k in sorted(unknown & ch_spec.model_fields_set):
         raise SceneError(f"{ch_spec.builtin} has no parameter {k!r}; remove it", f"character.{k}")
     ch = characters.by_name(ch_spec.builtin, **ch_spec.params())
+    if ch_spec.muscles is not None:
+        ms = ch_spec.muscles
+        try:
+            ch = ch.with_muscles(ms.stiffness, ms.damping, ms.joints)
+        except SpacetimeError as e:
+            raise SceneError(str(e), "character.muscles") from None
     name = scene.name or Path(source).stem
     try:
         task = Task(ch, duration=scene.time.duration, steps=scene.time.steps, name=name)
@@ -230,8 +245,15 @@ def task_to_scene(task) -> dict:
     ch = task.character
     if isinstance(ch, Particle):
         char = {"builtin": "particle", "mass": ch.mass, "dim": ch.nq}
-    elif ch.name == "arm3":
-        char = {"builtin": "arm3", "mass": ch.bodies[0].mass, "length": -ch.bodies[1].pos[2]}
+    elif ch.name in ("arm3", "luxo"):
+        char = (
+            {"builtin": "arm3", "mass": ch.bodies[0].mass, "length": -ch.bodies[1].pos[2]}
+            if ch.name == "arm3"
+            else {"builtin": "luxo"}
+        )
+        if ch.muscle_dofs:
+            ks, kd = next(m for m in ch.muscles if m is not None)
+            char["muscles"] = {"stiffness": ks, "damping": kd, "joints": list(ch.muscle_dofs)}
     else:
         raise SceneError(f"cannot write a scene for the character {ch.name!r}", "character")
     names = ch.coord_names

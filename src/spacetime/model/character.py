@@ -40,6 +40,15 @@ class Character:
         return int(sum(self.actuated))
 
     @property
+    def muscles(self) -> tuple[tuple[float, float] | None, ...]:
+        """Per actuated degree of freedom: (k_s, k_d) of its muscle, or None for a plain torque."""
+        return (None,) * self.nu
+
+    @property
+    def muscle_dofs(self) -> tuple[str, ...]:
+        return tuple(n for n, m in zip(self.actuated_dofs, self.muscles) if m is not None)
+
+    @property
     def actuated_dofs(self) -> tuple[str, ...]:
         return tuple(n for n, a in zip(self.dof_names, self.actuated) if a)
 

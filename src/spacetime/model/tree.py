@@ -29,6 +29,9 @@ class Joint:
     limits: tuple[float, float] | None = None  # rad or m
     actuated: bool = True
     torque_limit: float | None = None  # N·m or N
+    # a muscle instead of a plain torque: the angular spring τ = k_s (θ̄ − θ) − k_d θ̇ whose rest
+    # angle θ̄(t) the optimizer controls; (k_s N·m/rad, k_d N·m·s/rad)
+    muscle: tuple[float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -97,6 +100,32 @@ class Tree(Character):
     @property
     def joints(self) -> tuple[Joint, ...]:
         return tuple(j for b in self.bodies for j in b.joints)
+
+    @property
+    def muscles(self) -> tuple[tuple[float, float] | None, ...]:
+        return tuple(j.muscle for j in self.joints if j.actuated)
+
+    def with_muscles(self, stiffness: float = 50.0, damping: float = 0.5, joints=None) -> Tree:
+        """The same character with muscles (τ = k_s (θ̄ − θ) − k_d θ̇; k_s = ``stiffness`` N·m/rad,
+        k_d = ``damping`` N·m·s/rad) on the named actuated joints (all of them by default)."""
+        from dataclasses import replace
+
+        if not (stiffness > 0 and damping >= 0):
+            raise ModelError(f"a muscle needs stiffness > 0 and damping ≥ 0, got {stiffness}, {damping}")
+        names = set(self.actuated_dofs if joints is None else joints)
+        unknown = names - set(self.actuated_dofs)
+        if unknown:
+            raise ModelError(f"no actuated joint {sorted(unknown)[0]!r}; actuated: " + ", ".join(self.actuated_dofs))
+        bodies = tuple(
+            replace(
+                b,
+                joints=tuple(
+                    replace(j, muscle=(float(stiffness), float(damping))) if j.name in names else j for j in b.joints
+                ),
+            )
+            for b in self.bodies
+        )
+        return replace(self, bodies=bodies, actuator="muscle")
 
     @property
     def rest(self) -> np.ndarray:

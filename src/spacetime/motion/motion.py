@@ -44,6 +44,8 @@ class Motion:
     dof_names: np.ndarray
     summary: dict
     dynamics_enforced: np.ndarray | None = None  # (K,) bool: samples where the dynamics hold
+    muscle_name: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=str))
+    muscle_rest: np.ndarray | None = None  # (K, n_muscles) rad: the muscles' rest angles θ̄
     contact_name: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=str))
     contact_body: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=str))
     contact_point: np.ndarray | None = None
@@ -58,6 +60,8 @@ class Motion:
             self.contact_point = np.zeros((K, 0, 3))
         if self.contact_force is None:
             self.contact_force = np.zeros((K, 0, 3))
+        if self.muscle_rest is None:
+            self.muscle_rest = np.zeros((K, 0))
         if self.dynamics_enforced is None:
             self.dynamics_enforced = np.ones(K, dtype=bool)
 

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from spacetime.dynamics import generalized_force_expr, inverse_dynamics, inverse_dynamics_expr
+from spacetime.dynamics import actuator_force_expr, generalized_force_expr, inverse_dynamics, inverse_dynamics_expr
 from spacetime.errors import TaskError
 from spacetime.solve.stage_nlp import Block, StageNLP
 from spacetime.task import Task
@@ -84,8 +84,15 @@ class Problem:
         p2 = ca.SX.sym("ab", 2)
         none = ca.SX.sym("none", 0)
         q, qd, qdd = tr.kinematics(z, p2)
-        tau = z[self.tau_slice]
-        self.kin_fn = ca.Function("kinematics", [z, p2], [q, qd, qdd])
+        u_ctl = z[self.tau_slice]  # torques, or a muscle's rest angle
+
+        def act(zz, ab):
+            qq, qqd, _ = tr.kinematics(zz, ab)
+            return actuator_force_expr(ch, zz[self.tau_slice], qq, qqd)
+
+        tau = act(z, p2)
+        self.has_muscles = any(m is not None for m in ch.muscles)
+        self.kin_fn = ca.Function("kinematics", [z, p2], [q, qd, qdd, tau, u_ctl])
         allk = np.arange(K)
 
         # the chain
@@ -124,13 +131,16 @@ class Problem:
             if b.kind == "coordinate":
                 fn = ca.Function("bound", [z, zn, p2], [q[b.index]])
                 nlp.add(Block(f"bound:{ch.coord_names[b.index]}", fn, allk, sp, b.lower, b.upper))
+            elif ch.muscles[b.index] is not None:  # a muscle's torque depends on the state
+                fn = ca.Function("bound", [z, zn, p2], [tau[b.index]])
+                nlp.add(Block(f"bound_force:{ch.actuated_dofs[b.index]}", fn, allk, sp, b.lower, b.upper))
             else:
                 col = 3 * nq + b.index
                 nlp.lbx[col, :K] = np.maximum(nlp.lbx[col, :K], b.lower)
                 nlp.ubx[col, :K] = np.minimum(nlp.ubx[col, :K], b.upper)
         for fl in task.force_limits:
-            fn = ca.Function("force_limit", [z, zn, none], [ca.sumsqr(tau)])
-            nlp.add(Block("force_limit", fn, allk, np.zeros((0, K)), -np.inf, fl.maximum**2))
+            fn = ca.Function("force_limit", [z, zn, p2], [ca.sumsqr(tau)])
+            nlp.add(Block("force_limit", fn, allk, sp, -np.inf, fl.maximum**2))
 
         # objective terms, each integrated by the representation's own rule
         kind, weights = tr.quadrature()
@@ -139,7 +149,7 @@ class Problem:
         self.objective_names = []
         for o in task.objectives:
             if kind == "samples":
-                L = o.term.integrand(qs, qds, qdds, tau)
+                L = o.term.integrand(qs, qds, qdds, act(z, ps[0:2]))
                 fn = ca.Function(o.name, [z, zn, ps], [ps[2] * o.weight * L])
                 par = np.vstack([sp, weights[None, :]])
                 nlp.add(Block(o.name, fn, allk, par, objective=True))
@@ -148,10 +158,11 @@ class Problem:
                 qa, qda, qdda = tr.kinematics(z, ca.DM([a0, b0]))
                 qb, qdb, qddb = tr.kinematics(zn, ca.DM([a0, b0]))
                 qm, qdm, qddm = tr.spline_kinematics(z, zn, 0.5)
-                taun = zn[self.tau_slice]
-                La = o.term.integrand(qa, qda, qdda, tau)
-                Lb = o.term.integrand(qb, qdb, qddb, taun)
-                Lm = o.term.integrand(qm, qdm, qddm, (tau + taun) / 2)
+                # forces (or a muscle's rest angle) are linear splines between the knots
+                um = (z[self.tau_slice] + zn[self.tau_slice]) / 2
+                La = o.term.integrand(qa, qda, qdda, act(z, ca.DM([a0, b0])))
+                Lb = o.term.integrand(qb, qdb, qddb, act(zn, ca.DM([a0, b0])))
+                Lm = o.term.integrand(qm, qdm, qddm, actuator_force_expr(ch, um, qm, qdm))
                 expr = o.weight * tr.h / 6 * (La + 4 * Lm + Lb)
                 fn = ca.Function(o.name, [z, zn, none], [expr])
                 nlp.add(Block(o.name, fn, np.arange(K - 1), np.zeros((0, K - 1)), objective=True))
@@ -206,7 +217,12 @@ class Problem:
         kin = self.kinematics(Z)
         need = inverse_dynamics(ch, kin["q"], kin["qd"], np.zeros_like(kin["qdd"]))
         act = np.array(ch.actuated)
-        Z[self.tau_slice, :K] = need[:, act].T
+        u = need[:, act].T
+        for k, m in enumerate(ch.muscles):
+            if m is not None:  # the rest angle whose spring gives the needed torque
+                j = np.flatnonzero(act)[k]
+                u[k] = kin["q"][:, j] + (u[k] + m[1] * kin["qd"][:, j]) / m[0]
+        Z[self.tau_slice, :K] = u
         lo, hi = self.nlp.lbx, self.nlp.ubx
         return self.nlp.flat(np.clip(Z, lo, hi))
 
@@ -214,7 +230,7 @@ class Problem:
         """q, q̇, q̈ (K, nq) at the samples from a stage matrix (nz, S)."""
         K = self.K
         out = self.kin_fn.map(K)(Z[:, :K], self.sample_params)
-        kin = {k: np.asarray(v).T.reshape(K, self.nq) for k, v in zip(("q", "qd", "qdd"), out)}
+        kin = {k: np.asarray(v).T.reshape(K, -1) for k, v in zip(("q", "qd", "qdd", "tau", "u"), out)}
         kin["qdd"] = self.tr.reported_accelerations(kin["qdd"])
         return kin
 
@@ -324,7 +340,14 @@ def constraint_residuals(task: Task, motion, representation: str) -> dict:
     Z[0:nq, :K] = motion.q.T - p[1] * ab
     Z[nq : 2 * nq, :K] = motion.qd.T - p[0] * ab
     Z[2 * nq : 3 * nq, :K] = ab
-    Z[prob.tau_slice, :K] = np.asarray(motion.tau, float)[:, np.array(task.character.actuated)].T
+    ch = task.character
+    u = np.asarray(motion.tau, float)[:, np.array(ch.actuated)].T
+    mi = 0
+    for k, m in enumerate(ch.muscles):
+        if m is not None:
+            u[k] = motion.muscle_rest[:, mi]
+            mi += 1
+    Z[prob.tau_slice, :K] = u
     for k in prob.tr.free_end_samples():  # nor are the forces reported there
         Z[prob.tau_slice, k] = 0.0
     Z[0:nq, K] = Z[0:nq, K - 1] + h * (Z[nq : 2 * nq, K - 1] + ab[:, K - 1])

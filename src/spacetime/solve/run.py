@@ -102,12 +102,19 @@ def make_motion(problem: Problem, res, solver: str, build_seconds: float) -> Mot
     K = problem.K
     tau = np.zeros((K, ch.nv))
     act = np.array(ch.actuated)
-    tau[:, act] = Z[problem.tau_slice, :K].T
+    tau[:, act] = kin["tau"]
+    muscle_cols = [k for k, m in enumerate(ch.muscles) if m is not None]
+    muscle_rest = kin["u"][:, muscle_cols]
     enforced = np.zeros(K, dtype=bool)
     enforced[problem.dynamics_samples] = True
     if not enforced.all():  # ends without dynamics: the force of the one-sided values
         need = inverse_dynamics(ch, kin["q"][~enforced], kin["qd"][~enforced], kin["qdd"][~enforced])
         tau[~enforced] = np.where(act, need, 0.0)
+        for c, k in enumerate(muscle_cols):  # and the rest angle whose spring gives that torque
+            ks, kd = ch.muscles[k]
+            j = np.flatnonzero(act)[k]
+            sel = ~enforced
+            muscle_rest[sel, c] = kin["q"][sel, j] + (tau[sel, j] + kd * kin["qd"][sel, j]) / ks
     resid = problem.residuals(res.w)
     ok = res.success and resid["max_dynamics_residual"] <= TOLERANCE and resid["max_constraint_violation"] <= TOLERANCE
     status = "solved" if ok else (res.outcome if res.outcome != "solved" else "not_converged")
@@ -145,6 +152,8 @@ def make_motion(problem: Problem, res, solver: str, build_seconds: float) -> Mot
         qdd=kin["qdd"],
         tau=tau,
         dynamics_enforced=enforced,
+        muscle_rest=muscle_rest,
+        muscle_name=np.array(ch.muscle_dofs, dtype=str),
         coord_names=np.array(ch.coord_names),
         dof_names=np.array(ch.dof_names),
         summary=summary,
