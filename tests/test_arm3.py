@@ -30,3 +30,22 @@ def test_arm3_work_equals_potential_energy_gained(rep):
     assert m.solved
     work = float(np.trapezoid((m.tau * m.qd).sum(axis=1), m.t))
     assert work == pytest.approx(9.81 * (0.5 + 1.5 + 2.5), rel=0.02)
+
+
+def test_joint_range_and_torque_limit_of_the_model_are_respected():
+    from dataclasses import replace
+
+    arm = st.characters.arm3()
+    # limit the elbow's range and the shoulder's torque, as a loaded MJCF/URDF would
+    b1, b2, b3 = arm.bodies
+    b1 = replace(b1, joints=(replace(b1.joints[0], torque_limit=12.0),))
+    b2 = replace(b2, joints=(replace(b2.joints[0], limits=(-0.2, 0.2)),))
+    limited = st.model.Tree.make("arm3", (b1, b2, b3), planar=True)
+    task = st.Task(limited, duration=2.0, steps=60)
+    task.at(0.0).pose([0, 0, 0], velocity=0)
+    task.at(2.0).pose([np.pi, 0, 0], velocity=0)
+    task.minimize(st.effort())
+    m = task.solve()
+    assert m.solved, m.summary.get("reason")
+    assert m.q[:, 1].min() >= -0.2 - 1e-7 and m.q[:, 1].max() <= 0.2 + 1e-7
+    assert np.abs(m.tau[:, 0]).max() <= 12.0 + 1e-7

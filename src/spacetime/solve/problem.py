@@ -126,8 +126,8 @@ class Problem:
                 par = np.array([[u]])
             nlp.add(Block(f"pose@{c.time:g}", fn, [k], par, np.array(target), np.array(target)))
 
-        # bounds over the whole motion
-        for b in task.bounds:
+        # bounds over the whole motion: the task's, and the character's joint and torque limits
+        for b in task.bounds + self._model_limits():
             if b.kind == "coordinate":
                 fn = ca.Function("bound", [z, zn, p2], [q[b.index]])
                 nlp.add(Block(f"bound:{ch.coord_names[b.index]}", fn, allk, sp, b.lower, b.upper))
@@ -168,6 +168,23 @@ class Problem:
                 nlp.add(Block(o.name, fn, np.arange(K - 1), np.zeros((0, K - 1)), objective=True))
             self.objective_names.append(o.name)
         nlp.build()
+
+    def _model_limits(self) -> list:
+        """The character's joint ranges and torque limits as bounds of the task."""
+        from spacetime.model import Tree
+        from spacetime.task.task import Bound
+
+        ch = self.character
+        if not isinstance(ch, Tree):
+            return []
+        out = []
+        act = list(ch.actuated_dofs)
+        for i, j in enumerate(ch.joints):
+            if j.limits is not None:
+                out.append(Bound("coordinate", i, j.limits[0], j.limits[1], f"joint {j.name} range"))
+            if j.torque_limit is not None and j.name in act:
+                out.append(Bound("force", act.index(j.name), -j.torque_limit, j.torque_limit, f"joint {j.name} torque limit"))
+        return out
 
     def _where(self, c) -> tuple[int, float]:
         """(k, u): a constraint at time t acts at sample k (u = 0) or, for the B-spline, at
