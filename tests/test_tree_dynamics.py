@@ -62,7 +62,7 @@ def _mixed_tree():
     return Tree.make("mixed", bodies)
 
 
-TREES = {"arm3": st.characters.arm3, "luxo": st.characters.luxo, "mixed": _mixed_tree}
+TREES = {"arm3": st.characters.arm3, "luxo": st.characters.luxo, "biped5": st.characters.biped5, "mixed": _mixed_tree}
 
 
 @pytest.fixture(params=list(TREES))
@@ -143,3 +143,11 @@ def test_luxo_parameters_and_rest_pose():
     tau = inverse_dynamics(lamp, lamp.rest, np.zeros(6), np.zeros(6))[0]
     assert tau[1] == pytest.approx(2.1 * 9.81, rel=1e-12)
     assert tau[0] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_biped5_parameters():
+    b = st.characters.biped5()
+    assert b.total_mass == pytest.approx(20 + 2 * (6.8 + 3.2))
+    assert b.actuated_dofs == ("hip_left", "knee_left", "hip_right", "knee_right")
+    fk = st.forward_kinematics(b, b.rest)
+    np.testing.assert_allclose(fk["point"]["foot_left"], [0, 0, 0], atol=1e-12)  # straight legs, hip at 0.8 m

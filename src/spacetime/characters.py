@@ -9,6 +9,7 @@ BUILTINS = {
     "particle": "a point mass with a jet force, planar (x, z) or 3D",
     "arm3": "P2: a three-link planar arm on a fixed base, rods of 0.5 m and 1 kg, three torques",
     "luxo": "P3: Witkin & Kass's jumping lamp: base, two arms, head; planar root (x, z, pitch)",
+    "biped5": "P4: Kelly's planar five-link biped: torso, femurs, tibias, point feet; planar root at the hip",
 }
 
 
@@ -104,6 +105,60 @@ def luxo(head_mass: float = 0.5) -> Tree:
     return Tree.make("luxo", bodies, planar=True, rest=(0.0, 0.0, 0.0, 0.4, -0.9, 0.6))
 
 
+def biped5() -> Tree:
+    """P4's five-link planar biped (Kelly 2017's parameters, PROBLEMS.md). Coordinates
+    q = (x, z, pitch, hip_left, knee_left, hip_right, knee_right): the hip's position (m) and the
+    torso's pitch (rad; 0 upright), then the relative joint angles (rad; 0 is a straight leg hanging
+    down; positive about +y). Hips and knees are actuated; the feet are the points ``foot_left`` and
+    ``foot_right`` (point feet: no ankle)."""
+    root = (
+        Joint("x", "slide", (1.0, 0.0, 0.0), actuated=False),
+        Joint("z", "slide", (0.0, 0.0, 1.0), actuated=False),
+        Joint("pitch", "hinge", (0.0, 1.0, 0.0), actuated=False),
+    )
+    hinge = (0.0, 1.0, 0.0)
+    bodies = [
+        Body(
+            "torso",
+            -1,
+            (0.0, 0.0, 0.0),
+            20.0,
+            (0.0, 0.0, 0.2),
+            _diag(2.22, 2.22, 2.22),
+            joints=root,
+            shape=("capsule", (0.06, 0, 0, 0, 0, 0, 0.625)),
+        )
+    ]
+    for side in ("left", "right"):
+        femur = len(bodies)
+        bodies.append(
+            Body(
+                f"femur_{side}",
+                0,
+                (0.0, 0.0, 0.0),
+                6.8,
+                (0.0, 0.0, -0.163),
+                _diag(1.08, 1.08, 1.08),
+                joints=(Joint(f"hip_{side}", "hinge", hinge),),
+                shape=("capsule", (0.05, 0, 0, 0, 0, 0, -0.4)),
+            )
+        )
+        bodies.append(
+            Body(
+                f"tibia_{side}",
+                femur,
+                (0.0, 0.0, -0.4),
+                3.2,
+                (0.0, 0.0, -0.128),
+                _diag(0.93, 0.93, 0.93),
+                joints=(Joint(f"knee_{side}", "hinge", hinge),),
+                points=((f"foot_{side}", (0.0, 0.0, -0.4)),),
+                shape=("capsule", (0.04, 0, 0, 0, 0, 0, -0.4)),
+            )
+        )
+    return Tree.make("biped5", bodies, planar=True, rest=(0.0, 0.8, 0.0, 0.0, 0.0, 0.0, 0.0))
+
+
 def by_name(name: str, **params) -> Character:
     from spacetime.errors import ModelError
 
@@ -113,4 +168,6 @@ def by_name(name: str, **params) -> Character:
         return arm3(**params)
     if name == "luxo":
         return luxo(**params)
+    if name == "biped5":
+        return biped5(**params)
     raise ModelError(f"unknown character {name!r}; built-in characters: " + ", ".join(BUILTINS))

@@ -183,7 +183,9 @@ class Problem:
             if j.limits is not None:
                 out.append(Bound("coordinate", i, j.limits[0], j.limits[1], f"joint {j.name} range"))
             if j.torque_limit is not None and j.name in act:
-                out.append(Bound("force", act.index(j.name), -j.torque_limit, j.torque_limit, f"joint {j.name} torque limit"))
+                out.append(
+                    Bound("force", act.index(j.name), -j.torque_limit, j.torque_limit, f"joint {j.name} torque limit")
+                )
         return out
 
     def _where(self, c) -> tuple[int, float]:
