@@ -105,8 +105,6 @@ def test_urdf_fixed_joint_is_merged(tmp_path):
 @pytest.mark.parametrize(
     "text,words",
     [
-        ("<mujoco><worldbody><body><freejoint/><geom size='0.1'/></body></worldbody></mujoco>", "free joint"),
-        ("<mujoco><worldbody><body><joint type='ball'/><geom size='0.1'/></body></worldbody></mujoco>", "ball joint"),
         (
             "<mujoco><worldbody><body><joint type='hinge' damping='1'/><geom size='0.1'/></body></worldbody></mujoco>",
             "damping",

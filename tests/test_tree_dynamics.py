@@ -151,3 +151,78 @@ def test_biped5_parameters():
     assert b.actuated_dofs == ("hip_left", "knee_left", "hip_right", "knee_right")
     fk = st.forward_kinematics(b, b.rest)
     np.testing.assert_allclose(fk["point"]["foot_left"], [0, 0, 0], atol=1e-12)  # straight legs, hip at 0.8 m
+
+
+def _floating_tree():
+    """A free root with a ball-jointed limb and a hinge below it (quaternions in qpos)."""
+    I = ((0.05, 0.002, 0.0), (0.002, 0.04, -0.001), (0.0, -0.001, 0.03))
+    bodies = [
+        Body("pelvis", -1, (0.0, 0.0, 1.0), 10.0, (0.0, 0.01, 0.02), I, joints=(Joint("root", "free"),)),
+        Body(
+            "thigh",
+            0,
+            (0.1, 0.0, -0.1),
+            5.0,
+            (0.0, 0.0, -0.2),
+            I,
+            quat=(0.98, 0.0, 0.2, 0.0),
+            joints=(Joint("hip", "ball", anchor=(0.0, 0.01, 0.0)),),
+        ),
+        Body(
+            "shin",
+            1,
+            (0.0, 0.0, -0.4),
+            3.0,
+            (0.0, 0.0, -0.2),
+            I,
+            joints=(Joint("knee", "hinge", (0, 1, 0)),),
+            points=(("foot", (0.0, 0.0, -0.4)),),
+        ),
+    ]
+    return Tree.make("floating", bodies)
+
+
+def _random_state(tree, rng):
+    q = rng.uniform(-1, 1, tree.nq)
+    i = 0
+    for j in tree.joints:  # unit quaternions where the joint has one
+        if j.type == "free":
+            q[i + 3 : i + 7] /= np.linalg.norm(q[i + 3 : i + 7])
+            i += 7
+        elif j.type == "ball":
+            q[i : i + 4] /= np.linalg.norm(q[i : i + 4])
+            i += 4
+        else:
+            i += 1
+    return q, rng.uniform(-2, 2, tree.nv), rng.uniform(-2, 2, tree.nv)
+
+
+def test_free_and_ball_joints_equal_mujoco(tmp_path):
+    tree = _floating_tree()
+    assert (tree.nq, tree.nv) == (7 + 4 + 1, 6 + 3 + 1)
+    model = mujoco.MjModel.from_xml_string(to_mjcf(tree))
+    assert (model.nq, model.nv) == (tree.nq, tree.nv)
+    data = mujoco.MjData(model)
+    q, qd, qdd = ca.SX.sym("q", tree.nq), ca.SX.sym("qd", tree.nv), ca.SX.sym("qdd", tree.nv)
+    expr = inverse_dynamics_tree(tree, q, qd, qdd)
+    f = ca.Function("id", [q, qd, qdd], [expr, ca.jacobian(expr, qdd)])
+    bi, local = tree.point("foot")
+    pos = point_position_tree(tree, q, bi, local)
+    fp = ca.Function("p", [q], [pos])
+    rng = np.random.default_rng(7)
+    for _ in range(50):
+        x, v, a = _random_state(tree, rng)
+        data.qpos[:], data.qvel[:], data.qacc[:] = x, v, a
+        mujoco.mj_inverse(model, data)
+        tau, M = f(x, v, a)
+        np.testing.assert_allclose(np.asarray(tau).ravel(), data.qfrc_inverse, atol=1e-9, rtol=0)
+        Mm = np.zeros((model.nv, model.nv))
+        mujoco.mj_fullM(model, data, Mm)
+        np.testing.assert_allclose(np.asarray(M), Mm, atol=1e-9, rtol=0)
+        mujoco.mj_forward(model, data)
+        np.testing.assert_allclose(np.asarray(fp(x)).ravel(), data.site_xpos[0], atol=1e-9, rtol=0)
+    # and the loader reads the same joints back
+    path = tmp_path / "f.xml"
+    path.write_text(to_mjcf(tree))
+    back = st.load_character(path)
+    assert back.coord_names == tree.coord_names and back.dof_names == tree.dof_names

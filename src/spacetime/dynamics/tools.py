@@ -112,6 +112,7 @@ def inverse_kinematics(robot: Character, targets: dict, q0=None, tolerance: floa
     for pull in (1e-6, 0.0):
         S = ca.nlpsol("ik", "ipopt", {"x": q, "f": ca.sumsqr(r) + pull * ca.sumsqr(q - ca.DM(q0))}, opts)
         qs = np.asarray(S(x0=qs, lbx=lbx, ubx=ubx)["x"]).ravel()
+    qs = t.normalized(qs)  # rotations are read off normalized quaternions anyway
     rv = np.asarray(ca.Function("r", [q], [r])(qs)).ravel().reshape(-1, 3)
     errors = {n: float(np.linalg.norm(e)) for n, e in zip(targets, rv)}
     return IKResult(qs, max(errors.values(), default=0.0) <= tolerance, errors, tolerance)
@@ -201,6 +202,11 @@ def simulate(robot: Character, q0, qd0, tau, duration: float, dt: float = 1e-3) 
         def u_of_t(t):
             return np.array([np.interp(t, ts, us[:, j]) for j in range(us.shape[1])])
 
+    if robot.nq != robot.nv:
+        raise ModelError(
+            f"simulate integrates q̇ = v, which does not hold for {robot.name}'s quaternions (free or "
+            "ball joints); simulating them on the rotation manifold is not supported yet"
+        )
     f = _fd_function(robot)
     steps = int(np.ceil(duration / dt - 1e-9))
     h = duration / steps

@@ -39,11 +39,11 @@ class BodyState:
 def forward_kinematics_sx(tree: Tree, q, qd=None, qdd=None):
     """World states of every body, and (axis, anchor, type) of every joint, as SX."""
     zero = ca.SX.zeros(3, 1)
-    qd = qd if qd is not None else ca.SX.zeros(tree.nq, 1)
-    qdd = qdd if qdd is not None else ca.SX.zeros(tree.nq, 1)
+    qd = qd if qd is not None else ca.SX.zeros(tree.nv, 1)
+    qdd = qdd if qdd is not None else ca.SX.zeros(tree.nv, 1)
     states: list[BodyState] = []
     joints = []
-    k = 0
+    iq = iv = 0  # next qpos and qvel index
     for b in tree.bodies:
         if b.parent < 0:
             P = BodyState(ca.SX.eye(3), zero, zero, zero, zero, zero)
@@ -55,14 +55,39 @@ def forward_kinematics_sx(tree: Tree, q, qd=None, qdd=None):
             R, P.p + r, P.w, P.v + ca.cross(P.w, r), P.dw, P.a + ca.cross(P.dw, r) + ca.cross(P.w, ca.cross(P.w, r))
         )
         for j in b.joints:
+            if j.type == "free":  # the root's world position and orientation, as in MuJoCo
+                Rn = quat_rotation(q[iq + 3 : iq + 7])
+                w_new = Rn @ qd[iv + 3 : iv + 6]
+                s = BodyState(Rn, q[iq : iq + 3], w_new, qd[iv : iv + 3], Rn @ qdd[iv + 3 : iv + 6], qdd[iv : iv + 3])
+                joints.append(("free", s.R, s.p))
+                iq, iv = iq + 7, iv + 6
+                continue
+            c = s.p + s.R @ ca.DM(j.anchor)
+            rc = c - s.p
+            vc = s.v + ca.cross(s.w, rc)
+            ac = s.a + ca.cross(s.dw, rc) + ca.cross(s.w, ca.cross(s.w, rc))
+            if j.type == "ball":
+                Rn = s.R @ quat_rotation(q[iq : iq + 4])
+                w_loc, dw_loc = qd[iv : iv + 3], qdd[iv : iv + 3]
+                w_new = s.w + Rn @ w_loc
+                dw_new = s.dw + Rn @ dw_loc + ca.cross(s.w, Rn @ w_loc)
+                p_new = c + Rn @ s.R.T @ (s.p - c)
+                d = p_new - c
+                s = BodyState(
+                    Rn,
+                    p_new,
+                    w_new,
+                    vc + ca.cross(w_new, d),
+                    dw_new,
+                    ac + ca.cross(dw_new, d) + ca.cross(w_new, ca.cross(w_new, d)),
+                )
+                joints.append(("ball", s.R, c))
+                iq, iv = iq + 4, iv + 3
+                continue
             axis = np.asarray(j.axis, float) / np.linalg.norm(j.axis)
             u = s.R @ ca.DM(axis)
-            x, xd, xdd = q[k], qd[k], qdd[k]
+            x, xd, xdd = q[iq], qd[iv], qdd[iv]
             if j.type == "hinge":
-                c = s.p + s.R @ ca.DM(j.anchor)
-                rc = c - s.p
-                vc = s.v + ca.cross(s.w, rc)
-                ac = s.a + ca.cross(s.dw, rc) + ca.cross(s.w, ca.cross(s.w, rc))
                 Rot = _axis_rotation(u, x)
                 p_new = c + Rot @ (s.p - c)
                 w_new = s.w + u * xd
@@ -88,9 +113,21 @@ def forward_kinematics_sx(tree: Tree, q, qd=None, qdd=None):
                     s.a + ca.cross(s.dw, d) + ca.cross(s.w, ca.cross(s.w, d)) + 2 * ca.cross(s.w, u) * xd + u * xdd,
                 )
                 joints.append(("slide", u, s.p))
-            k += 1
+            iq, iv = iq + 1, iv + 1
         states.append(s)
     return states, joints
+
+
+def quat_rotation(qv):
+    """Rotation matrix (SX) of a quaternion (w, x, y, z), normalized (so off the unit sphere it
+    still is a rotation)."""
+    w, x, y, z = qv[0], qv[1], qv[2], qv[3]
+    n2 = w * w + x * x + y * y + z * z
+    return ca.vertcat(
+        ca.horzcat(1 - 2 * (y * y + z * z) / n2, 2 * (x * y - w * z) / n2, 2 * (x * z + w * y) / n2),
+        ca.horzcat(2 * (x * y + w * z) / n2, 1 - 2 * (x * x + z * z) / n2, 2 * (y * z - w * x) / n2),
+        ca.horzcat(2 * (x * z - w * y) / n2, 2 * (y * z + w * x) / n2, 1 - 2 * (x * x + y * y) / n2),
+    )
 
 
 def inverse_dynamics_tree(tree: Tree, q, qd, qdd):
@@ -117,7 +154,15 @@ def inverse_dynamics_tree(tree: Tree, q, qd, qdd):
     for i, b in enumerate(tree.bodies):
         for _ in b.joints:
             kind, u, c = joints[k]
-            tau.append(ca.dot(u, M[i] - ca.cross(c, F[i])) if kind == "hinge" else ca.dot(u, F[i]))
+            if kind == "hinge":
+                tau.append(ca.dot(u, M[i] - ca.cross(c, F[i])))
+            elif kind == "slide":
+                tau.append(ca.dot(u, F[i]))
+            elif kind == "ball":  # moment about the ball's centre, in the child's frame
+                tau.append(u.T @ (M[i] - ca.cross(c, F[i])))
+            else:  # free: the world force, then the moment about the origin in the body frame
+                tau.append(F[i])
+                tau.append(u.T @ (M[i] - ca.cross(c, F[i])))
             k += 1
     return ca.vertcat(*tau)
 

@@ -10,8 +10,7 @@ import numpy as np
 from spacetime.errors import ModelError
 from spacetime.model.tree import Body, Joint, Tree, quat_matrix
 
-_TYPES = {2: "slide", 3: "hinge"}  # mjtJoint: 0 free, 1 ball, 2 slide, 3 hinge
-_UNSUPPORTED = {0: "free", 1: "ball"}
+_TYPES = {0: "free", 1: "ball", 2: "slide", 3: "hinge"}  # mjtJoint
 
 
 def load_character(path, name: str | None = None, passive: str = "error") -> Tree:
@@ -22,7 +21,7 @@ def load_character(path, name: str | None = None, passive: str = "error") -> Tre
     URDF joins by fixed joints are merged by MuJoCo's compiler. A joint is actuated when an
     actuator drives it (every joint, when the file has no actuators). ``passive``: "error" (the
     default) refuses joints with damping, stiffness or armature, which spacetime does not model
-    yet; "ignore" drops them. Free and ball joints are not supported yet (ModelError).
+    yet; "ignore" drops them. Free and ball joints carry unit quaternions (MuJoCo's conventions).
     """
     try:
         import mujoco
@@ -47,15 +46,11 @@ def load_character(path, name: str | None = None, passive: str = "error") -> Tre
         for j in range(m.body_jntadr[i], m.body_jntadr[i] + m.body_jntnum[i]):
             jname = m.joint(j).name or f"joint{j}"
             t = int(m.jnt_type[j])
-            if t in _UNSUPPORTED:
-                raise ModelError(
-                    f"{p.name}: joint {jname!r} of body {bname!r} is a {_UNSUPPORTED[t]} joint; spacetime "
-                    "supports hinge and slide joints so far (a planar root is three of them: slide x, slide z, hinge y)"
-                )
             dof = int(m.jnt_dofadr[j])
+            nd = {0: 6, 1: 3}.get(t, 1)
             for what, val in (
-                ("damping", m.dof_damping[dof]),
-                ("armature", m.dof_armature[dof]),
+                ("damping", max(m.dof_damping[dof : dof + nd])),
+                ("armature", max(m.dof_armature[dof : dof + nd])),
                 ("stiffness", m.jnt_stiffness[j]),
             ):
                 if val != 0 and passive == "error":
@@ -63,7 +58,7 @@ def load_character(path, name: str | None = None, passive: str = "error") -> Tre
                         f"{p.name}: joint {jname!r} has {what} {val:g}; spacetime does not model joint "
                         f'{what} yet — remove it from the file or load with passive="ignore"'
                     )
-            limits = tuple(float(v) for v in m.jnt_range[j]) if m.jnt_limited[j] else None
+            limits = tuple(float(v) for v in m.jnt_range[j]) if m.jnt_limited[j] and t in (2, 3) else None
             joints.append(
                 Joint(
                     jname,

@@ -52,8 +52,12 @@ def _tree(t: Tree) -> str:
         I = b.inertia
         out = [f'{pad}<body name="{b.name}" pos="{_v(b.pos)}" quat="{_v(b.quat)}">']
         for j in b.joints:
+            if j.type == "free":
+                out.append(f'{pad}  <freejoint name="{j.name}"/>')
+                continue
+            axis = f' axis="{_v(j.axis)}"' if j.type != "ball" else ""
             out.append(
-                f'{pad}  <joint name="{j.name}" type="{j.type}" axis="{_v(j.axis)}" pos="{_v(j.anchor)}" '
+                f'{pad}  <joint name="{j.name}" type="{j.type}"{axis} pos="{_v(j.anchor)}" '
                 f'damping="0" armature="0" stiffness="0" limited="false"/>'
             )
         full = (I[0][0], I[1][1], I[2][2], I[0][1], I[0][2], I[1][2])

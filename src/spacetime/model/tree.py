@@ -17,10 +17,34 @@ import numpy as np
 from spacetime.errors import ModelError
 from spacetime.model.character import GRAVITY, Character
 
+JOINT_TYPES = ("hinge", "slide", "ball", "free")
+
+
+def coordinate_names(j) -> tuple[str, ...]:
+    """qpos entries of a joint (MuJoCo's order): free: position then quaternion (w, x, y, z)."""
+    if j.type == "free":
+        return tuple(f"{j.name}_{c}" for c in ("x", "y", "z", "qw", "qx", "qy", "qz"))
+    if j.type == "ball":
+        return tuple(f"{j.name}_{c}" for c in ("qw", "qx", "qy", "qz"))
+    return (j.name,)
+
+
+def dof_names(j) -> tuple[str, ...]:
+    """qvel entries of a joint: free: world linear velocity, then body-frame angular velocity;
+    ball: body-frame angular velocity (MuJoCo's conventions)."""
+    if j.type == "free":
+        return tuple(f"{j.name}_{c}" for c in ("vx", "vy", "vz", "wx", "wy", "wz"))
+    if j.type == "ball":
+        return tuple(f"{j.name}_{c}" for c in ("wx", "wy", "wz"))
+    return (j.name,)
+
 
 @dataclass(frozen=True)
 class Joint:
-    """One degree of freedom: "hinge" (rad) or "slide" (m), axis in the body frame."""
+    """A joint: "hinge" (rad) or "slide" (m) about/along ``axis`` (body frame) through ``anchor``;
+    "ball" (a unit quaternion, three angular velocities) about ``anchor``; "free" (the root's
+    world position and quaternion, six velocities; the body's own pos and quat then only place it
+    at rest, as in MuJoCo)."""
 
     name: str
     type: str
@@ -77,20 +101,31 @@ class Tree(Character):
                     f"{name}: body {b.name!r} needs a symmetric positive-definite inertia, got {I.tolist()}"
                 )
             for j in b.joints:
-                if j.type not in ("hinge", "slide"):
-                    raise ModelError(f"{name}: joint {j.name!r} has type {j.type!r}; supported: hinge, slide")
-                if np.linalg.norm(j.axis) == 0:
+                if j.type not in JOINT_TYPES:
+                    raise ModelError(
+                        f"{name}: joint {j.name!r} has type {j.type!r}; supported: " + ", ".join(JOINT_TYPES)
+                    )
+                if j.type in ("hinge", "slide") and np.linalg.norm(j.axis) == 0:
                     raise ModelError(f"{name}: joint {j.name!r} has a zero axis")
+                if j.type == "free" and (b.parent != -1 or len(b.joints) != 1):
+                    raise ModelError(f"{name}: the free joint {j.name!r} must be the only joint of a root body")
                 joints.append(j)
-        coords = tuple(j.name for j in joints)
-        if len(set(coords)) != len(coords):
-            raise ModelError(f"{name}: two joints share a name ({coords})")
-        rest = tuple(float(v) for v in (rest if rest is not None else np.zeros(len(coords))))
+        names = [j.name for j in joints]
+        if len(set(names)) != len(names):
+            raise ModelError(f"{name}: two joints share a name ({names})")
+        coords = tuple(c for j in joints for c in coordinate_names(j))
+        dofs = tuple(d for j in joints for d in dof_names(j))
+        if rest is None:  # MuJoCo's qpos0: a free root where its body is placed
+            rest = []
+            for b in bodies:
+                for j in b.joints:
+                    rest += [*b.pos, *b.quat] if j.type == "free" else [1, 0, 0, 0] if j.type == "ball" else [0]
+        rest = tuple(float(v) for v in rest)
         return cls(
             name=name,
             coord_names=coords,
-            dof_names=coords,
-            actuated=tuple(j.actuated for j in joints),
+            dof_names=dofs,
+            actuated=tuple(j.actuated for j in joints for _ in dof_names(j)),
             actuator="torque",
             planar=planar,
             bodies=bodies,
@@ -103,7 +138,7 @@ class Tree(Character):
 
     @property
     def muscles(self) -> tuple[tuple[float, float] | None, ...]:
-        return tuple(j.muscle for j in self.joints if j.actuated)
+        return tuple(j.muscle for j in self.joints if j.actuated for _ in dof_names(j))
 
     def with_muscles(self, stiffness: float = 50.0, damping: float = 0.5, joints=None) -> Tree:
         """The same character with muscles (τ = k_s (θ̄ − θ) − k_d θ̇; k_s = ``stiffness`` N·m/rad,
@@ -130,6 +165,25 @@ class Tree(Character):
     @property
     def rest(self) -> np.ndarray:
         return np.array(self.rest_pose)
+
+    def quaternion_slices(self) -> list[slice]:
+        """Where q holds unit quaternions (free and ball joints)."""
+        out, i = [], 0
+        for j in self.joints:
+            n = len(coordinate_names(j))
+            if j.type == "free":
+                out.append(slice(i + 3, i + 7))
+            elif j.type == "ball":
+                out.append(slice(i, i + 4))
+            i += n
+        return out
+
+    def normalized(self, q) -> np.ndarray:
+        """q (…, nq) with its quaternions scaled to unit length."""
+        q = np.array(q, dtype=float)
+        for sl in self.quaternion_slices():
+            q[..., sl] /= np.linalg.norm(q[..., sl], axis=-1, keepdims=True)
+        return q
 
     @property
     def total_mass(self) -> float:

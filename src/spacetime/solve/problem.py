@@ -68,6 +68,13 @@ class Problem:
         self.task = task
         ch = task.character
         self.character = ch
+        if ch.nq != ch.nv:
+            raise TaskError(
+                f"{ch.name} has quaternion coordinates (free or ball joints: nq = {ch.nq}, nv = {ch.nv}); "
+                "spacetime tasks on them need finite differences on the rotation manifold, which are not "
+                "supported yet — use hinge joints (a planar root: slide x, slide z, hinge y)",
+                "character",
+            )
         self.tr = tr = make_transcription(representation, ch.nq, task.steps, task.duration)
         self.representation = representation
         nq, nu = ch.nq, ch.nu
