@@ -47,6 +47,60 @@ def p1(steps: int, representation: str, solver: str) -> dict:
     }
 
 
+def scene(name: str, steps: int | None = None, solver: str = "ipopt", representation: str = "fd") -> dict:
+    import spacetime as st
+
+    task = st.load_scene(name)
+    if steps:
+        task = task.with_steps(steps)
+    t0 = time.perf_counter()
+    m = task.solve(solver=solver, representation=representation)
+    wall = time.perf_counter() - t0
+    s = m.summary
+    return {
+        "problem": name,
+        "representation": representation,
+        "solver": solver,
+        "N": task.steps,
+        "status": s["status"],
+        "iterations": s["iterations"],
+        "build_s": s["build_seconds"],
+        "solve_s": s["solve_seconds"],
+        "wall_s": wall,
+        "s_per_iter": s["solve_seconds"] / max(1, s["iterations"]),
+        "objective": s["objective"],
+    }
+
+
+def dynamics_eval(name: str, states: int = 2000) -> dict:
+    """Inverse dynamics of a built-in character: µs per state of the SX function and of its
+    Jacobian with respect to (q, q̇, q̈), evaluated mapped over many random states."""
+    import casadi as ca
+    import numpy as np
+
+    from spacetime import characters
+    from spacetime.dynamics import inverse_dynamics_expr
+
+    ch = characters.by_name(name)
+    q, v, a = ca.SX.sym("q", ch.nq), ca.SX.sym("v", ch.nv), ca.SX.sym("a", ch.nv)
+    e = inverse_dynamics_expr(ch, q, v, a)
+    x = ca.vertcat(q, v, a)
+    f = ca.Function("id", [x], [e])
+    J = ca.Function("id_jacobian", [x], [ca.jacobian(e, x)])
+    rng = np.random.default_rng(0)
+    X = rng.uniform(-1, 1, (x.shape[0], states))
+    out = {"character": name, "nq": ch.nq, "nv": ch.nv, "id_nodes": f.n_nodes(), "jac_nnz": J.sparsity_out(0).nnz()}
+    for key, fn in (("id_us", f), ("jac_us", J)):
+        m = fn.map(states)
+        m(X)
+        t0 = time.perf_counter()
+        reps = 5
+        for _ in range(reps):
+            m(X)
+        out[key] = (time.perf_counter() - t0) / reps / states * 1e6
+    return out
+
+
 def cli_wall(args: list[str], repeat: int = 1) -> float:
     exe = [sys.executable, "-m", "spacetime.cli.main"]
     best = float("inf")
@@ -83,6 +137,16 @@ def main() -> None:
                 if n <= SOLVER_MAX_N[solver]:
                     rows.append(p1(n, rep, solver))
                     print(_row(rows[-1]), flush=True)
+    scenes = [
+        scene("arm3-reach", 100),
+        scene("arm3-reach", 100, representation="bspline"),
+        scene("arm3-reach", 100, solver="fatrop"),
+    ]
+    for r in scenes:
+        print(_row(r), flush=True)
+    dyn = [dynamics_eval(n) for n in ("arm3", "luxo", "biped5", "humanoid")]
+    for d in dyn:
+        print(d, flush=True)
     cli = {}
     for n in sizes:
         cli[n] = cli_wall(["solve", "particle", "--steps", str(n), "-o", f"/tmp/st-bench-{n}", "--quiet"])
@@ -130,6 +194,15 @@ def table(result: dict, old: dict | None = None) -> str:
             p = prev.get((r["representation"], r["solver"], r["N"]))
             line += f" {p['solve_s']:.3f} |" if p else " – |"
         out.append(line)
+    for r in result.get("scenes", []):
+        out.append(_row(r) + (" |" if old else ""))
+    out.append("")
+    out.append("| character | nq | nv | inverse dynamics µs/state | its Jacobian µs/state | SX nodes |")
+    out.append("|---|---|---|---|---|---|")
+    for d in result.get("dynamics", []):
+        out.append(
+            f"| {d['character']} | {d['nq']} | {d['nv']} | {d['id_us']:.2f} | {d['jac_us']:.2f} | {d['id_nodes']} |"
+        )
     out.append("")
     out.append("| command | seconds |")
     out.append("|---|---|")

@@ -226,3 +226,26 @@ def test_free_and_ball_joints_equal_mujoco(tmp_path):
     path.write_text(to_mjcf(tree))
     back = st.load_character(path)
     assert back.coord_names == tree.coord_names and back.dof_names == tree.dof_names
+
+
+def test_humanoid_equals_mujoco():
+    h = st.characters.humanoid()
+    assert (h.nq, h.nv) == (36, 30)
+    assert h.total_mass == pytest.approx(70.0)
+    assert not any(h.actuated[:6]) and all(h.actuated[6:])  # every joint but the root
+    assert len([n for b in h.bodies for n, _ in b.points]) == 8
+    from spacetime.model.load import load_character  # noqa: F401  (the builtin is the shipped file)
+
+    model = mujoco.MjModel.from_xml_string(to_mjcf(h))
+    data = mujoco.MjData(model)
+    q, qd, qdd = ca.SX.sym("q", h.nq), ca.SX.sym("qd", h.nv), ca.SX.sym("qdd", h.nv)
+    f = ca.Function("id", [q, qd, qdd], [inverse_dynamics_tree(h, q, qd, qdd)])
+    rng = np.random.default_rng(8)
+    for _ in range(50):
+        x, v, a = _random_state(h, rng)
+        data.qpos[:], data.qvel[:], data.qacc[:] = x, v, a
+        mujoco.mj_inverse(model, data)
+        np.testing.assert_allclose(np.asarray(f(x, v, a)).ravel(), data.qfrc_inverse, atol=1e-9, rtol=0)
+    # standing in the rest pose, the soles are on the floor
+    fk = st.forward_kinematics(h, h.rest)
+    assert max(abs(fk["point"][n][2]) for n in fk["point"]) < 1e-12

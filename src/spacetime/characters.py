@@ -10,6 +10,7 @@ BUILTINS = {
     "arm3": "P2: a three-link planar arm on a fixed base, rods of 0.5 m and 1 kg, three torques",
     "luxo": "P3: Witkin & Kass's jumping lamp: base, two arms, head; planar root (x, z, pitch)",
     "biped5": "P4: Kelly's planar five-link biped: torso, femurs, tibias, point feet; planar root at the hip",
+    "humanoid": "P5: a 3D humanoid of 70 kg (Winter's tables), free root, 30 degrees of freedom, box feet",
 }
 
 
@@ -159,6 +160,17 @@ def biped5() -> Tree:
     return Tree.make("biped5", bodies, planar=True, rest=(0.0, 0.8, 0.0, 0.0, 0.0, 0.0, 0.0))
 
 
+def humanoid() -> Tree:
+    """P5's humanoid, shipped as MJCF (``spacetime/model/assets/humanoid.xml``): 70 kg, 1.75 m,
+    Winter's segment parameters; a free root at the pelvis, ball lumbar, shoulders and hips, hinge
+    neck, elbows and knees, two-hinge ankles (nq = 36, nv = 30); four contact sites per foot."""
+    from pathlib import Path
+
+    from spacetime.model.load import load_character
+
+    return load_character(Path(__file__).resolve().parent / "model" / "assets" / "humanoid.xml", name="humanoid")
+
+
 def by_name(name: str, **params) -> Character:
     from spacetime.errors import ModelError
 
@@ -170,4 +182,6 @@ def by_name(name: str, **params) -> Character:
         return luxo(**params)
     if name == "biped5":
         return biped5(**params)
+    if name == "humanoid":
+        return humanoid(**params)
     raise ModelError(f"unknown character {name!r}; built-in characters: " + ", ".join(BUILTINS))
