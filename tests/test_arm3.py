@@ -49,3 +49,19 @@ def test_joint_range_and_torque_limit_of_the_model_are_respected():
     assert m.solved, m.summary.get("reason")
     assert m.q[:, 1].min() >= -0.2 - 1e-7 and m.q[:, 1].max() <= 0.2 + 1e-7
     assert np.abs(m.tau[:, 0]).max() <= 12.0 + 1e-7
+
+
+@pytest.mark.parametrize("rep", ["fd", "bspline"])
+def test_point_constraint_puts_the_tip_where_asked(rep):
+    arm = st.characters.arm3()
+    task = st.Task(arm, duration=1.0, steps=40)
+    task.at(0.0).pose([0, 0, 0], velocity=0)
+    task.at(0.5).point("tip3", (0.8, None, -0.6))
+    task.at(1.0).rest([0.0, 0.0, 0.0])
+    task.minimize(st.effort())
+    m = task.solve(representation=rep)
+    assert m.solved, m.summary.get("reason")
+    tip = st.forward_kinematics(arm, m.q[20])["point"]["tip3"]
+    np.testing.assert_allclose(tip[[0, 2]], [0.8, -0.6], atol=1e-8)
+    with pytest.raises(st.TaskError, match="no named point 'hand'"):
+        task.at(0.2).point("hand", (0, 0, 0))

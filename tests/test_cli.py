@@ -171,3 +171,15 @@ def test_check_passes_on_a_solved_motion_and_fails_on_a_tampered_one(tmp_path, s
 def test_check_of_a_folder_without_results_exits_2(tmp_path):
     r = run("check", tmp_path)
     assert r.returncode == 2 and "motion.npz" in r.stderr
+
+
+def test_malformed_model_file_exits_2_naming_the_element(tmp_path):
+    (tmp_path / "bad.xml").write_text("<mujoco><worldbody><body><geom type='box'/><jiont/></body></worldbody></mujoco>")
+    scene = tmp_path / "s.toml"
+    scene.write_text(
+        '[character]\nfile = "bad.xml"\n[time]\nduration = 1.0\nsteps = 10\n[[objective]]\nterm = "effort"\n'
+    )
+    r = run("solve", scene)
+    assert r.returncode == 2
+    assert "character.file" in r.stderr and "jiont" in r.stderr
+    assert "Traceback" not in r.stderr

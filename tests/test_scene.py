@@ -138,3 +138,42 @@ def test_muscles_in_a_scene_round_trip(tmp_path):
     with pytest.raises(st.SceneError) as e:
         _parse(bad)
     assert e.value.field == "character.muscles.stiffness"
+
+
+def test_scene_with_a_model_file_and_a_point(tmp_path):
+    from test_load_models import WALKER
+
+    (tmp_path / "walker2d.xml").write_text(WALKER)
+    scene = tmp_path / "w.toml"
+    scene.write_text(
+        textwrap.dedent("""
+        name = "walker-reach"
+        [character]
+        file = "walker2d.xml"
+        [time]
+        duration = 1.0
+        steps = 20
+        [[constraint]]
+        at = 0.0
+        pose = { rootx = 0.0, rootz = 0.0, rooty = 0.0, thigh_joint = -0.2, leg_joint = 0.0 }
+        velocity = 0.0
+        [[constraint]]
+        at = 1.0
+        point = "foot"
+        position = { x = 0.3 }
+        [[objective]]
+        term = "effort"
+        """)
+    )
+    task = load_scene(scene)
+    assert task.character.coord_names[0] == "rootx" and len(task.points) == 1
+    again = tmp_path / "again.toml"
+    again.write_text(task_to_toml(task))
+    t2 = load_scene(again)
+    assert t2.character.coord_names == task.character.coord_names
+    assert [(p.point, p.position) for p in t2.points] == [("foot", (0.3, None, None))]
+    bad = scene.read_text().replace('file = "walker2d.xml"', 'file = "nope.xml"')
+    scene.write_text(bad)
+    with pytest.raises(st.SceneError) as e:
+        load_scene(scene)
+    assert e.value.field == "character.file" and "no such model file" in str(e.value)

@@ -30,7 +30,10 @@ class MuscleSpec(_Strict):
 
 
 class CharacterSpec(_Strict):
-    builtin: Literal["particle", "arm3", "luxo"] = Field(description="a built-in character")
+    builtin: Literal["particle", "arm3", "luxo", "biped5", "humanoid"] | None = Field(
+        None, description="a built-in character"
+    )
+    file: str | None = Field(None, description="an MJCF (.xml) or URDF (.urdf) file, relative to the scene")
     muscles: MuscleSpec | None = None
     mass: float = Field(1.0, gt=0, description="kg (particle: the point; arm3: each link)")
     dim: Literal[2, 3] = 2
@@ -39,7 +42,7 @@ class CharacterSpec(_Strict):
     def params(self) -> dict:
         if self.builtin == "particle":
             return {"mass": self.mass, "dim": self.dim}
-        if self.builtin == "luxo":
+        if self.builtin in ("luxo", "biped5", "humanoid"):
             return {}
         return {"mass": self.mass, "length": self.length}
 
@@ -53,6 +56,8 @@ class ConstraintSpec(_Strict):
     at: float = Field(description="time in s, a sample time of the grid")
     pose: Any = None
     velocity: Any = None
+    point: str | None = Field(None, description="a named point of the character")
+    position: dict[str, float] | None = Field(None, description="world position of the point, m: { x =, y =, z = }")
 
 
 class BoundSpec(_Strict):
@@ -128,10 +133,27 @@ def parse_scene(data: dict, source: str = "<scene>"):
     except ValidationError as e:
         raise _scene_error(e) from None
     ch_spec = scene.character
-    unknown = {"particle": {"length", "muscles"}, "arm3": {"dim"}, "luxo": {"dim", "length", "mass"}}[ch_spec.builtin]
-    for k in sorted(unknown & ch_spec.model_fields_set):
-        raise SceneError(f"{ch_spec.builtin} has no parameter {k!r}; remove it", f"character.{k}")
-    ch = characters.by_name(ch_spec.builtin, **ch_spec.params())
+    if (ch_spec.builtin is None) == (ch_spec.file is None):
+        raise SceneError('give exactly one of builtin = "..." or file = "model.xml"', "character")
+    if ch_spec.file is not None:
+        from spacetime.errors import ModelError
+        from spacetime.model import load_character
+
+        for k in sorted({"mass", "dim", "length"} & ch_spec.model_fields_set):
+            raise SceneError(f"a character from a file has no parameter {k!r}; remove it", f"character.{k}")
+        path = Path(ch_spec.file)
+        if not path.is_absolute():
+            path = Path(source).resolve().parent / path
+        try:
+            ch = load_character(path)
+        except ModelError as e:
+            raise SceneError(str(e), "character.file") from None
+    else:
+        fixed = {"luxo", "biped5", "humanoid"}
+        unknown = {"particle": {"length", "muscles"}, "arm3": {"dim"}}.get(ch_spec.builtin, {"dim", "length", "mass"})
+        for k in sorted(unknown & ch_spec.model_fields_set):
+            raise SceneError(f"{ch_spec.builtin} has no parameter {k!r}; remove it", f"character.{k}")
+        ch = characters.by_name(ch_spec.builtin, **({} if ch_spec.builtin in fixed else ch_spec.params()))
     if ch_spec.muscles is not None:
         ms = ch_spec.muscles
         try:
@@ -156,8 +178,18 @@ def parse_scene(data: dict, source: str = "<scene>"):
 
     for i, c in enumerate(scene.constraint):
         at = call(f"constraint[{i}].at", task.at, c.at, f"constraint[{i}]")
-        if c.pose is None and c.velocity is None:
-            raise SceneError("prescribes nothing; give pose and/or velocity", f"constraint[{i}]")
+        if c.pose is None and c.velocity is None and c.point is None:
+            raise SceneError("prescribes nothing; give pose, velocity, or point and position", f"constraint[{i}]")
+        if (c.point is None) != (c.position is None):
+            raise SceneError("a point needs a position and a position a point", f"constraint[{i}]")
+        if c.point is not None:
+            bad = sorted(set(c.position) - {"x", "y", "z"})
+            if bad:
+                raise SceneError(f"position axis {bad[0]!r}; use x, y and z", f"constraint[{i}].position")
+            pos = tuple(c.position.get(a) for a in ("x", "y", "z"))
+            call(f"constraint[{i}].point", at.point, c.point, pos)
+            if c.pose is None and c.velocity is None:
+                continue
         fld = f"constraint[{i}]"
         vel = None if c.velocity is None else _values(c.velocity, fld + ".velocity")
         values = None if c.pose is None else _values(c.pose, fld + ".pose")
@@ -254,6 +286,8 @@ def task_to_scene(task) -> dict:
         if ch.muscle_dofs:
             ks, kd = next(m for m in ch.muscles if m is not None)
             char["muscles"] = {"stiffness": ks, "damping": kd, "joints": list(ch.muscle_dofs)}
+    elif getattr(ch, "source", None):
+        char = {"file": ch.source}
     else:
         raise SceneError(f"cannot write a scene for the character {ch.name!r}", "character")
     names = ch.coord_names
@@ -268,6 +302,10 @@ def task_to_scene(task) -> dict:
             else:
                 raise SceneError("a partial velocity cannot be written to a scene", "velocity")
         cons.append(entry)
+    for c in task.points:
+        cons.append(
+            {"at": c.time, "point": c.point, "position": {a: v for a, v in zip("xyz", c.position) if v is not None}}
+        )
     bounds = []
     for b in task.bounds:
         e = {"coordinate": names[b.index]} if b.kind == "coordinate" else {"force": ch.actuated_dofs[b.index]}

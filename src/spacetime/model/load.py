@@ -97,4 +97,4 @@ def load_character(path, name: str | None = None, passive: str = "error") -> Tre
         for b in bodies
         for j in b.joints
     )
-    return replace(Tree.make(name or p.stem, bodies, planar=planar), gravity_vector=g)
+    return replace(Tree.make(name or p.stem, bodies, planar=planar), gravity_vector=g, source=str(p.resolve()))

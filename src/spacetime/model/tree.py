@@ -82,6 +82,7 @@ class Tree(Character):
     bodies: tuple[Body, ...] = field(default=())
     gravity_vector: tuple[float, float, float] = (0.0, 0.0, -GRAVITY)
     rest_pose: tuple[float, ...] = ()
+    source: str | None = None  # the MJCF/URDF file it was loaded from
 
     @classmethod
     def make(cls, name: str, bodies, planar: bool = False, rest=None) -> Tree:

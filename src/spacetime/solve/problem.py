@@ -133,6 +133,20 @@ class Problem:
                 par = np.array([[u]])
             nlp.add(Block(f"pose@{c.time:g}", fn, [k], par, np.array(target), np.array(target)))
 
+        # named points at world positions
+        for i, c in enumerate(task.points):
+            from spacetime.dynamics.tree import point_position_tree
+
+            k, u = self._where(c)
+            body, local = ch.point(c.point)
+            axes = [a for a in range(3) if c.position[a] is not None]
+            qq = q if u == 0.0 else qu
+            pos = point_position_tree(ch, qq, body, local)
+            fn = ca.Function(f"point{i}", [z, zn, p2 if u == 0.0 else pu], [ca.vertcat(*[pos[a] for a in axes])])
+            par = sp[:, [k]] if u == 0.0 else np.array([[u]])
+            target = np.array([c.position[a] for a in axes])
+            nlp.add(Block(f"point@{c.time:g}", fn, [k], par, target, target))
+
         # bounds over the whole motion: the task's, and the character's joint and torque limits
         for b in task.bounds + self._model_limits():
             if b.kind == "coordinate":
@@ -224,11 +238,31 @@ class Problem:
         t = self.tr.times
         q = np.zeros((K, self.nq))
         qd_end = [np.zeros(self.nq), np.zeros(self.nq)]
-        for j in range(self.nq):
-            keys = sorted({(c.time, c.coords[j]) for c in task.poses if j in c.coords})
-            if keys:
-                kt, kv = zip(*keys)
-                q[:, j] = np.interp(t, kt, kv)
+        keys = [[] for _ in range(self.nq)]
+        for c in task.poses:
+            for j, v in c.coords.items():
+                keys[j].append((c.time, v))
+        self._interpolate(q, t, keys)
+        if task.points:  # points placed by inverse kinematics, from the pose interpolated so far
+            from spacetime.dynamics import inverse_kinematics
+
+            by_time: dict = {}
+            for c in task.points:
+                by_time.setdefault(c.time, []).append(c)
+            for time_, cs in sorted(by_time.items()):
+                k = int(np.clip(round(time_ / self.tr.h), 0, K - 1))
+                fk_targets, fixed = {}, {}
+                for c in cs:
+                    cur = self._point_now(q[k], c.point)
+                    fk_targets[c.point] = [cur[a] if c.position[a] is None else c.position[a] for a in range(3)]
+                for pc in task.poses:
+                    if abs(pc.time - time_) < 1e-12:
+                        fixed.update({ch.coord_names[j]: v for j, v in pc.coords.items()})
+                sol = inverse_kinematics(ch, fk_targets, q0=q[k], fixed=fixed)
+                for j in range(self.nq):
+                    if not any(abs(tk - time_) < 1e-12 for tk, _ in keys[j]):
+                        keys[j].append((time_, float(sol.q[j])))
+            self._interpolate(q, t, keys)
         for c in task.poses:
             k, u = self._where(c)
             if u:
@@ -251,6 +285,18 @@ class Problem:
         Z[self.tau_slice, :K] = u
         lo, hi = self.nlp.lbx, self.nlp.ubx
         return self.nlp.flat(np.clip(Z, lo, hi))
+
+    @staticmethod
+    def _interpolate(q: np.ndarray, t: np.ndarray, keys: list) -> None:
+        for j, kj in enumerate(keys):
+            if kj:
+                kt, kv = zip(*sorted(set(kj)))
+                q[:, j] = np.interp(t, kt, kv)
+
+    def _point_now(self, qk: np.ndarray, name: str) -> np.ndarray:
+        from spacetime.dynamics import forward_kinematics
+
+        return forward_kinematics(self.character, qk)["point"][name]
 
     def kinematics(self, Z: np.ndarray) -> dict:
         """q, q̇, q̈ (K, nq) at the samples from a stage matrix (nz, S)."""

@@ -23,6 +23,16 @@ class PoseConstraint:
 
 
 @dataclass(frozen=True)
+class PointConstraint:
+    """A named point of the character at a world position (m) at one time; None leaves an axis free."""
+
+    time: float
+    point: str
+    position: tuple
+    field: str
+
+
+@dataclass(frozen=True)
 class Bound:
     """lower ≤ value ≤ upper for a coordinate (m or rad) or an actuator force (N or N·m),
     over the whole motion."""
@@ -106,6 +116,25 @@ class At:
         self._task._add_pose(PoseConstraint(self.time, {}, {i: float(v) for i, v in enumerate(vvec)}, self._field))
         return self
 
+    def point(self, name: str, position) -> At:
+        """Put the named point (a contact site, an end effector) at a world position (3,) m;
+        an entry None leaves that axis free (``point("toe", (0.5, None, 0.0))``)."""
+        ch = self._task.character
+        fld = f"{self._field}.point({name!r})"
+        try:
+            ch.point(name)  # raises for an unknown point
+        except (ModelError, AttributeError):
+            known = [n for b in getattr(ch, "bodies", ()) for n, _ in b.points]
+            raise TaskError(
+                f"{ch.name} has no named point {name!r}; its points: " + (", ".join(known) or "none"), fld
+            ) from None
+        pos = tuple(position)
+        if len(pos) != 3 or all(v is None for v in pos):
+            raise TaskError(f"position must be three numbers (m) or None per axis, got {position!r}", fld)
+        pos = tuple(None if v is None else _number(v, fld, "position") for v in pos)
+        self._task.points.append(PointConstraint(self.time, name, pos, fld))
+        return self
+
     def rest(self, pose=None) -> At:
         """At rest (zero velocity), in ``pose`` if given."""
         return self.pose(pose, velocity=0.0) if pose is not None else self.velocity(0.0)
@@ -136,6 +165,7 @@ class Task:
         self.name = name or character.name
         self.description = ""
         self.poses: list[PoseConstraint] = []
+        self.points: list[PointConstraint] = []
         self.bounds: list[Bound] = []
         self.force_limits: list[ForceLimit] = []
         self.objectives: list[Objective] = []
@@ -162,6 +192,7 @@ class Task:
         t.solver_defaults = dict(self.solver_defaults)
         for p in self.poses:
             t._add_pose(p)
+        t.points = list(self.points)
         return t
 
     # ----------------------------------------------------------- constraints
