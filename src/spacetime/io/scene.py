@@ -297,8 +297,8 @@ def task_to_scene(task) -> dict:
         if c.coords:
             entry["pose"] = {names[j]: v for j, v in sorted(c.coords.items())}
         if c.velocity:
-            if len(c.velocity) == ch.nq:
-                entry["velocity"] = [c.velocity[j] for j in range(ch.nq)]
+            if len(c.velocity) == ch.nv:
+                entry["velocity"] = [c.velocity[j] for j in range(ch.nv)]
             else:
                 raise SceneError("a partial velocity cannot be written to a scene", "velocity")
         cons.append(entry)

@@ -60,27 +60,27 @@ class Character:
                 f"unknown coordinate {name!r} of {self.name}; its coordinates are " + ", ".join(self.coord_names)
             ) from None
 
-    def pose_vector(self, value, what: str = "pose") -> np.ndarray:
+    def velocity_vector(self, value, what: str = "velocity") -> np.ndarray:
+        """A velocity as an (nv,) array (in ``dof_names`` order), like ``pose_vector``."""
+        return self.pose_vector(value, what, names=self.dof_names)
+
+    def pose_vector(self, value, what: str = "pose", names=None) -> np.ndarray:
         """A pose as an (nq,) array, from a sequence, a scalar, or a mapping name -> value."""
+        names = self.coord_names if names is None else names
+        n = len(names)
         if isinstance(value, dict):
-            unknown = [k for k in value if k not in self.coord_names]
+            unknown = [k for k in value if k not in names]
             if unknown:
-                raise ModelError(
-                    f"{what} names unknown coordinate {unknown[0]!r}; {self.name} has " + ", ".join(self.coord_names)
-                )
-            missing = [k for k in self.coord_names if k not in value]
+                raise ModelError(f"{what} names unknown coordinate {unknown[0]!r}; {self.name} has " + ", ".join(names))
+            missing = [k for k in names if k not in value]
             if missing:
-                raise ModelError(f"{what} lacks coordinate {missing[0]!r}; give all of " + ", ".join(self.coord_names))
-            return np.array([float(value[k]) for k in self.coord_names])
+                raise ModelError(f"{what} lacks coordinate {missing[0]!r}; give all of " + ", ".join(names))
+            return np.array([float(value[k]) for k in names])
         a = np.asarray(value, dtype=float)
         if a.ndim == 0:
-            return np.full(self.nq, float(a))
-        if a.shape != (self.nq,):
-            raise ModelError(
-                f"{what} has {a.size} values, {self.name} has {self.nq} coordinates ("
-                + ", ".join(self.coord_names)
-                + ")"
-            )
+            return np.full(n, float(a))
+        if a.shape != (n,):
+            raise ModelError(f"{what} has {a.size} values, {self.name} has {n} coordinates (" + ", ".join(names) + ")")
         if not np.all(np.isfinite(a)):
             raise ModelError(f"{what} contains a value that is not finite: {a.tolist()}")
         return a

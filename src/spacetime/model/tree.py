@@ -101,6 +101,12 @@ class Tree(Character):
                 raise ModelError(
                     f"{name}: body {b.name!r} needs a symmetric positive-definite inertia, got {I.tolist()}"
                 )
+            e = np.sort(np.linalg.eigvalsh(I))
+            if e[0] + e[1] < e[2] * (1 - 1e-9):
+                raise ModelError(
+                    f"{name}: body {b.name!r} has principal moments {e.tolist()}; a rigid body's satisfy "
+                    "A + B ≥ C (MuJoCo refuses others)"
+                )
             for j in b.joints:
                 if j.type not in JOINT_TYPES:
                     raise ModelError(

@@ -8,6 +8,7 @@ import casadi as ca
 import numpy as np
 
 from spacetime.dynamics import actuator_force_expr, generalized_force_expr, inverse_dynamics, inverse_dynamics_expr
+from spacetime.dynamics.manifold import Manifold, manifold_of, quaternion_error
 from spacetime.errors import TaskError
 from spacetime.solve.stage_nlp import Block, StageNLP
 from spacetime.task import Task
@@ -68,21 +69,15 @@ class Problem:
         self.task = task
         ch = task.character
         self.character = ch
-        if ch.nq != ch.nv:
-            raise TaskError(
-                f"{ch.name} has quaternion coordinates (free or ball joints: nq = {ch.nq}, nv = {ch.nv}); "
-                "spacetime tasks on them need finite differences on the rotation manifold, which are not "
-                "supported yet — use hinge joints (a planar root: slide x, slide z, hinge y)",
-                "character",
-            )
-        self.tr = tr = make_transcription(representation, ch.nq, task.steps, task.duration)
+        self.manifold = mf = manifold_of(ch)
+        self.tr = tr = make_transcription(representation, ch.nq, task.steps, task.duration, mf)
         self.representation = representation
-        nq, nu = ch.nq, ch.nu
-        self.nq, self.nu = nq, nu
-        self.nz = nz = 3 * nq + nu
+        nq, nv, nu = ch.nq, ch.nv, ch.nu
+        self.nq, self.nv, self.nu = nq, nv, nu
+        self.nz = nz = nq + 2 * nv + nu
         self.K = K = tr.K
         self.S = S = K + 1
-        self.tau_slice = slice(3 * nq, 3 * nq + nu)
+        self.tau_slice = slice(nq + 2 * nv, nq + 2 * nv + nu)
         nlp = self.nlp = StageNLP(nz, S, terminal=tr.nx)
         self.sample_params = sp = tr.sample_params()
 
@@ -105,8 +100,14 @@ class Problem:
         # the chain
         nlp.add(Block("gap", ca.Function("gap", [z, zn, none], [tr.gap(z, zn)]), allk, np.zeros((0, K)), 0.0, 0.0))
         for k in tr.free_end_samples():
-            nlp.lbx[2 * nq :, k] = 0.0
-            nlp.ubx[2 * nq :, k] = 0.0
+            nlp.lbx[nq + nv :, k] = 0.0
+            nlp.ubx[nq + nv :, k] = 0.0
+        # quaternions start on the unit sphere; the chain's rotations keep them there
+        if mf.quats:
+            unit = ca.vertcat(*[ca.sumsqr(z[iq : iq + 4]) - 1 for iq, _ in mf.quats])
+            nlp.add(
+                Block("unit_quaternion", ca.Function("unit", [z, zn, none], [unit]), [0], np.zeros((0, 1)), 0.0, 0.0)
+            )
         self.dynamics_samples = ds = tr.dynamics_samples()
         # the dynamics: ID(q, q̇, q̈) − B τ = 0 at every sample
         dyn = inverse_dynamics_expr(ch, q, qd, qdd) - generalized_force_expr(ch, tau)
@@ -121,8 +122,9 @@ class Problem:
             k, u = self._where(c)
             at_sample = u == 0.0
             qq, qqd = (q, qd) if at_sample else (qu, qdu)
-            rows = [qq[j] for j in sorted(c.coords)] + [qqd[j] for j in sorted(c.velocity)]
-            target = [c.coords[j] for j in sorted(c.coords)] + [c.velocity[j] for j in sorted(c.velocity)]
+            rows, target = self._pose_rows(c, qq)
+            rows += [qqd[j] for j in sorted(c.velocity)]
+            target += [c.velocity[j] for j in sorted(c.velocity)]
             if not rows:
                 continue
             if at_sample:
@@ -156,7 +158,7 @@ class Problem:
                 fn = ca.Function("bound", [z, zn, p2], [tau[b.index]])
                 nlp.add(Block(f"bound_force:{ch.actuated_dofs[b.index]}", fn, allk, sp, b.lower, b.upper))
             else:
-                col = 3 * nq + b.index
+                col = nq + 2 * nv + b.index
                 nlp.lbx[col, :K] = np.maximum(nlp.lbx[col, :K], b.lower)
                 nlp.ubx[col, :K] = np.minimum(nlp.ubx[col, :K], b.upper)
         for fl in task.force_limits:
@@ -189,6 +191,32 @@ class Problem:
                 nlp.add(Block(o.name, fn, np.arange(K - 1), np.zeros((0, K - 1)), objective=True))
             self.objective_names.append(o.name)
         nlp.build()
+
+    def _pose_rows(self, c, qq) -> tuple[list, list]:
+        """Rows and targets of a prescribed pose: each plain coordinate, and three equations per
+        quaternion (all four of its entries must be given)."""
+        rows, target = [], []
+        in_quat = {}
+        for iq, _ in self.manifold.quats:
+            for k in range(4):
+                in_quat[iq + k] = iq
+        done = set()
+        for j in sorted(c.coords):
+            if j not in in_quat:
+                rows.append(qq[j])
+                target.append(c.coords[j])
+                continue
+            iq = in_quat[j]
+            if iq in done:
+                continue
+            if not all(iq + k in c.coords for k in range(4)):
+                names = ", ".join(self.character.coord_names[iq : iq + 4])
+                raise TaskError(f"a pose gives part of a quaternion; give all of {names} or none", c.field + ".pose")
+            done.add(iq)
+            e = quaternion_error(qq[iq : iq + 4], [c.coords[iq + k] for k in range(4)])
+            rows += [e[0], e[1], e[2]]
+            target += [0.0, 0.0, 0.0]
+        return rows, target
 
     def _model_limits(self) -> list:
         """The character's joint ranges and torque limits as bounds of the task."""
@@ -236,13 +264,13 @@ class Problem:
         velocities from the interpolation, forces that hold the character against gravity."""
         task, ch, K = self.task, self.character, self.K
         t = self.tr.times
-        q = np.zeros((K, self.nq))
-        qd_end = [np.zeros(self.nq), np.zeros(self.nq)]
+        rest = ch.rest if hasattr(ch, "rest") else np.zeros(self.nq)
+        qd_end = [np.zeros(self.nv), np.zeros(self.nv)]
         keys = [[] for _ in range(self.nq)]
         for c in task.poses:
             for j, v in c.coords.items():
                 keys[j].append((c.time, v))
-        self._interpolate(q, t, keys)
+        q = self._interpolate(t, keys, rest)
         if task.points:  # points placed by inverse kinematics, from the pose interpolated so far
             from spacetime.dynamics import inverse_kinematics
 
@@ -262,7 +290,7 @@ class Problem:
                 for j in range(self.nq):
                     if not any(abs(tk - time_) < 1e-12 for tk, _ in keys[j]):
                         keys[j].append((time_, float(sol.q[j])))
-            self._interpolate(q, t, keys)
+            q = self._interpolate(t, keys, rest)
         for c in task.poses:
             k, u = self._where(c)
             if u:
@@ -273,7 +301,7 @@ class Problem:
                 if k == K - 1:
                     qd_end[1][j] = v
         Z = np.zeros((self.nz, self.S))
-        Z[: 3 * self.nq] = self.tr.chain_from_samples(q, qd_end[0], qd_end[1])
+        Z[: self.nq + 2 * self.nv] = self.tr.chain_from_samples(q, qd_end[0], qd_end[1])
         kin = self.kinematics(Z)
         need = inverse_dynamics(ch, kin["q"], kin["qd"], np.zeros_like(kin["qdd"]))
         act = np.array(ch.actuated)
@@ -286,12 +314,25 @@ class Problem:
         lo, hi = self.nlp.lbx, self.nlp.ubx
         return self.nlp.flat(np.clip(Z, lo, hi))
 
-    @staticmethod
-    def _interpolate(q: np.ndarray, t: np.ndarray, keys: list) -> None:
+    def _interpolate(self, t: np.ndarray, keys: list, rest: np.ndarray) -> np.ndarray:
+        """Poses (K, nq) through each coordinate's keyframes (the rest pose where it has none);
+        a quaternion is interpolated as a whole, through the times where all of it is given."""
+        q = np.tile(np.asarray(rest, dtype=float), (t.size, 1))
+        in_quat = {iq + k for iq, _ in self.manifold.quats for k in range(4)}
         for j, kj in enumerate(keys):
-            if kj:
+            if kj and j not in in_quat:
                 kt, kv = zip(*sorted(set(kj)))
                 q[:, j] = np.interp(t, kt, kv)
+        for iq, _ in self.manifold.quats:
+            times = sorted(set.intersection(*[{tk for tk, _ in keys[iq + k]} for k in range(4)]))
+            if not times:
+                continue
+            frames = []
+            for tk in times:
+                frames.append([dict(keys[iq + k])[tk] for k in range(4)])
+            sub = Manifold(4, 3, (), ((0, 0),))
+            q[:, iq : iq + 4] = sub.interpolate_np(t, times, frames)
+        return q
 
     def _point_now(self, qk: np.ndarray, name: str) -> np.ndarray:
         from spacetime.dynamics import forward_kinematics
@@ -303,6 +344,7 @@ class Problem:
         K = self.K
         out = self.kin_fn.map(K)(Z[:, :K], self.sample_params)
         kin = {k: np.asarray(v).T.reshape(K, -1) for k, v in zip(("q", "qd", "qdd", "tau", "u"), out)}
+        kin["q"] = self.character.normalized(kin["q"]) if self.manifold.quats else kin["q"]
         kin["qdd"] = self.tr.reported_accelerations(kin["qdd"])
         return kin
 
@@ -397,7 +439,7 @@ def constraint_residuals(task: Task, motion, representation: str) -> dict:
     """The task's own residuals (poses, bounds, limits, dynamics) re-evaluated on a motion's arrays,
     rebuilt into the representation's stage variables; see ``Problem.residuals``."""
     prob = Problem(task, representation)
-    K, nq = prob.K, prob.nq
+    K, nq, nv = prob.K, prob.nq, prob.nv
     if motion.q.shape != (K, nq):
         raise TaskError(
             f"the motion has {motion.q.shape[0]} samples of {motion.q.shape[1]} coordinates, the task {K} of {nq}",
@@ -409,9 +451,9 @@ def constraint_residuals(task: Task, motion, representation: str) -> dict:
     for k in prob.tr.free_end_samples():  # the reported one-sided q̈ is not a variable there
         ab[:, k] = 0.0
     Z = np.zeros((prob.nz, prob.S))
-    Z[0:nq, :K] = motion.q.T - p[1] * ab
-    Z[nq : 2 * nq, :K] = motion.qd.T - p[0] * ab
-    Z[2 * nq : 3 * nq, :K] = ab
+    Z[0:nq, :K] = motion.q.T - (p[1] * ab if prob.manifold.flat else 0.0)
+    Z[nq : nq + nv, :K] = motion.qd.T - p[0] * ab
+    Z[nq + nv : nq + 2 * nv, :K] = ab
     ch = task.character
     u = np.asarray(motion.tau, float)[:, np.array(ch.actuated)].T
     mi = 0
@@ -422,6 +464,7 @@ def constraint_residuals(task: Task, motion, representation: str) -> dict:
     Z[prob.tau_slice, :K] = u
     for k in prob.tr.free_end_samples():  # nor are the forces reported there
         Z[prob.tau_slice, k] = 0.0
-    Z[0:nq, K] = Z[0:nq, K - 1] + h * (Z[nq : 2 * nq, K - 1] + ab[:, K - 1])
-    Z[nq : 2 * nq, K] = Z[nq : 2 * nq, K - 1] + ab[:, K - 1]
+    v_last = Z[nq : nq + nv, K - 1] + ab[:, K - 1]
+    Z[0:nq, K] = prob.manifold.integrate_np(Z[0:nq, K - 1], h * v_last)
+    Z[nq : nq + nv, K] = v_last
     return prob.residuals(prob.nlp.flat(Z))

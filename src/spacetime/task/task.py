@@ -95,7 +95,7 @@ class At:
                 cdict = {ch.coordinate_index(k): _number(v, f"{fld}.pose.{k}", k) for k, v in coords.items()}
             vdict = {}
             if velocity is not None:
-                vvec = ch.pose_vector(velocity, "velocity")
+                vvec = ch.velocity_vector(velocity, "velocity")
                 vdict = {i: float(v) for i, v in enumerate(vvec)}
         except ModelError as e:
             raise TaskError(str(e), fld + (".velocity" if "velocity" in str(e) else ".pose")) from None
@@ -110,7 +110,7 @@ class At:
         """Prescribe the velocity (0: at rest)."""
         ch = self._task.character
         try:
-            vvec = ch.pose_vector(value, "velocity")
+            vvec = ch.velocity_vector(value, "velocity")
         except ModelError as e:
             raise TaskError(str(e), self._field + ".velocity") from None
         self._task._add_pose(PoseConstraint(self.time, {}, {i: float(v) for i, v in enumerate(vvec)}, self._field))

@@ -3,9 +3,10 @@
 Every representation shares the same stage variables, so every solver sees the same chain
 (this is what lets a structure-exploiting solver such as FATROP work on any of them):
 
-    stage k = 0 … N:   x_k = (c_k, v_k)   (2 nq)      u_k = (ā_k, …)   (nq, then the task's forces)
+    stage k = 0 … N:   x_k = (c_k, v_k)   (nq + nv)   u_k = (ā_k, …)   (nv, then the task's forces)
     stage N + 1:       x_{N+1}            (its controls are fixed to zero)
-    gap:               c_{k+1} = c_k + h (v_k + ā_k),   v_{k+1} = v_k + ā_k
+    gap:               c_{k+1} = c_k ⊕ h (v_k + ā_k),   v_{k+1} = v_k + ā_k
+                       (⊕ is + except on a quaternion, where it is c ⊗ exp(h ω): see dynamics.manifold)
 
 so v_k = (c_k − c_{k−1}) / h is the backward difference and ā_k = h² · (second difference) / h,
 the acceleration scaled by h. What differs between representations is how the coordinates at
@@ -37,6 +38,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from spacetime.dynamics.manifold import Manifold
 from spacetime.errors import TaskError
 
 REPRESENTATIONS = ("fd", "fd-one-sided", "bspline")
@@ -50,6 +52,23 @@ class Transcription:
     nq: int
     steps: int
     duration: float
+    manifold: Manifold | None = None  # where q holds quaternions (None: q̇ = dq/dt everywhere)
+
+    @property
+    def nv(self) -> int:
+        return self.manifold.nv if self.manifold is not None else self.nq
+
+    @property
+    def _m(self) -> Manifold:
+        return (
+            self.manifold
+            if self.manifold is not None
+            else Manifold(self.nq, self.nq, tuple((i, i) for i in range(self.nq)), ())
+        )
+
+    def _split(self, z):
+        nq, nv = self.nq, self.nv
+        return z[0:nq], z[nq : nq + nv], z[nq + nv : nq + 2 * nv]
 
     @property
     def h(self) -> float:
@@ -62,7 +81,7 @@ class Transcription:
 
     @property
     def nx(self) -> int:
-        return 2 * self.nq
+        return self.nq + self.nv
 
     @property
     def times(self) -> np.ndarray:
@@ -82,17 +101,18 @@ class Transcription:
 
     def kinematics(self, z, params):
         """SX (q, q̇, q̈) of a sample from its stage variables z and its (α, β)."""
-        nq = self.nq
-        c, v, ab = z[0:nq], z[nq : 2 * nq], z[2 * nq : 3 * nq]
+        c, v, ab = self._split(z)
         alpha, beta = params[0], params[1]
-        return c + beta * ab, v + alpha * ab, ab / self.h
+        # β ≠ 0 only for the B-spline, which is not offered on quaternions
+        q = c + beta * ab if self._m.flat else c
+        return q, v + alpha * ab, ab / self.h
 
     def gap(self, z, zn):
         """SX residual x_{k+1} − F(x_k, u_k) of the chain link from stage k to k + 1 (2 nq,),
         written in the sign and form that FATROP's structure detection expects."""
-        nq, h = self.nq, self.h
-        c, v, ab = z[0:nq], z[nq : 2 * nq], z[2 * nq : 3 * nq]
-        return ca.vertcat(zn[0:nq] - (c + h * (v + ab)), zn[nq : 2 * nq] - (v + ab))
+        nq, nv, h = self.nq, self.nv, self.h
+        c, v, ab = self._split(z)
+        return ca.vertcat(zn[0:nq] - self._m.integrate(c, h * (v + ab)), zn[nq : nq + nv] - (v + ab))
 
     def dynamics_samples(self) -> np.ndarray:
         """Indices of the samples where the equations of motion are enforced."""
@@ -130,9 +150,9 @@ class Transcription:
     def spline_kinematics(self, z, zn, u):
         """SX (q, q̇, q̈) of the B-spline at t = (k + u) h, 0 ≤ u ≤ 1, from stages k and k + 1
         (the four coefficients c_{k−1} … c_{k+2} that are nonzero there)."""
-        nq, h = self.nq, self.h
-        c0, v0 = z[0:nq], z[nq : 2 * nq]
-        c1, v1, ab1 = zn[0:nq], zn[nq : 2 * nq], zn[2 * nq : 3 * nq]
+        h = self.h
+        c0, v0, _ = self._split(z)
+        c1, v1, ab1 = self._split(zn)
         c = (c0 - h * v0, c0, c1, c1 + h * (v1 + ab1))  # c_{k−1}, c_k, c_{k+1}, c_{k+2}
         b = ((1 - u) ** 3 / 6, (3 * u**3 - 6 * u**2 + 4) / 6, (-3 * u**3 + 3 * u**2 + 3 * u + 1) / 6, u**3 / 6)
         d1 = (-((1 - u) ** 2) / 2, (3 * u**2 - 4 * u) / 2, (-3 * u**2 + 2 * u + 1) / 2, u**2 / 2)
@@ -144,23 +164,31 @@ class Transcription:
 
     # ----------------------------------------------------------------- guess
     def chain_from_samples(self, q: np.ndarray, qd0: np.ndarray, qdN: np.ndarray) -> np.ndarray:
-        """Stage variables (3 nq, K + 1) whose chain links hold exactly, with c_k = q_k and
-        end velocities qd0, qdN (nq,) — the start of an initial guess."""
-        h = self.h
-        c = np.vstack([q[0] - h * qd0, q, q[-1] + h * qdN]).T  # c_{-1} … c_{N+1}
-        v = np.diff(c, axis=1) / h  # v_0 … v_{N+1}
+        """Stage variables (nq + 2 nv, K + 1) whose chain links hold exactly, with c_k = q_k and
+        end velocities qd0, qdN (nv,) — the start of an initial guess."""
+        h, m, nq, nv = self.h, self._m, self.nq, self.nv
+        c = [m.integrate_np(q[0], -h * qd0), *q, m.integrate_np(q[-1], h * qdN)]  # c_{-1} … c_{N+1}
+        v = np.array([m.difference_np(c[k + 1], c[k]) / h for k in range(len(c) - 1)]).T  # v_0 … v_{N+1}
         ab = np.diff(v, axis=1)  # ā_0 … ā_N
-        out = np.zeros((3 * self.nq, self.K + 1))
-        out[0 : self.nq] = c[:, 1:]
-        out[self.nq : 2 * self.nq] = v
-        out[2 * self.nq :, : self.K] = ab
+        out = np.zeros((nq + 2 * nv, self.K + 1))
+        out[0:nq] = np.array(c[1:]).T
+        out[nq : nq + nv] = v
+        out[nq + nv :, : self.K] = ab
         return out
 
 
-def make_transcription(representation: str, nq: int, steps: int, duration: float) -> Transcription:
+def make_transcription(
+    representation: str, nq: int, steps: int, duration: float, manifold: Manifold | None = None
+) -> Transcription:
     if representation not in REPRESENTATIONS:
         raise TaskError(
             f"unknown representation {representation!r}; choose one of " + ", ".join(REPRESENTATIONS),
             "representation",
         )
-    return Transcription(representation, nq, steps, duration)
+    if representation == "bspline" and manifold is not None and not manifold.flat:
+        raise TaskError(
+            "B-splines on rotations (free or ball joints) are not supported yet; use representation "
+            '"fd", whose finite differences step along the rotation manifold',
+            "representation",
+        )
+    return Transcription(representation, nq, steps, duration, manifold)

@@ -1,0 +1,145 @@
+"""Configuration spaces with rotations: where q holds unit quaternions, q̇ is not dq/dt.
+
+A free or ball joint's orientation is a unit quaternion (4 entries of q) and its velocity an angular
+velocity in the body frame (3 entries of v), as in MuJoCo. Positions advance by q ⊕ Δv: plain
+addition on every other coordinate, q ⊗ exp(Δω) on a quaternion — exactly a rotation, so a unit
+quaternion stays one and no angle set ever meets gimbal lock.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from spacetime.model import Character, Tree
+from spacetime.model.tree import coordinate_names
+
+
+@dataclass(frozen=True)
+class Manifold:
+    nq: int
+    nv: int
+    linear: tuple[tuple[int, int], ...]  # (index in q, index in v) of plain coordinates
+    quats: tuple[tuple[int, int], ...]  # (start in q of a quaternion, start in v of its ω)
+
+    @property
+    def flat(self) -> bool:
+        return not self.quats
+
+    # ---------------------------------------------------------------- symbolic
+    def integrate(self, q, dv):
+        """q ⊕ dv (SX or MX): dv (nv,) is a velocity times a time."""
+        if self.flat:
+            return q + dv
+        out = [None] * self.nq
+        for iq, iv in self.linear:
+            out[iq] = q[iq] + dv[iv]
+        for iq, iv in self.quats:
+            r = _quat_mul(q[iq : iq + 4], _quat_exp(dv[iv : iv + 3]))
+            for k in range(4):
+                out[iq + k] = r[k]
+        return ca.vertcat(*out)
+
+    # ----------------------------------------------------------------- numeric
+    def integrate_np(self, q: np.ndarray, dv: np.ndarray) -> np.ndarray:
+        out = np.array(q, dtype=float)
+        for iq, iv in self.linear:
+            out[iq] = q[iq] + dv[iv]
+        for iq, iv in self.quats:
+            out[iq : iq + 4] = _np_mul(q[iq : iq + 4], _np_exp(dv[iv : iv + 3]))
+        return out
+
+    def difference_np(self, q1: np.ndarray, q0: np.ndarray) -> np.ndarray:
+        """dv with q0 ⊕ dv = q1 (the shorter way round for rotations)."""
+        dv = np.zeros(self.nv)
+        for iq, iv in self.linear:
+            dv[iv] = q1[iq] - q0[iq]
+        for iq, iv in self.quats:
+            rel = _np_mul(_np_conj(q0[iq : iq + 4]), q1[iq : iq + 4])
+            dv[iv : iv + 3] = _np_log(rel)
+        return dv
+
+    def interpolate_np(self, t: np.ndarray, times, poses) -> np.ndarray:
+        """Poses (K, nq) at times t through keyframes: linear on plain coordinates, normalized
+        linear on quaternions (each keyframe's sign aligned with the previous one)."""
+        times = np.asarray(times, dtype=float)
+        P = np.array(poses, dtype=float)
+        for iq, _ in self.quats:
+            for k in range(1, len(P)):
+                if np.dot(P[k, iq : iq + 4], P[k - 1, iq : iq + 4]) < 0:
+                    P[k, iq : iq + 4] *= -1
+        out = np.stack([np.interp(t, times, P[:, j]) for j in range(self.nq)], axis=1)
+        for iq, _ in self.quats:
+            out[:, iq : iq + 4] /= np.linalg.norm(out[:, iq : iq + 4], axis=1, keepdims=True)
+        return out
+
+
+def manifold_of(ch: Character) -> Manifold:
+    if not isinstance(ch, Tree) or ch.nq == ch.nv:
+        return Manifold(ch.nq, ch.nv, tuple((i, i) for i in range(ch.nq)), ())
+    lin, quats = [], []
+    iq = iv = 0
+    for j in ch.joints:
+        if j.type == "free":
+            lin += [(iq + k, iv + k) for k in range(3)]
+            quats.append((iq + 3, iv + 3))
+        elif j.type == "ball":
+            quats.append((iq, iv))
+        else:
+            lin.append((iq, iv))
+        iq += len(coordinate_names(j))
+        iv += 6 if j.type == "free" else 3 if j.type == "ball" else 1
+    return Manifold(ch.nq, ch.nv, tuple(lin), tuple(quats))
+
+
+def quaternion_error(q, target) -> ca.SX:
+    """Vector part of conj(target) ⊗ q: three equations that vanish when q is target's rotation."""
+    t = np.asarray(target, dtype=float)
+    t = t / np.linalg.norm(t)
+    r = _quat_mul(ca.DM(_np_conj(t)), q)
+    return ca.vertcat(r[1], r[2], r[3])
+
+
+def _quat_mul(a, b):
+    w1, x1, y1, z1 = a[0], a[1], a[2], a[3]
+    w2, x2, y2, z2 = b[0], b[1], b[2], b[3]
+    return ca.vertcat(
+        w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+    )
+
+
+def _quat_exp(w):
+    """exp of a rotation vector w (rad): (cos |w|/2, sin(|w|/2) w/|w|), smooth at w = 0."""
+    a2 = ca.dot(w, w) / 4  # (|w|/2)²
+    a = ca.sqrt(a2 + 1e-300)
+    small = a2 < 1e-12
+    sinc = ca.if_else(small, 1 - a2 / 6 + a2 * a2 / 120, ca.sin(a) / a)
+    cos = ca.if_else(small, 1 - a2 / 2 + a2 * a2 / 24, ca.cos(a))
+    return ca.vertcat(cos, sinc * w / 2)
+
+
+def _np_mul(a, b):
+    return np.asarray(_quat_mul(ca.DM(a), ca.DM(b))).ravel()
+
+
+def _np_conj(q):
+    return np.array([q[0], -q[1], -q[2], -q[3]], dtype=float)
+
+
+def _np_exp(w):
+    return np.asarray(_quat_exp(ca.DM(w))).ravel()
+
+
+def _np_log(q):
+    q = q / np.linalg.norm(q)
+    if q[0] < 0:
+        q = -q
+    s = np.linalg.norm(q[1:])
+    if s < 1e-12:
+        return 2 * q[1:]
+    return 2 * np.arctan2(s, q[0]) * q[1:] / s

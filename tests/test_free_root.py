@@ -1,0 +1,86 @@
+"""Free roots: quaternion orientations stepped on the rotation manifold (no gimbal lock)."""
+
+import numpy as np
+import pytest
+
+import spacetime as st
+from spacetime.model import Body, Joint, Tree
+from spacetime.motion.check import mujoco_residuals
+
+mujoco = pytest.importorskip("mujoco")
+
+
+def _box():
+    I = ((0.03, 0.0, 0.0), (0.0, 0.05, 0.0), (0.0, 0.0, 0.07))  # principal axes along x, y, z
+    return Tree.make(
+        "box",
+        [Body("box", -1, (0.0, 0.0, 1.0), 2.0, (0.0, 0.0, 0.0), I, joints=(Joint("root", "free", actuated=False),))],
+    )
+
+
+def _quat(axis, angle):
+    axis = np.asarray(axis, float) / np.linalg.norm(axis)
+    return [np.cos(angle / 2), *(np.sin(angle / 2) * axis)]
+
+
+@pytest.mark.parametrize("axis,index", [((1, 0, 0), 3), ((0, 0, 1), 5)])
+def test_a_tossed_box_turns_a_full_circle_about_a_principal_axis(axis, index):
+    # free flight from a given state (nothing to optimize: the motion is the simulation): the
+    # centre follows the parabola, the spin about a principal axis stays constant; a whole turn
+    # about x passes through every pitch angle that breaks an Euler-angle set
+    box = _box()
+    T, spin = 1.0, 2 * np.pi
+    v0 = [0.5, 0.0, 9.81 * T / 2]
+    w = np.zeros(6)
+    w[:3], w[index] = v0, spin
+    task = st.Task(box, duration=T, steps=100)
+    task.at(0.0).pose([0, 0, 1, 1, 0, 0, 0], velocity=w)
+    task.minimize(st.acceleration())
+    m = task.solve()
+    assert m.solved, m.summary.get("reason")
+    np.testing.assert_allclose(np.linalg.norm(m.q[:, 3:7], axis=1), 1.0, atol=1e-12)
+    for k in (25, 50, 100):  # a quarter turn at a quarter of the time, …, back round at the end
+        assert abs(abs(np.dot(m.q[k, 3:7], _quat(axis, spin * m.t[k]))) - 1) < 1e-9
+    np.testing.assert_allclose(m.qd[:, index], spin, atol=1e-8)
+    np.testing.assert_allclose(m.q[:, 2], 1.0 + v0[2] * m.t - 9.81 / 2 * m.t**2, atol=1e-9)
+    assert mujoco_residuals(m.model_xml, m)["max_dynamics_residual"] < 1e-6
+
+
+@pytest.mark.parametrize("axis", [(0, 1, 0), (1, 1, 0)])
+def test_a_driven_box_turns_through_gimbal_lock(axis):
+    # an actuated root (a box with jets and reaction wheels) from rest to rest, turned by π/2 about
+    # y — where ZYX Euler angles lose a degree of freedom — or about a skew axis; least effort
+    I = ((0.03, 0.0, 0.0), (0.0, 0.05, 0.0), (0.0, 0.0, 0.07))
+    box = Tree.make("box", [Body("box", -1, (0.0, 0.0, 1.0), 2.0, (0.0, 0.0, 0.0), I, joints=(Joint("root", "free"),))])
+    goal = _quat(axis, np.pi / 2)
+    task = st.Task(box, duration=1.0, steps=50)
+    task.at(0.0).pose([0, 0, 1, 1, 0, 0, 0], velocity=0)
+    task.at(1.0).pose([0.3, 0.0, 1.2, *goal], velocity=0)
+    task.minimize(st.effort())
+    m = task.solve()
+    assert m.solved, m.summary.get("reason")
+    assert abs(abs(np.dot(m.q[-1, 3:7], goal)) - 1) < 1e-9
+    np.testing.assert_allclose(m.q[-1, :3], [0.3, 0.0, 1.2], atol=1e-9)
+    np.testing.assert_allclose(np.linalg.norm(m.q[:, 3:7], axis=1), 1.0, atol=1e-12)
+    assert mujoco_residuals(m.model_xml, m)["max_dynamics_residual"] < 1e-6
+    # about a principal axis the optimal turn stays on it (by symmetry), the short way; about a
+    # skew axis the anisotropic inertia bends the path a little
+    k = 25
+    a = np.asarray(axis) / np.linalg.norm(axis)
+    cos = np.dot(m.q[k, 4:7] / np.linalg.norm(m.q[k, 4:7]), a)
+    assert cos > (1 - 1e-6 if np.count_nonzero(axis) == 1 else 0.99)
+
+
+def test_partial_quaternion_in_a_pose_is_refused():
+    task = st.Task(_box(), duration=1.0, steps=10)
+    task.at(0.0).pose(root_qw=1.0)
+    task.minimize(st.acceleration())
+    with pytest.raises(st.TaskError, match="part of a quaternion"):
+        task.solve()
+
+
+def test_bspline_on_rotations_is_refused_clearly():
+    task = st.Task(_box(), duration=1.0, steps=10)
+    task.minimize(st.acceleration())
+    with pytest.raises(st.TaskError, match="B-splines on rotations"):
+        task.solve(representation="bspline")
