@@ -84,3 +84,20 @@ def test_bspline_on_rotations_is_refused_clearly():
     task.minimize(st.acceleration())
     with pytest.raises(st.TaskError, match="B-splines on rotations"):
         task.solve(representation="bspline")
+
+
+def test_humanoid_in_free_flight_needs_no_torque():
+    # tossed straight up from its standing pose, it lands back at the same height T later; holding
+    # the pose in free fall costs nothing (every body falls alike), so the optimum is τ = 0
+    h = st.characters.humanoid()
+    T = 0.4
+    v = np.zeros(h.nv)
+    v[2] = 9.81 * T / 2
+    task = st.Task(h, duration=T, steps=10)
+    task.at(0.0).pose(h.rest, velocity=v)
+    task.minimize(st.effort())
+    m = task.solve()
+    assert m.solved, m.summary.get("reason")
+    assert np.abs(m.tau).max() < 1e-3
+    np.testing.assert_allclose(m.q[:, 2], h.rest[2] + v[2] * m.t - 9.81 / 2 * m.t**2, atol=1e-6)
+    assert mujoco_residuals(m.model_xml, m)["max_dynamics_residual"] < 1e-6

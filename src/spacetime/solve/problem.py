@@ -226,15 +226,23 @@ class Problem:
         ch = self.character
         if not isinstance(ch, Tree):
             return []
+        from spacetime.model.tree import coordinate_names, dof_names
+
         out = []
         act = list(ch.actuated_dofs)
-        for i, j in enumerate(ch.joints):
-            if j.limits is not None:
-                out.append(Bound("coordinate", i, j.limits[0], j.limits[1], f"joint {j.name} range"))
-            if j.torque_limit is not None and j.name in act:
-                out.append(
-                    Bound("force", act.index(j.name), -j.torque_limit, j.torque_limit, f"joint {j.name} torque limit")
-                )
+        iq = 0
+        for j in ch.joints:
+            if j.limits is not None:  # hinge and slide joints: one coordinate
+                out.append(Bound("coordinate", iq, j.limits[0], j.limits[1], f"joint {j.name} range"))
+            if j.torque_limit is not None:
+                for d in dof_names(j):
+                    if d in act:
+                        out.append(
+                            Bound(
+                                "force", act.index(d), -j.torque_limit, j.torque_limit, f"joint {j.name} torque limit"
+                            )
+                        )
+            iq += len(coordinate_names(j))
         return out
 
     def _where(self, c) -> tuple[int, float]:
