@@ -163,6 +163,8 @@ def main() -> None:
         "machine": os.uname().nodename,
         "cpus": os.cpu_count(),
         "p1": rows,
+        "scenes": scenes,
+        "dynamics": dyn,
         "cli_end_to_end_s": cli,
         "import_s": imp,
         "when": time.strftime("%Y-%m-%d %H:%M:%S"),
@@ -176,7 +178,7 @@ def main() -> None:
 
 def _row(r: dict) -> str:
     return (
-        f"| P1 | {r['representation']} | {r['solver']} | {r['N']} | {r['status']} | {r['iterations']} | "
+        f"| {r['problem']} | {r['representation']} | {r['solver']} | {r['N']} | {r['status']} | {r['iterations']} | "
         f"{r['build_s']:.3f} | {r['solve_s']:.3f} | {r['s_per_iter']:.4f} |"
     )
 
