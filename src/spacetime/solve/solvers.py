@@ -12,7 +12,6 @@ import numpy as np
 from spacetime.errors import SolverError
 
 SOLVERS = ("ipopt", "sqp", "fatrop")
-LARGE = 200_000  # decision variables from which IPOPT gets the large-problem linear algebra settings
 
 
 @dataclass
@@ -150,18 +149,14 @@ def run_solver(
             "ipopt.max_iter": int(max_iterations),
             "ipopt.mumps_mem_percent": 5,
         }
-        if nlp.nw >= LARGE:
-            # measured on P1 at N = 100 000: MUMPS's analysis with its default ordering and
-            # scaling, and IPOPT's least-squares multiplier estimate, took 8.3 s of a 1-iteration
-            # solve; AMD ordering, no MUMPS scaling and zero initial multipliers take 2.9 s
-            opts.update(
-                {
-                    "ipopt.mumps_pivot_order": 0,
-                    "ipopt.mumps_scaling": 0,
-                    "ipopt.mumps_permuting_scaling": 0,
-                    "ipopt.constr_mult_init_max": 0.0,
-                }
-            )
+        # measured: MUMPS's default ordering and scaling cost 0.7 s of a 1-iteration P1 solve at
+        # N = 10 000 and 8 s at 100 000; AMD without scaling takes 0.2 s and 3 s, and leaves the
+        # iterates of P2 (arm3-reach, N = 100 … 400) as they were
+        opts.update({"ipopt.mumps_pivot_order": 0, "ipopt.mumps_scaling": 0, "ipopt.mumps_permuting_scaling": 0})
+        if nlp.linear_constraints and nlp.constant_hessian:
+            # a QP: the least-squares multiplier estimate (one more factorization) buys nothing;
+            # on nonlinear problems it does (P2 lands in far poorer optima without it)
+            opts["ipopt.constr_mult_init_max"] = 0.0
         if nlp.linear_constraints:
             opts["ipopt.jac_c_constant"] = "yes"
             opts["ipopt.jac_d_constant"] = "yes"
