@@ -239,13 +239,18 @@ def test_humanoid_equals_mujoco():
     model = mujoco.MjModel.from_xml_string(to_mjcf(h))
     data = mujoco.MjData(model)
     q, qd, qdd = ca.SX.sym("q", h.nq), ca.SX.sym("qd", h.nv), ca.SX.sym("qdd", h.nv)
-    f = ca.Function("id", [q, qd, qdd], [inverse_dynamics_tree(h, q, qd, qdd)])
+    e = inverse_dynamics_tree(h, q, qd, qdd)
+    f = ca.Function("id", [q, qd, qdd], [e, ca.jacobian(e, qdd)])
     rng = np.random.default_rng(8)
     for _ in range(50):
         x, v, a = _random_state(h, rng)
         data.qpos[:], data.qvel[:], data.qacc[:] = x, v, a
         mujoco.mj_inverse(model, data)
-        np.testing.assert_allclose(np.asarray(f(x, v, a)).ravel(), data.qfrc_inverse, atol=1e-9, rtol=0)
+        tau, M = f(x, v, a)
+        np.testing.assert_allclose(np.asarray(tau).ravel(), data.qfrc_inverse, atol=1e-9, rtol=0)
+        Mm = np.zeros((h.nv, h.nv))
+        mujoco.mj_fullM(model, data, Mm)
+        np.testing.assert_allclose(np.asarray(M), Mm, atol=1e-9, rtol=0)
     # standing in the rest pose, the soles are on the floor
     fk = st.forward_kinematics(h, h.rest)
     assert max(abs(fk["point"][n][2]) for n in fk["point"]) < 1e-12
