@@ -43,7 +43,7 @@ def test_rnea_and_crba_equal_pinocchio(tmp_path, name):
         np.testing.assert_allclose(np.asarray(M), Mp, atol=1e-9, rtol=0)
 
 
-def test_humanoid_rnea_equals_pinocchio(tmp_path):
+def test_humanoid_rnea_and_crba_equal_pinocchio(tmp_path):
     # Pinocchio's free flyer stores (x, y, z, qx, qy, qz, qw) and a body-frame linear velocity;
     # MuJoCo's (and ours) (x, y, z, qw, qx, qy, qz) and a world-frame one: convert, then compare
     from spacetime.model.tree import quat_matrix
@@ -56,7 +56,9 @@ def test_humanoid_rnea_equals_pinocchio(tmp_path):
     data = model.createData()
     assert (model.nq, model.nv) == (h.nq, h.nv)
     q, qd, qdd = ca.SX.sym("q", h.nq), ca.SX.sym("qd", h.nv), ca.SX.sym("qdd", h.nv)
-    f = ca.Function("id", [q, qd, qdd], [inverse_dynamics_tree(h, q, qd, qdd)])
+    e = inverse_dynamics_tree(h, q, qd, qdd)
+    f = ca.Function("id", [q, qd, qdd], [e])
+    Mf = ca.Function("M", [q], [ca.jacobian(e, qdd)])
     # where each joint's coordinates sit in both models
     ours_q = {n: i for i, n in enumerate(h.coord_names)}
     ours_v = {n: i for i, n in enumerate(h.dof_names)}
@@ -67,6 +69,7 @@ def test_humanoid_rnea_equals_pinocchio(tmp_path):
         qp, vp, ap = np.zeros(model.nq), np.zeros(model.nv), np.zeros(model.nv)
         R = quat_matrix(x[3:7])
         tau_p = np.zeros(model.nv)
+        T = np.zeros((h.nv, model.nv))  # our velocities = T · Pinocchio's
         for jid in range(1, model.njoints):
             name, jq, jv = model.names[jid], model.joints[jid].idx_q, model.joints[jid].idx_v
             kind = model.joints[jid].shortname()
@@ -78,14 +81,21 @@ def test_humanoid_rnea_equals_pinocchio(tmp_path):
                 vp[jv : jv + 6] = [*v_loc, *w_loc]
                 ap[jv : jv + 6] = [*(R.T @ a[k : k + 3] - np.cross(w_loc, v_loc)), *a[k + 3 : k + 6]]
                 tau_p[jv : jv + 6] = [*(R.T @ tau[k : k + 3]), *tau[k + 3 : k + 6]]
+                T[k : k + 3, jv : jv + 3] = R
+                T[k + 3 : k + 6, jv + 3 : jv + 6] = np.eye(3)
             elif "Spherical" in kind:
                 i, k = ours_q[f"{name}_qw"], ours_v[f"{name}_wx"]
                 qp[jq : jq + 4] = [*x[i + 1 : i + 4], x[i]]
                 vp[jv : jv + 3], ap[jv : jv + 3], tau_p[jv : jv + 3] = v[k : k + 3], a[k : k + 3], tau[k : k + 3]
+                T[k : k + 3, jv : jv + 3] = np.eye(3)
             else:  # hinges, alone or merged by Pinocchio into a composite (a body's two ankle hinges)
                 n = model.joints[jid].nq
                 i = ours_q[name.removeprefix("Composite_")]
                 k = ours_v[name.removeprefix("Composite_")]
                 qp[jq : jq + n], vp[jv : jv + n] = x[i : i + n], v[k : k + n]
                 ap[jv : jv + n], tau_p[jv : jv + n] = a[k : k + n], tau[k : k + n]
+                T[k : k + n, jv : jv + n] = np.eye(n)
         np.testing.assert_allclose(tau_p, pin.rnea(model, data, qp, vp, ap), atol=1e-9, rtol=0)
+        Mp = pin.crba(model, data, qp)
+        Mp = np.triu(Mp) + np.triu(Mp, 1).T
+        np.testing.assert_allclose(T.T @ np.asarray(Mf(x)) @ T, Mp, atol=1e-9, rtol=0)

@@ -29,6 +29,8 @@ _LAZY = {
     "inverse_dynamics": "spacetime.dynamics",
     "forward_dynamics": "spacetime.dynamics",
     "simulate": "spacetime.dynamics",
+    "mass_matrix": "spacetime.dynamics",
+    "point_jacobian": "spacetime.dynamics",
     "load_scene": "spacetime.io.scene",
     "characters": "spacetime.characters",
     "SpacetimeError": "spacetime.errors",

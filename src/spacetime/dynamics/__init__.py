@@ -8,6 +8,8 @@ from spacetime.dynamics.tools import (
     forward_kinematics,
     inverse_dynamics,
     inverse_kinematics,
+    mass_matrix,
+    point_jacobian,
     simulate,
 )
 
@@ -21,5 +23,7 @@ __all__ = [
     "inverse_dynamics",
     "inverse_dynamics_expr",
     "inverse_kinematics",
+    "mass_matrix",
+    "point_jacobian",
     "simulate",
 ]

@@ -94,6 +94,21 @@ def manifold_of(ch: Character) -> Manifold:
     return Manifold(ch.nq, ch.nv, tuple(lin), tuple(quats))
 
 
+def quaternion_rate(m: Manifold, q, v):
+    """dq/dt (nq,) SX from the velocity v (nv,): v on plain coordinates, ½ q ⊗ (0, ω) on a
+    quaternion (ω in the body frame)."""
+    if m.flat:
+        return v
+    out = [None] * m.nq
+    for iq, iv in m.linear:
+        out[iq] = v[iv]
+    for iq, iv in m.quats:
+        r = _quat_mul(q[iq : iq + 4], ca.vertcat(0, v[iv : iv + 3]))
+        for k in range(4):
+            out[iq + k] = 0.5 * r[k]
+    return ca.vertcat(*out)
+
+
 def quaternion_error(q, target) -> ca.SX:
     """Vector part of conj(target) ⊗ q: three equations that vanish when q is target's rotation."""
     t = np.asarray(target, dtype=float)

@@ -65,6 +65,32 @@ def forward_kinematics(robot: Character, q) -> dict:
     }
 
 
+@lru_cache(maxsize=32)
+def _point_fns(robot: Tree, name: str) -> ca.Function:
+    q, v = ca.SX.sym("q", robot.nq), ca.SX.sym("v", robot.nv)
+    states, _ = forward_kinematics_sx(robot, q, v)
+    bi, local = robot.point(name)
+    s = states[bi]
+    r = s.R @ ca.DM(local)
+    vel = s.v + ca.cross(s.w, r)  # velocity of the point: linear in v
+    return ca.Function("point", [q, v], [s.p + r, vel, ca.jacobian(vel, v)])
+
+
+def point_jacobian(robot: Character, q, name: str) -> np.ndarray:
+    """The named point's velocity Jacobian J (3, nv) at q: its world velocity is J q̇ (m/s), and a
+    world force f on it contributes Jᵀ f to the generalized forces (MuJoCo's mj_jacSite)."""
+    t = _tree(robot)
+    return np.asarray(_point_fns(t, name)(np.asarray(q, float), np.zeros(t.nv))[2])
+
+
+def mass_matrix(robot: Character, q) -> np.ndarray:
+    """The joint-space inertia matrix M(q) (nv, nv), kg or kg·m² (MuJoCo's mj_fullM)."""
+    t = _tree(robot)
+    sq, sv, sa = ca.SX.sym("q", t.nq), ca.SX.sym("v", t.nv), ca.SX.sym("a", t.nv)
+    M = ca.jacobian(inverse_dynamics_expr(t, sq, sv, sa), sa)
+    return np.asarray(ca.Function("M", [sq], [M])(np.asarray(q, float)))
+
+
 @dataclass
 class IKResult:
     """q (nq,) rad or m; ``reached`` when every target is met within ``tolerance`` (m);
@@ -202,20 +228,19 @@ def simulate(robot: Character, q0, qd0, tau, duration: float, dt: float = 1e-3) 
         def u_of_t(t):
             return np.array([np.interp(t, ts, us[:, j]) for j in range(us.shape[1])])
 
-    if robot.nq != robot.nv:
-        raise ModelError(
-            f"simulate integrates q̇ = v, which does not hold for {robot.name}'s quaternions (free or "
-            "ball joints); simulating them on the rotation manifold is not supported yet"
-        )
+    from spacetime.dynamics.manifold import manifold_of, quaternion_rate
+
+    mf = manifold_of(robot)
     f = _fd_function(robot)
     steps = int(np.ceil(duration / dt - 1e-9))
     h = duration / steps
-    nq = robot.nq
-    x = ca.SX.sym("x", 2 * nq)
+    nq, nv = robot.nq, robot.nv
+    x = ca.SX.sym("x", nq + nv)
     u0, u1, u2 = (ca.SX.sym(n, robot.nu) for n in ("u0", "u1", "u2"))
 
     def rhs(xx, uu):
-        return ca.vertcat(xx[nq:], f(xx[:nq], xx[nq:], uu))
+        # dq/dt from v: v itself on plain coordinates, ½ q ⊗ (0, ω) on a quaternion
+        return ca.vertcat(quaternion_rate(mf, xx[:nq], xx[nq:]), f(xx[:nq], xx[nq:], uu))
 
     k1 = rhs(x, u0)
     k2 = rhs(x + h / 2 * k1, u1)
@@ -223,10 +248,12 @@ def simulate(robot: Character, q0, qd0, tau, duration: float, dt: float = 1e-3) 
     k4 = rhs(x + h * k3, u2)
     step = ca.Function("rk4", [x, u0, u1, u2], [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
     T = np.arange(steps + 1) * h
-    X = np.zeros((steps + 1, 2 * nq))
+    X = np.zeros((steps + 1, nq + nv))
     X[0] = np.concatenate([np.asarray(q0, float), np.asarray(qd0, float)])
     U = np.array([u_of_t(t) for t in T])
     Um = np.array([u_of_t(t + h / 2) for t in T[:-1]])
     for k in range(steps):
         X[k + 1] = np.asarray(step(X[k], U[k], Um[k], U[k + 1])).ravel()
+        if mf.quats:  # back onto the unit sphere after each step
+            X[k + 1, :nq] = robot.normalized(X[k + 1, :nq])
     return Simulation(T, X[:, :nq], X[:, nq:], U)
