@@ -25,26 +25,7 @@ SOLVER_MAX_N = {"ipopt": 100_000, "sqp": 1_000, "fatrop": 1_000}
 
 
 def p1(steps: int, representation: str, solver: str) -> dict:
-    import spacetime as st
-
-    task = st.load_scene("particle").with_steps(steps)
-    t0 = time.perf_counter()
-    m = task.solve(solver=solver, representation=representation)
-    wall = time.perf_counter() - t0
-    s = m.summary
-    return {
-        "problem": "P1",
-        "representation": representation,
-        "solver": solver,
-        "N": steps,
-        "status": s["status"],
-        "iterations": s["iterations"],
-        "build_s": s["build_seconds"],
-        "solve_s": s["solve_seconds"],
-        "wall_s": wall,
-        "s_per_iter": s["solve_seconds"] / max(1, s["iterations"]),
-        "objective": s["objective"],
-    }
+    return {**scene("particle", steps, solver, representation), "problem": "P1"}
 
 
 def scene(name: str, steps: int | None = None, solver: str = "ipopt", representation: str = "fd") -> dict:

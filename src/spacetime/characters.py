@@ -46,6 +46,15 @@ def _diag(a: float, b: float, c: float) -> tuple:
     return ((a, 0.0, 0.0), (0.0, b, 0.0), (0.0, 0.0, c))
 
 
+def _planar_root(pitch: str) -> tuple[Joint, ...]:
+    """An unactuated planar root: slide along x, slide along z, hinge about y (named ``pitch``)."""
+    return (
+        Joint("x", "slide", (1.0, 0.0, 0.0), actuated=False),
+        Joint("z", "slide", (0.0, 0.0, 1.0), actuated=False),
+        Joint(pitch, "hinge", (0.0, 1.0, 0.0), actuated=False),
+    )
+
+
 def luxo(head_mass: float = 0.5) -> Tree:
     """P3's lamp (PROBLEMS.md, exact parameters). Coordinates q = (x, z, phi, theta1, theta2,
     theta3): the sole centre's position (m) and the base's pitch (rad), then the three relative
@@ -53,11 +62,7 @@ def luxo(head_mass: float = 0.5) -> Tree:
     Only the three joints are actuated. Named points: ``heel`` and ``toe`` on the sole (±0.1 m)."""
     arm = 0.4
     rod = rod_inertia(0.3, arm, axis=2, radius=0.01)
-    planar_root = (
-        Joint("x", "slide", (1.0, 0.0, 0.0), actuated=False),
-        Joint("z", "slide", (0.0, 0.0, 1.0), actuated=False),
-        Joint("phi", "hinge", (0.0, 1.0, 0.0), actuated=False),
-    )
+    planar_root = _planar_root("phi")
     hinge = (0.0, 1.0, 0.0)
     bodies = [
         Body(
@@ -112,11 +117,7 @@ def biped5() -> Tree:
     torso's pitch (rad; 0 upright), then the relative joint angles (rad; 0 is a straight leg hanging
     down; positive about +y). Hips and knees are actuated; the feet are the points ``foot_left`` and
     ``foot_right`` (point feet: no ankle)."""
-    root = (
-        Joint("x", "slide", (1.0, 0.0, 0.0), actuated=False),
-        Joint("z", "slide", (0.0, 0.0, 1.0), actuated=False),
-        Joint("pitch", "hinge", (0.0, 1.0, 0.0), actuated=False),
-    )
+    root = _planar_root("pitch")
     hinge = (0.0, 1.0, 0.0)
     bodies = [
         Body(
