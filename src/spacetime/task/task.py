@@ -264,8 +264,10 @@ class Task:
         """Solve the task; returns a ``Motion`` (check ``motion.status``: "solved" or why not).
 
         solver: "ipopt" (default), "sqp" or "fatrop". representation: "fd" (default),
-        "fd-one-sided" or "bspline". options: max_iterations, tolerance, guess (a Motion to start
-        from), progress (callable(iteration, objective, inf_pr, inf_du) or True for stderr lines).
+        "fd-one-sided" or "bspline". options: max_iterations, tolerance, guess (a Motion of the same
+        task and grid to warm-start from), progress (True: a line per iteration on stderr; or a
+        callable that receives {"iteration", "objective", "inf_pr", "elapsed"} each iteration),
+        solver_options (passed to CasADi's nlpsol as they are).
         """
         from spacetime.solve import solve_task
 
