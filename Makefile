@@ -14,8 +14,9 @@ $(STAMP): pyproject.toml constraints.txt
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/spacetime solve particle -o out/particle
-	@echo "results in out/particle/ (summary.json, motion.npz, model.xml, task.toml)"
+	$(BIN)/spacetime solve luxo-jump -o out/luxo-jump
+	$(BIN)/spacetime check out/luxo-jump
+	@echo "results in out/luxo-jump/ (summary.json, motion.npz, model.xml, task.toml); the viewer comes with issue 5"
 
 test: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks examples

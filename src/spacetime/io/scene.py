@@ -60,6 +60,15 @@ class ConstraintSpec(_Strict):
     position: dict[str, float] | None = Field(None, description="world position of the point, m: { x =, y =, z = }")
 
 
+class ContactSpec(_Strict):
+    start: float = Field(description="s")
+    end: float = Field(description="s")
+    points: list[str] = Field(min_length=1)
+    ground: float = Field(0.0, description="height of the ground plane, m")
+    friction: float = Field(1.0, gt=0)
+    max_force: float | None = Field(None, gt=0, description="largest normal force per point, N")
+
+
 class BoundSpec(_Strict):
     coordinate: str | None = None
     force: str | None = None
@@ -91,6 +100,7 @@ class Scene(_Strict):
     time: TimeSpec
     constraint: list[ConstraintSpec] = []
     bound: list[BoundSpec] = []
+    contact: list[ContactSpec] = []
     force_limit: list[ForceLimitSpec] = []
     objective: list[ObjectiveSpec] = Field(min_length=1)
     solver: SolverSpec = SolverSpec()
@@ -199,6 +209,16 @@ def parse_scene(data: dict, source: str = "<scene>"):
             call(fld + ".pose", at.pose, values, velocity=vel)
         else:
             call(fld + ".velocity", at.velocity, vel)
+    for i, c in enumerate(scene.contact):
+        during = call(f"contact[{i}]", task.during, c.start, c.end, f"contact[{i}]")
+        call(
+            f"contact[{i}].points",
+            during.contact,
+            *c.points,
+            ground=c.ground,
+            friction=c.friction,
+            max_force=c.max_force,
+        )
     for i, b in enumerate(scene.bound):
         if (b.coordinate is None) == (b.force is None):
             raise SceneError('give exactly one of coordinate = "..." or force = "..."', f"bound[{i}]")
@@ -322,6 +342,11 @@ def task_to_scene(task) -> dict:
         "constraint": cons,
         "bound": bounds,
         "force_limit": [{"maximum": f.maximum} for f in task.force_limits],
+        "contact": [
+            {"start": c.start, "end": c.end, "points": list(c.points), "ground": c.ground, "friction": c.friction}
+            | ({} if c.max_force is None else {"max_force": c.max_force})
+            for c in task.contacts
+        ],
         "objective": [{"term": o.term.kind, "weight": o.weight, "name": o.name} for o in task.objectives],
     }
     sd = task.solver_defaults

@@ -24,6 +24,13 @@ def mujoco_residuals(model_xml: str, motion) -> dict:
             f"and {motion.qd.shape[1]} columns"
         )
     data = mujoco.MjData(model)
+    sites = []
+    for name in motion.contact_name:
+        sid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, str(name))
+        if sid < 0:
+            raise ModelError(f"model.xml has no site {str(name)!r} for the contact point of that name")
+        sites.append(sid)
+    jac = np.zeros((3, model.nv))
     worst, where, per_dof = 0.0, None, np.zeros(model.nv)
     samples = np.flatnonzero(motion.dynamics_enforced)
     for k in samples:
@@ -31,7 +38,14 @@ def mujoco_residuals(model_xml: str, motion) -> dict:
         data.qvel[:] = motion.qd[k]
         data.qacc[:] = motion.qdd[k]
         mujoco.mj_inverse(model, data)
-        r = np.abs(data.qfrc_inverse - motion.tau[k])
+        ground = np.zeros(model.nv)
+        if sites:  # what the ground forces supply: Σ Jᵀ f at the contact sites
+            mujoco.mj_kinematics(model, data)
+            mujoco.mj_comPos(model, data)
+            for c, sid in enumerate(sites):
+                mujoco.mj_jacSite(model, data, jac, None, sid)
+                ground += jac.T @ motion.contact_force[k, c]
+        r = np.abs(data.qfrc_inverse - motion.tau[k] - ground)
         per_dof = np.maximum(per_dof, r)
         if r.max() > worst:
             worst, where = float(r.max()), (int(k), str(motion.dof_names[int(np.argmax(r))]))

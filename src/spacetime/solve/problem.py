@@ -74,10 +74,14 @@ class Problem:
         self.representation = representation
         nq, nv, nu = ch.nq, ch.nv, ch.nu
         self.nq, self.nv, self.nu = nq, nv, nu
-        self.nz = nz = nq + 2 * nv + nu
+        # every point that is ever in contact carries a world force (3,) at every stage
+        self.contact_points = list(dict.fromkeys(p for ph in task.contacts for p in ph.points))
+        nc = len(self.contact_points)
+        self.nz = nz = nq + 2 * nv + nu + 3 * nc
         self.K = K = tr.K
         self.S = S = K + 1
         self.tau_slice = slice(nq + 2 * nv, nq + 2 * nv + nu)
+        self.lam_slice = slice(nq + 2 * nv + nu, nz)
         nlp = self.nlp = StageNLP(nz, S, terminal=tr.nx)
         self.sample_params = sp = tr.sample_params()
 
@@ -94,6 +98,23 @@ class Problem:
 
         tau = act(z, p2)
         self.has_muscles = any(m is not None for m in ch.muscles)
+        # contact points: world positions, and the generalized force Σ Jᵀ λ of their ground forces
+        lam = z[self.lam_slice]
+        ext = ca.SX.zeros(nv, 1)
+        pts = []
+        if nc:
+            from spacetime.dynamics.tree import forward_kinematics_sx
+
+            vs = ca.SX.sym("v", nv)  # the point Jacobian is ∂(point velocity)/∂v, a function of q
+            states, _ = forward_kinematics_sx(ch, q, vs)
+            for i, name in enumerate(self.contact_points):
+                bi, local = ch.point(name)
+                st_ = states[bi]
+                r = st_.R @ ca.DM(local)
+                pts.append(st_.p + r)
+                vel = st_.v + ca.cross(st_.w, r)
+                ext += ca.jacobian(vel, vs).T @ lam[3 * i : 3 * i + 3]
+        self.pts_fn = ca.Function("points", [z, p2], [ca.horzcat(*pts) if pts else ca.SX(3, 0)])
         self.kin_fn = ca.Function("kinematics", [z, p2], [q, qd, qdd, tau, u_ctl])
         allk = np.arange(K)
 
@@ -110,10 +131,13 @@ class Problem:
             )
         self.dynamics_samples = ds = tr.dynamics_samples()
         # the dynamics: ID(q, q̇, q̈) − B τ = 0 at every sample
-        dyn = inverse_dynamics_expr(ch, q, qd, qdd) - generalized_force_expr(ch, tau)
+        dyn = inverse_dynamics_expr(ch, q, qd, qdd) - generalized_force_expr(ch, tau) - ext
         self.dyn_block = nlp.add(
             Block("dynamics", ca.Function("dynamics", [z, zn, p2], [dyn]), ds, sp[:, ds], 0.0, 0.0)
         )
+
+        if nc:
+            self._add_contacts(z, zn, p2, pts, lam)
 
         # prescribed poses and velocities
         pu = ca.SX.sym("u", 1)
@@ -191,6 +215,71 @@ class Problem:
                 nlp.add(Block(o.name, fn, np.arange(K - 1), np.zeros((0, K - 1)), objective=True))
             self.objective_names.append(o.name)
         nlp.build()
+
+    def _add_contacts(self, z, zn, p2, pts, lam) -> None:
+        """Contact phases: stuck points, unilateral bounded forces in the friction cone, zero force
+        and no penetration outside. Points that pin one rigid body more than once get only the
+        independent rows (heel and toe on a planar sole: both heights, one horizontal position),
+        so the constraint Jacobian keeps full rank."""
+        task, ch, nlp, K = self.task, self.character, self.nlp, self.K
+        sp = self.sample_params
+        idx = {n: i for i, n in enumerate(self.contact_points)}
+        planar = ch.planar
+        in_contact = np.zeros((len(idx), K), dtype=bool)
+        lo = np.full((3 * len(idx), K), 0.0)
+        hi = np.full((3 * len(idx), K), 0.0)
+        ground_min = {n: np.inf for n in idx}
+        ptn = self.pts_fn(zn, p2)  # the points at the next stage (same sample parameters)
+        for ph_i, ph in enumerate(task.contacts):
+            ks = [k for k in task.contact_samples(ph) if 0 <= k < K]
+            if not ks:
+                continue
+            by_body: dict = {}
+            for n in ph.points:
+                by_body.setdefault(ch.point(n)[0], []).append(n)
+            z_rows, slide_rows = [], []
+            for names in by_body.values():
+                for j, n in enumerate(names):
+                    i = idx[n]
+                    if j < (2 if planar else 3):  # heights: a planar body has 2 of them, a 3D one 3
+                        z_rows.append(pts[i][2])
+                    if j == 0:  # the first point holds its horizontal place
+                        slide_rows += [ptn[0, i] - pts[i][0]] + ([] if planar else [ptn[1, i] - pts[i][1]])
+                    elif j == 1 and not planar:  # the second stops the turn about the vertical
+                        d = ch.point(n)[1] - ch.point(names[0])[1]
+                        a = 1 if abs(d[0]) >= abs(d[1]) else 0
+                        slide_rows.append(ptn[a, i] - pts[i][a])
+            fz = ca.Function(f"contact{ph_i}", [z, zn, p2], [ca.vertcat(*z_rows)])
+            nlp.add(Block(f"contact_height:{'+'.join(ph.points)}", fz, ks, sp[:, ks], ph.ground, ph.ground))
+            if len(ks) > 1:
+                fs = ca.Function(f"stick{ph_i}", [z, zn, p2], [ca.vertcat(*slide_rows)])
+                kk = ks[:-1]
+                nlp.add(Block(f"contact_stick:{'+'.join(ph.points)}", fs, kk, sp[:, kk], 0.0, 0.0))
+            for n in ph.points:
+                i = idx[n]
+                in_contact[i, ks] = True
+                ground_min[n] = min(ground_min[n], ph.ground)
+                lo[3 * i + 2, ks] = 0.0
+                hi[3 * i + 2, ks] = np.inf if ph.max_force is None else ph.max_force
+                for a in (0, 1):
+                    if a == 1 and planar:
+                        continue
+                    lo[3 * i + a, ks] = -np.inf
+                    hi[3 * i + a, ks] = np.inf
+                mu = ph.friction
+                cone = [lam[3 * i] - mu * lam[3 * i + 2], -lam[3 * i] - mu * lam[3 * i + 2]]
+                if not planar:
+                    cone += [lam[3 * i + 1] - mu * lam[3 * i + 2], -lam[3 * i + 1] - mu * lam[3 * i + 2]]
+                fc = ca.Function(f"cone{ph_i}_{i}", [z, zn, p2], [ca.vertcat(*cone)])
+                nlp.add(Block(f"friction_cone:{n}", fc, ks, sp[:, ks], -np.inf, 0.0))
+        nlp.lbx[self.lam_slice, :K] = lo
+        nlp.ubx[self.lam_slice, :K] = hi
+        for n, i in idx.items():  # above the ground whenever not in contact
+            free = np.flatnonzero(~in_contact[i])
+            if free.size:
+                fn = ca.Function(f"above{i}", [z, zn, p2], [pts[i][2]])
+                nlp.add(Block(f"above_ground:{n}", fn, free, sp[:, free], ground_min[n], np.inf))
+        self.in_contact = in_contact
 
     def _pose_rows(self, c, qq) -> tuple[list, list]:
         """Rows and targets of a prescribed pose: each plain coordinate, and three equations per
@@ -311,7 +400,20 @@ class Problem:
         Z = np.zeros((self.nz, self.S))
         Z[: self.nq + 2 * self.nv] = self.tr.chain_from_samples(q, qd_end[0], qd_end[1])
         kin = self.kinematics(Z)
-        need = inverse_dynamics(ch, kin["q"], kin["qd"], np.zeros_like(kin["qdd"]))
+        forces = None
+        if self.contact_points:  # the weight shared by the points on the ground
+            share = np.zeros((len(self.contact_points), K))
+            n_down = self.in_contact.sum(axis=0)
+            weight = getattr(ch, "total_mass", 0.0) * 9.81
+            share[:, n_down > 0] = weight / n_down[n_down > 0]
+            share *= self.in_contact
+            forces = {}
+            for i, name in enumerate(self.contact_points):
+                f = np.zeros((K, 3))
+                f[:, 2] = share[i]
+                forces[name] = f
+                Z[self.lam_slice.start + 3 * i + 2, :K] = share[i]
+        need = inverse_dynamics(ch, kin["q"], kin["qd"], np.zeros_like(kin["qdd"]), forces=forces)
         act = np.array(ch.actuated)
         u = need[:, act].T
         for k, m in enumerate(ch.muscles):
@@ -470,6 +572,9 @@ def constraint_residuals(task: Task, motion, representation: str) -> dict:
             u[k] = motion.muscle_rest[:, mi]
             mi += 1
     Z[prob.tau_slice, :K] = u
+    if prob.contact_points:
+        order = [list(motion.contact_name).index(n) for n in prob.contact_points]
+        Z[prob.lam_slice, :K] = np.asarray(motion.contact_force, float)[:, order, :].reshape(K, -1).T
     for k in prob.tr.free_end_samples():  # nor are the forces reported there
         Z[prob.tau_slice, k] = 0.0
     v_last = Z[nq : nq + nv, K - 1] + ab[:, K - 1]

@@ -145,6 +145,15 @@ def make_motion(problem: Problem, res, solver: str, build_seconds: float) -> Mot
         summary["log_note"] = f"{solver} reports no per-iteration values through CasADi"
     if status != "solved":
         summary["reason"] = _reason(status, res, resid)
+    C = len(problem.contact_points)
+    contact_point = np.zeros((K, C, 3))
+    contact_force = np.zeros((K, C, 3))
+    contact_body = []
+    if C:
+        pts = np.asarray(problem.pts_fn.map(K)(Z[:, :K], problem.sample_params))  # (3, C·K)
+        contact_point = pts.reshape(3, C, K, order="F").transpose(2, 1, 0)
+        contact_force = Z[problem.lam_slice, :K].T.reshape(K, C, 3)
+        contact_body = [ch.bodies[ch.point(n)[0]].name for n in problem.contact_points]
     return Motion(
         t=problem.tr.times,
         q=kin["q"],
@@ -154,6 +163,10 @@ def make_motion(problem: Problem, res, solver: str, build_seconds: float) -> Mot
         dynamics_enforced=enforced,
         muscle_rest=muscle_rest,
         muscle_name=np.array(ch.muscle_dofs, dtype=str),
+        contact_name=np.array(problem.contact_points, dtype=str),
+        contact_body=np.array(contact_body, dtype=str),
+        contact_point=contact_point,
+        contact_force=contact_force,
         coord_names=np.array(ch.coord_names),
         dof_names=np.array(ch.dof_names),
         summary=summary,

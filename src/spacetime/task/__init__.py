@@ -1,6 +1,6 @@
 """What the user asks for: constraints, bounds, objectives. Not how it is solved."""
 
 from spacetime.task.objectives import ObjectiveTerm, acceleration, effort
-from spacetime.task.task import At, Task
+from spacetime.task.task import At, ContactPhase, During, Task
 
-__all__ = ["At", "ObjectiveTerm", "Task", "acceleration", "effort"]
+__all__ = ["At", "ContactPhase", "During", "ObjectiveTerm", "Task", "acceleration", "effort"]

@@ -70,6 +70,52 @@ def _number(value, field: str, what: str, positive: bool = False) -> float:
     return v
 
 
+@dataclass(frozen=True)
+class ContactPhase:
+    """Named points stuck to the ground (no sliding) from ``start`` to ``end`` s (samples chosen by
+    index: k·h within the interval, to 1e-6 of a step). The ground is the plane z = ``ground`` m;
+    each point's force is unilateral, at most ``max_force`` N along the normal (None: unbounded),
+    and inside the friction cone of coefficient ``friction``."""
+
+    start: float
+    end: float
+    points: tuple[str, ...]
+    ground: float
+    friction: float
+    max_force: float | None
+    field: str
+
+
+class During:
+    """What holds over a time interval; returned by ``Task.during(t0, t1)``."""
+
+    def __init__(self, task: Task, start: float, end: float, field: str):
+        self._task, self.start, self.end, self._field = task, start, end, field
+
+    def contact(self, *points: str, ground: float = 0.0, friction: float = 1.0, max_force: float | None = None):
+        """The named points stick to the ground z = ``ground`` (m) over the interval, each pushed by
+        a ground force (N) that is unilateral, at most ``max_force`` along the normal and inside
+        the friction cone |f_t| ≤ ``friction`` f_n. Outside its phases a point's force is zero and
+        it stays above the ground."""
+        ch = self._task.character
+        fld = self._field + ".contact"
+        if not points:
+            raise TaskError('name at least one point, e.g. contact("heel", "toe")', fld)
+        for p in points:
+            try:
+                ch.point(p)
+            except (ModelError, AttributeError):
+                known = [n for b in getattr(ch, "bodies", ()) for n, _ in b.points]
+                raise TaskError(
+                    f"{ch.name} has no named point {p!r}; its points: " + (", ".join(known) or "none"), fld
+                ) from None
+        mu = _number(friction, fld + ".friction", "friction coefficient", positive=True)
+        fmax = None if max_force is None else _number(max_force, fld + ".max_force", "max_force (N)", positive=True)
+        g = _number(ground, fld + ".ground", "ground height (m)")
+        self._task.contacts.append(ContactPhase(self.start, self.end, tuple(points), g, mu, fmax, fld))
+        return self
+
+
 class At:
     """What must hold at one time; returned by ``Task.at(t)``. Methods chain."""
 
@@ -168,6 +214,7 @@ class Task:
         self.points: list[PointConstraint] = []
         self.bounds: list[Bound] = []
         self.force_limits: list[ForceLimit] = []
+        self.contacts: list[ContactPhase] = []
         self.objectives: list[Objective] = []
         self.solver_defaults: dict = {}
 
@@ -189,6 +236,7 @@ class Task:
         t = Task(self.character, self.duration, steps, self.name)
         t.description = self.description
         t.bounds, t.force_limits, t.objectives = list(self.bounds), list(self.force_limits), list(self.objectives)
+        t.contacts = list(self.contacts)
         t.solver_defaults = dict(self.solver_defaults)
         for p in self.poses:
             t._add_pose(p)
@@ -196,6 +244,20 @@ class Task:
         return t
 
     # ----------------------------------------------------------- constraints
+    def during(self, start: float, end: float, field: str | None = None) -> During:
+        """What holds from ``start`` to ``end`` s: ``task.during(0.0, 0.35).contact("heel", "toe")``."""
+        fld = field or f"during({start!r}, {end!r})"
+        a = self.check_time(start, fld + ".start" if field else fld)
+        b = self.check_time(end, fld + ".end" if field else fld)
+        if b < a:
+            raise TaskError(f"the interval ends ({b} s) before it starts ({a} s)", fld)
+        return During(self, a, b, fld)
+
+    def contact_samples(self, phase: ContactPhase) -> range:
+        """The samples of a contact phase, by index: k with start ≤ k·h ≤ end (to 1e-6 of a step)."""
+        h = self.h
+        return range(int(np.ceil(phase.start / h - 1e-6)), int(np.floor(phase.end / h + 1e-6)) + 1)
+
     def at(self, t: float, field: str | None = None) -> At:
         """What must hold at time t (s): ``task.at(1.0).pose([1, 0], velocity=0)``.
         ``field`` names the constraint in error messages (a scene's ``constraint[2]``)."""
