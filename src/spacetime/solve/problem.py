@@ -229,14 +229,7 @@ class Problem:
         lo = np.full((3 * len(idx), K), 0.0)
         hi = np.full((3 * len(idx), K), 0.0)
         ground_min = {n: np.inf for n in idx}
-        if self.representation == "bspline":  # the points at the next knot (its coefficients)
-            ptn = self.pts_fn(zn, p2)
-        else:
-            # at the next sample, written through the chain link so that the row stays local to
-            # stage k (c_{k+1} = c_k ⊕ h (v_k + ā_k)), as a structure-exploiting solver needs
-            nq, nv, h = self.nq, self.nv, self.tr.h
-            c_next = self.manifold.integrate(z[0:nq], h * (z[nq : nq + nv] + z[nq + nv : nq + 2 * nv]))
-            ptn = self.pts_fn(ca.vertcat(c_next, z[nq:]), p2)
+        ptn = self.pts_fn(zn, p2)  # the points at the next stage (same sample parameters)
         for ph_i, ph in enumerate(task.contacts):
             ks = [k for k in task.contact_samples(ph) if 0 <= k < K]
             if not ks:
