@@ -97,7 +97,6 @@ class Problem:
             return actuator_force_expr(ch, zz[self.tau_slice], qq, qqd)
 
         tau = act(z, p2)
-        self.has_muscles = any(m is not None for m in ch.muscles)
         # contact points: world positions, and the generalized force Σ Jᵀ λ of their ground forces
         lam = z[self.lam_slice]
         ext = ca.SX.zeros(nv, 1)
@@ -132,9 +131,7 @@ class Problem:
         self.dynamics_samples = ds = tr.dynamics_samples()
         # the dynamics: ID(q, q̇, q̈) − B τ = 0 at every sample
         dyn = inverse_dynamics_expr(ch, q, qd, qdd) - generalized_force_expr(ch, tau) - ext
-        self.dyn_block = nlp.add(
-            Block("dynamics", ca.Function("dynamics", [z, zn, p2], [dyn]), ds, sp[:, ds], 0.0, 0.0)
-        )
+        nlp.add(Block("dynamics", ca.Function("dynamics", [z, zn, p2], [dyn]), ds, sp[:, ds], 0.0, 0.0))
 
         if nc:
             self._add_contacts(z, zn, p2, pts, lam)
@@ -193,7 +190,6 @@ class Problem:
         kind, weights = tr.quadrature()
         ps = ca.SX.sym("ps", 3)  # α, β, quadrature weight
         qs, qds, qdds = tr.kinematics(z, ps[0:2])
-        self.objective_names = []
         for o in task.objectives:
             if kind == "samples":
                 L = o.term.integrand(qs, qds, qdds, act(z, ps[0:2]))
@@ -213,7 +209,6 @@ class Problem:
                 expr = o.weight * tr.h / 6 * (La + 4 * Lm + Lb)
                 fn = ca.Function(o.name, [z, zn, none], [expr])
                 nlp.add(Block(o.name, fn, np.arange(K - 1), np.zeros((0, K - 1)), objective=True))
-            self.objective_names.append(o.name)
         nlp.build()
 
     def _add_contacts(self, z, zn, p2, pts, lam) -> None:
