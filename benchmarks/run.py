@@ -122,6 +122,7 @@ def main() -> None:
         scene("arm3-reach", 100),
         scene("arm3-reach", 100, representation="bspline"),
         scene("arm3-reach", 100, solver="fatrop"),
+        scene("luxo-jump", 100),
     ]
     for r in scenes:
         print(_row(r), flush=True)
