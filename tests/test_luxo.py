@@ -69,3 +69,20 @@ def test_contact_phase_errors_name_the_field():
         task.during(0, 0.3).contact("foot")
     with pytest.raises(st.TaskError, match="ends"):
         task.during(0.5, 0.3)
+
+
+@pytest.mark.parametrize("name", ["luxo-long", "luxo-ski", "luxo-no-tilt"])
+def test_luxo_variants_meet_their_tasks(name, jump):
+    m = st.load_scene(name).solve()
+    assert m.solved, m.summary.get("reason")
+    assert mujoco_residuals(m.model_xml, m)["max_dynamics_residual"] < 1e-6
+    if name == "luxo-long":
+        np.testing.assert_allclose(m.q[-1, :2], [1.0, 0.0], atol=1e-9)
+        assert m.objective > jump.objective  # twice as far costs more
+    if name == "luxo-ski":
+        np.testing.assert_allclose(m.q[-1, :2], [0.5, -0.2], atol=1e-9)
+        np.testing.assert_allclose(m.contact_point[65:, :, 2], -0.2, atol=1e-9)  # it lands on the lower floor
+    if name == "luxo-no-tilt":
+        assert np.abs(jump.q[:, 2]).max() > 0.3 + 1e-3  # the plain jump tilts more …
+        assert np.abs(m.q[:, 2]).max() <= 0.3 + 1e-7  # … this one does not
+        assert m.objective > jump.objective
