@@ -71,7 +71,7 @@ def test_contact_phase_errors_name_the_field():
         task.during(0.5, 0.3)
 
 
-@pytest.mark.parametrize("name", ["luxo-long", "luxo-ski", "luxo-no-tilt"])
+@pytest.mark.parametrize("name", ["luxo-long", "luxo-ski", "luxo-no-tilt", "luxo-heavy-head"])
 def test_luxo_variants_meet_their_tasks(name, jump):
     m = st.load_scene(name).solve()
     assert m.solved, m.summary.get("reason")
@@ -82,6 +82,9 @@ def test_luxo_variants_meet_their_tasks(name, jump):
     if name == "luxo-ski":
         np.testing.assert_allclose(m.q[-1, :2], [0.5, -0.2], atol=1e-9)
         np.testing.assert_allclose(m.contact_point[65:, :, 2], -0.2, atol=1e-9)  # it lands on the lower floor
+    if name == "luxo-heavy-head":
+        assert m.contact_force[..., 2].max() <= 70.632 + 1e-6
+        assert m.objective > jump.objective  # a heavier head costs more
     if name == "luxo-no-tilt":
         assert np.abs(jump.q[:, 2]).max() > 0.3 + 1e-3  # the plain jump tilts more …
         assert np.abs(m.q[:, 2]).max() <= 0.3 + 1e-7  # … this one does not

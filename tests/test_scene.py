@@ -177,3 +177,22 @@ def test_scene_with_a_model_file_and_a_point(tmp_path):
     with pytest.raises(st.SceneError) as e:
         load_scene(scene)
     assert e.value.field == "character.file" and "no such model file" in str(e.value)
+
+
+@pytest.mark.parametrize("builtin", ["arm3", "luxo", "biped5", "humanoid"])
+def test_every_builtin_round_trips_through_a_scene(tmp_path, builtin):
+    ch = st.characters.by_name(builtin)
+    task = st.Task(ch, duration=1.0, steps=10)
+    task.minimize(st.effort())
+    p = tmp_path / "b.toml"
+    p.write_text(task_to_toml(task))
+    again = load_scene(p).character
+    assert again == ch
+
+
+def test_luxo_head_mass_round_trips(tmp_path):
+    task = load_scene("luxo-heavy-head")
+    assert task.character.bodies[-1].mass == 2.0
+    p = tmp_path / "h.toml"
+    p.write_text(task_to_toml(task))
+    assert load_scene(p).character == task.character

@@ -38,11 +38,14 @@ class CharacterSpec(_Strict):
     mass: float = Field(1.0, gt=0, description="kg (particle: the point; arm3: each link)")
     dim: Literal[2, 3] = 2
     length: float = Field(0.5, gt=0, description="m (arm3: each link)")
+    head_mass: float = Field(0.5, gt=0, description="kg (luxo: the shade)")
 
     def params(self) -> dict:
         if self.builtin == "particle":
             return {"mass": self.mass, "dim": self.dim}
-        if self.builtin in ("luxo", "biped5", "humanoid"):
+        if self.builtin == "luxo":
+            return {"head_mass": self.head_mass}
+        if self.builtin in ("biped5", "humanoid"):
             return {}
         return {"mass": self.mass, "length": self.length}
 
@@ -149,7 +152,7 @@ def parse_scene(data: dict, source: str = "<scene>"):
         from spacetime.errors import ModelError
         from spacetime.model import load_character
 
-        for k in sorted({"mass", "dim", "length"} & ch_spec.model_fields_set):
+        for k in sorted({"mass", "dim", "length", "head_mass"} & ch_spec.model_fields_set):
             raise SceneError(f"a character from a file has no parameter {k!r}; remove it", f"character.{k}")
         path = Path(ch_spec.file)
         if not path.is_absolute():
@@ -159,8 +162,12 @@ def parse_scene(data: dict, source: str = "<scene>"):
         except ModelError as e:
             raise SceneError(str(e), "character.file") from None
     else:
-        fixed = {"luxo", "biped5", "humanoid"}
-        unknown = {"particle": {"length", "muscles"}, "arm3": {"dim"}}.get(ch_spec.builtin, {"dim", "length", "mass"})
+        fixed = {"biped5", "humanoid"}
+        unknown = {
+            "particle": {"length", "muscles", "head_mass"},
+            "arm3": {"dim", "head_mass"},
+            "luxo": {"dim", "length", "mass"},
+        }.get(ch_spec.builtin, {"dim", "length", "mass", "head_mass"})
         for k in sorted(unknown & ch_spec.model_fields_set):
             raise SceneError(f"{ch_spec.builtin} has no parameter {k!r}; remove it", f"character.{k}")
         ch = characters.by_name(ch_spec.builtin, **({} if ch_spec.builtin in fixed else ch_spec.params()))
@@ -297,12 +304,12 @@ def task_to_scene(task) -> dict:
     ch = task.character
     if isinstance(ch, Particle):
         char = {"builtin": "particle", "mass": ch.mass, "dim": ch.nq}
-    elif ch.name in ("arm3", "luxo"):
-        char = (
-            {"builtin": "arm3", "mass": ch.bodies[0].mass, "length": -ch.bodies[1].pos[2]}
-            if ch.name == "arm3"
-            else {"builtin": "luxo"}
-        )
+    elif ch.name in ("arm3", "luxo", "biped5", "humanoid"):
+        char = {"builtin": ch.name}
+        if ch.name == "arm3":
+            char |= {"mass": ch.bodies[0].mass, "length": -ch.bodies[1].pos[2]}
+        if ch.name == "luxo":
+            char["head_mass"] = ch.bodies[-1].mass
         if ch.muscle_dofs:
             ks, kd = next(m for m in ch.muscles if m is not None)
             char["muscles"] = {"stiffness": ks, "damping": kd, "joints": list(ch.muscle_dofs)}
