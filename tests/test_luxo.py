@@ -89,3 +89,12 @@ def test_luxo_variants_meet_their_tasks(name, jump):
         assert np.abs(jump.q[:, 2]).max() > 0.3 + 1e-3  # the plain jump tilts more …
         assert np.abs(m.q[:, 2]).max() <= 0.3 + 1e-7  # … this one does not
         assert m.objective > jump.objective
+
+
+def test_luxo_hurdle_clears_it(jump):
+    assert jump.contact_point[50, :, 2].min() < 0.15  # the plain jump would hit it …
+    m = st.load_scene("luxo-hurdle").solve()
+    assert m.solved, m.summary.get("reason")
+    assert m.contact_point[50, :, 2].min() >= 0.15 - 1e-7  # … this one clears it
+    assert mujoco_residuals(m.model_xml, m)["max_dynamics_residual"] < 1e-6
+    assert m.objective > jump.objective

@@ -196,3 +196,17 @@ def test_luxo_head_mass_round_trips(tmp_path):
     p = tmp_path / "h.toml"
     p.write_text(task_to_toml(task))
     assert load_scene(p).character == task.character
+
+
+def test_above_constraints_round_trip_and_reject_both(tmp_path):
+    task = load_scene("luxo-hurdle")
+    assert [(p.point, p.above) for p in task.points] == [("heel", True), ("toe", True)]
+    p = tmp_path / "h.toml"
+    p.write_text(task_to_toml(task))
+    assert [(q.point, q.position, q.above) for q in load_scene(p).points] == [
+        (q.point, q.position, q.above) for q in task.points
+    ]
+    bad = p.read_text().replace("above = 0.15", "above = 0.15\nposition = { z = 0.2 }", 1)
+    p.write_text(bad)
+    with pytest.raises(st.SceneError, match="not both"):
+        load_scene(p)

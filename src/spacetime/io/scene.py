@@ -61,6 +61,7 @@ class ConstraintSpec(_Strict):
     velocity: Any = None
     point: str | None = Field(None, description="a named point of the character")
     position: dict[str, float] | None = Field(None, description="world position of the point, m: { x =, y =, z = }")
+    above: float | None = Field(None, description="the point is at least this high, m (an obstacle to clear)")
 
 
 class ContactSpec(_Strict):
@@ -197,9 +198,17 @@ def parse_scene(data: dict, source: str = "<scene>"):
         at = call(f"constraint[{i}].at", task.at, c.at, f"constraint[{i}]")
         if c.pose is None and c.velocity is None and c.point is None:
             raise SceneError("prescribes nothing; give pose, velocity, or point and position", f"constraint[{i}]")
-        if (c.point is None) != (c.position is None):
-            raise SceneError("a point needs a position and a position a point", f"constraint[{i}]")
-        if c.point is not None:
+        if c.point is not None and c.above is not None:
+            if c.position is not None:
+                raise SceneError(
+                    "give a point either a position or a height to stay above, not both", f"constraint[{i}]"
+                )
+            call(f"constraint[{i}].above", at.above, c.point, c.above)
+            if c.pose is None and c.velocity is None:
+                continue
+        elif (c.point is None) != (c.position is None):
+            raise SceneError("a point needs a position (or above = height) and a position a point", f"constraint[{i}]")
+        elif c.point is not None:
             bad = sorted(set(c.position) - {"x", "y", "z"})
             if bad:
                 raise SceneError(f"position axis {bad[0]!r}; use x, y and z", f"constraint[{i}].position")
@@ -330,9 +339,11 @@ def task_to_scene(task) -> dict:
                 raise SceneError("a partial velocity cannot be written to a scene", "velocity")
         cons.append(entry)
     for c in task.points:
-        cons.append(
-            {"at": c.time, "point": c.point, "position": {a: v for a, v in zip("xyz", c.position) if v is not None}}
-        )
+        if c.above:
+            cons.append({"at": c.time, "point": c.point, "above": c.position[2]})
+        else:
+            where = {a: v for a, v in zip("xyz", c.position) if v is not None}
+            cons.append({"at": c.time, "point": c.point, "position": where})
     bounds = []
     for b in task.bounds:
         e = {"coordinate": names[b.index]} if b.kind == "coordinate" else {"force": ch.actuated_dofs[b.index]}

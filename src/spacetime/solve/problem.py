@@ -168,7 +168,8 @@ class Problem:
             fn = ca.Function(f"point{i}", [z, zn, p2 if u == 0.0 else pu], [ca.vertcat(*[pos[a] for a in axes])])
             par = sp[:, [k]] if u == 0.0 else np.array([[u]])
             target = np.array([c.position[a] for a in axes])
-            nlp.add(Block(f"point@{c.time:g}", fn, [k], par, target, target))
+            upper = np.full_like(target, np.inf) if c.above else target
+            nlp.add(Block(f"point@{c.time:g}", fn, [k], par, target, upper))
 
         # bounds over the whole motion: the task's, and the character's joint and torque limits
         for b in task.bounds + self._model_limits():
@@ -374,7 +375,10 @@ class Problem:
                 fk_targets, fixed = {}, {}
                 for c in cs:
                     cur = self._point_now(q[k], c.point)
-                    fk_targets[c.point] = [cur[a] if c.position[a] is None else c.position[a] for a in range(3)]
+                    want = [cur[a] if c.position[a] is None else c.position[a] for a in range(3)]
+                    if c.above:  # only lifted when it is below
+                        want[2] = max(cur[2], c.position[2])
+                    fk_targets[c.point] = want
                 for pc in task.poses:
                     if abs(pc.time - time_) < 1e-12:
                         fixed.update({ch.coord_names[j]: v for j, v in pc.coords.items()})

@@ -30,6 +30,7 @@ class PointConstraint:
     point: str
     position: tuple
     field: str
+    above: bool = False  # the point's height is at least position[2] (an obstacle to clear)
 
 
 @dataclass(frozen=True)
@@ -179,6 +180,13 @@ class At:
             raise TaskError(f"position must be three numbers (m) or None per axis, got {position!r}", fld)
         pos = tuple(None if v is None else _number(v, fld, "position") for v in pos)
         self._task.points.append(PointConstraint(self.time, name, pos, fld))
+        return self
+
+    def above(self, name: str, height: float) -> At:
+        """Keep the named point at least ``height`` m high at this time (a hurdle to clear)."""
+        self.point(name, (None, None, height))
+        last = self._task.points.pop()
+        self._task.points.append(PointConstraint(last.time, last.point, last.position, last.field, above=True))
         return self
 
     def rest(self, pose=None) -> At:
