@@ -142,3 +142,21 @@ def test_simulate_a_free_root_on_the_rotation_manifold():
     np.testing.assert_allclose(np.linalg.norm(sim.q[:, 3:7], axis=1), 1.0, atol=1e-12)
     np.testing.assert_allclose(sim.q[-1], data.qpos, atol=1e-6)
     np.testing.assert_allclose(sim.qd[-1], data.qvel, atol=1e-5)
+
+
+def test_point_forces_on_a_free_root_use_the_velocity_jacobian():
+    # Jᵀ f must use ∂(point velocity)/∂v; ∂p/∂q would be wrong where q holds a quaternion
+    from test_tree_dynamics import _random_state
+
+    h = st.characters.humanoid()
+    model = mujoco.MjModel.from_xml_string(st.model.to_mjcf(h))
+    data = mujoco.MjData(model)
+    rng = np.random.default_rng(12)
+    q, v, a = _random_state(h, rng)
+    f = np.array([10.0, -5.0, 300.0])
+    data.qpos[:], data.qvel[:], data.qacc[:] = q, v, a
+    mujoco.mj_inverse(model, data)
+    jp = np.zeros((3, model.nv))
+    mujoco.mj_jacSite(model, data, jp, None, mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "toe_out_left"))
+    tau = st.inverse_dynamics(h, q, v, a, forces={"toe_out_left": f})[0]
+    np.testing.assert_allclose(tau, data.qfrc_inverse - jp.T @ f, atol=1e-8, rtol=0)

@@ -10,7 +10,7 @@ import casadi as ca
 import numpy as np
 
 from spacetime.dynamics.equations import generalized_force_expr, inverse_dynamics_expr
-from spacetime.dynamics.tree import forward_kinematics_sx
+from spacetime.dynamics.tree import forward_kinematics_sx, points_sx
 from spacetime.errors import ModelError
 from spacetime.model import Character, Tree
 
@@ -67,20 +67,16 @@ def forward_kinematics(robot: Character, q) -> dict:
 
 @lru_cache(maxsize=32)
 def _point_fns(robot: Tree, name: str) -> ca.Function:
-    q, v = ca.SX.sym("q", robot.nq), ca.SX.sym("v", robot.nv)
-    states, _ = forward_kinematics_sx(robot, q, v)
-    bi, local = robot.point(name)
-    s = states[bi]
-    r = s.R @ ca.DM(local)
-    vel = s.v + ca.cross(s.w, r)  # velocity of the point: linear in v
-    return ca.Function("point", [q, v], [s.p + r, vel, ca.jacobian(vel, v)])
+    q = ca.SX.sym("q", robot.nq)
+    ((pos, J),) = points_sx(robot, q, [name])
+    return ca.Function("point", [q], [pos, J])
 
 
 def point_jacobian(robot: Character, q, name: str) -> np.ndarray:
     """The named point's velocity Jacobian J (3, nv) at q: its world velocity is J q̇ (m/s), and a
     world force f on it contributes Jᵀ f to the generalized forces (MuJoCo's mj_jacSite)."""
     t = _tree(robot)
-    return np.asarray(_point_fns(t, name)(np.asarray(q, float), np.zeros(t.nv))[2])
+    return np.asarray(_point_fns(t, name)(np.asarray(q, float))[1])
 
 
 def mass_matrix(robot: Character, q) -> np.ndarray:
@@ -148,16 +144,12 @@ def _point_forces_expr(robot: Tree, q, forces: dict | None):
     """Σ Jᵀ f of world forces f (N) applied at named points, as SX (nv,), and their SX symbols."""
     if not forces:
         return ca.SX.zeros(robot.nv, 1), []
-    states, _ = forward_kinematics_sx(robot, q)
     total = ca.SX.zeros(robot.nv, 1)
     syms = []
-    for name in forces:
-        bi, local = robot.point(name)
-        s = states[bi]
-        p = s.p + s.R @ ca.DM(local)
+    for name, (_, J) in zip(forces, points_sx(robot, q, list(forces))):
         f = ca.SX.sym(f"f_{name}", 3)
         syms.append(f)
-        total += ca.jacobian(p, q).T @ f
+        total += J.T @ f
     return total, syms
 
 

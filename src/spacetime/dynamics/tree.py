@@ -167,6 +167,21 @@ def inverse_dynamics_tree(tree: Tree, q, qd, qdd):
     return ca.vertcat(*tau)
 
 
+def points_sx(tree: Tree, q, names) -> list[tuple[ca.SX, ca.SX]]:
+    """(world position (3,), velocity Jacobian J (3, nv)) of named points at q, as SX. J maps the
+    velocity v (MuJoCo's qvel) to the point's world velocity — not ∂p/∂q, which differs where q
+    holds quaternions — so Jᵀ f is the generalized force of a world force f at the point."""
+    v = ca.SX.sym("v", tree.nv)
+    states, _ = forward_kinematics_sx(tree, q, v)
+    out = []
+    for name in names:
+        bi, local = tree.point(name)
+        s = states[bi]
+        r = s.R @ ca.DM(np.asarray(local, float))
+        out.append((s.p + r, ca.jacobian(s.v + ca.cross(s.w, r), v)))
+    return out
+
+
 def point_position_tree(tree: Tree, q, body: int, local) -> ca.SX:
     """World position (m) of a point fixed in a body, (3,) SX."""
     states, _ = forward_kinematics_sx(tree, q)

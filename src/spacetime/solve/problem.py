@@ -102,17 +102,11 @@ class Problem:
         ext = ca.SX.zeros(nv, 1)
         pts = []
         if nc:
-            from spacetime.dynamics.tree import forward_kinematics_sx
+            from spacetime.dynamics.tree import points_sx
 
-            vs = ca.SX.sym("v", nv)  # the point Jacobian is ∂(point velocity)/∂v, a function of q
-            states, _ = forward_kinematics_sx(ch, q, vs)
-            for i, name in enumerate(self.contact_points):
-                bi, local = ch.point(name)
-                st_ = states[bi]
-                r = st_.R @ ca.DM(local)
-                pts.append(st_.p + r)
-                vel = st_.v + ca.cross(st_.w, r)
-                ext += ca.jacobian(vel, vs).T @ lam[3 * i : 3 * i + 3]
+            for i, (pos, J) in enumerate(points_sx(ch, q, self.contact_points)):
+                pts.append(pos)
+                ext += J.T @ lam[3 * i : 3 * i + 3]
         self.pts_fn = ca.Function("points", [z, p2], [ca.horzcat(*pts) if pts else ca.SX(3, 0)])
         self.kin_fn = ca.Function("kinematics", [z, p2], [q, qd, qdd, tau, u_ctl])
         allk = np.arange(K)
