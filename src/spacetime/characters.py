@@ -116,7 +116,7 @@ def biped5() -> Tree:
     q = (x, z, pitch, hip_left, knee_left, hip_right, knee_right): the hip's position (m) and the
     torso's pitch (rad; 0 upright), then the relative joint angles (rad; 0 is a straight leg hanging
     down; positive about +y). Hips and knees are actuated; the feet are the points ``foot_left`` and
-    ``foot_right`` (point feet: no ankle)."""
+    ``foot_right`` (point feet: no ankle). Knees range over [0, 2.6] rad (flexion only)."""
     root = _planar_root("pitch")
     hinge = (0.0, 1.0, 0.0)
     bodies = [
@@ -153,7 +153,9 @@ def biped5() -> Tree:
                 3.2,
                 (0.0, 0.0, -0.128),
                 _diag(0.93, 0.93, 0.93),
-                joints=(Joint(f"knee_{side}", "hinge", hinge),),
+                # a human knee: it flexes (the foot goes back, positive about +y) and does not
+                # hyperextend; without the range the optimum walks on backward-bent knees
+                joints=(Joint(f"knee_{side}", "hinge", hinge, limits=(0.0, 2.6)),),
                 points=((f"foot_{side}", (0.0, 0.0, -0.4)),),
                 shape=("capsule", (0.04, 0, 0, 0, 0, 0, -0.4)),
             )

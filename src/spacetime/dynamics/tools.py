@@ -122,9 +122,15 @@ def inverse_kinematics(robot: Character, targets: dict, q0=None, tolerance: floa
     r = ca.vertcat(*resid)
     lbx = np.full(t.nq, -np.inf)
     ubx = np.full(t.nq, np.inf)
-    for i, j in enumerate(t.joints):
+    from spacetime.model.tree import coordinate_names
+
+    hinges, iq = [], 0
+    for j in t.joints:  # coordinate offsets: a free or ball joint has several coordinates
         if j.limits is not None:
-            lbx[i], ubx[i] = j.limits
+            lbx[iq], ubx[iq] = j.limits
+        elif j.type == "hinge":
+            hinges.append(iq)
+        iq += len(coordinate_names(j))
     for name, v in (fixed or {}).items():
         i = t.coordinate_index(name)
         lbx[i] = ubx[i] = float(v)
@@ -134,6 +140,8 @@ def inverse_kinematics(robot: Character, targets: dict, q0=None, tolerance: floa
     for pull in (1e-6, 0.0):
         S = ca.nlpsol("ik", "ipopt", {"x": q, "f": ca.sumsqr(r) + pull * ca.sumsqr(q - ca.DM(q0))}, opts)
         qs = np.asarray(S(x0=qs, lbx=lbx, ubx=ubx)["x"]).ravel()
+    # an unlimited hinge's angle is taken within π of q0 (the same pose, no spurious turns)
+    qs[hinges] = q0[hinges] + (qs[hinges] - q0[hinges] + np.pi) % (2 * np.pi) - np.pi
     qs = t.normalized(qs)  # rotations are read off normalized quaternions anyway
     rv = np.asarray(ca.Function("r", [q], [r])(qs)).ravel().reshape(-1, 3)
     errors = {n: float(np.linalg.norm(e)) for n, e in zip(targets, rv)}

@@ -62,6 +62,23 @@ class ConstraintSpec(_Strict):
     point: str | None = Field(None, description="a named point of the character")
     position: dict[str, float] | None = Field(None, description="world position of the point, m: { x =, y =, z = }")
     above: float | None = Field(None, description="the point is at least this high, m (an obstacle to clear)")
+    point_velocity: dict[str, float] | None = Field(None, description="the point's world velocity, m/s: { z = }")
+    point_velocity_min: dict[str, float] | None = Field(None, description="lower bounds on it, m/s")
+    point_velocity_max: dict[str, float] | None = Field(None, description="upper bounds on it, m/s")
+
+
+class HintSpec(_Strict):
+    at: float = Field(description="time in s")
+    pose: dict[str, float] | None = Field(None, description="coordinates by name (m or rad)")
+    point: str | None = None
+    position: dict[str, float] | None = Field(None, description="where the point roughly is, m: { x =, z = }")
+
+
+class PeriodicSpec(_Strict):
+    swap: list[list[str]] = Field([], description="pairs of coordinates exchanged (left and right legs)")
+    shift: dict[str, float] = Field({}, description="subtracted from the end pose: { x = step length }")
+    impact: str | None = Field(None, description="the point that strikes the ground at the end (heel strike)")
+    friction: float = Field(1.0, gt=0)
 
 
 class ContactSpec(_Strict):
@@ -107,6 +124,8 @@ class Scene(_Strict):
     contact: list[ContactSpec] = []
     force_limit: list[ForceLimitSpec] = []
     objective: list[ObjectiveSpec] = Field(min_length=1)
+    periodic: PeriodicSpec | None = None
+    hint: list[HintSpec] = []
     solver: SolverSpec = SolverSpec()
 
 
@@ -198,6 +217,14 @@ def parse_scene(data: dict, source: str = "<scene>"):
         at = call(f"constraint[{i}].at", task.at, c.at, f"constraint[{i}]")
         if c.pose is None and c.velocity is None and c.point is None:
             raise SceneError("prescribes nothing; give pose, velocity, or point and position", f"constraint[{i}]")
+        pv = {"velocity": c.point_velocity, "lower": c.point_velocity_min, "upper": c.point_velocity_max}
+        if any(v is not None for v in pv.values()):
+            if c.point is None:
+                raise SceneError("point_velocity needs a point", f"constraint[{i}]")
+            args = {k: _axes(v, f"constraint[{i}].point_velocity") for k, v in pv.items() if v is not None}
+            call(f"constraint[{i}].point_velocity", at.point_velocity, c.point, **args)
+            if c.position is None and c.above is None and c.pose is None and c.velocity is None:
+                continue
         if c.point is not None and c.above is not None:
             if c.position is not None:
                 raise SceneError(
@@ -209,11 +236,7 @@ def parse_scene(data: dict, source: str = "<scene>"):
         elif (c.point is None) != (c.position is None):
             raise SceneError("a point needs a position (or above = height) and a position a point", f"constraint[{i}]")
         elif c.point is not None:
-            bad = sorted(set(c.position) - {"x", "y", "z"})
-            if bad:
-                raise SceneError(f"position axis {bad[0]!r}; use x, y and z", f"constraint[{i}].position")
-            pos = tuple(c.position.get(a) for a in ("x", "y", "z"))
-            call(f"constraint[{i}].point", at.point, c.point, pos)
+            call(f"constraint[{i}].point", at.point, c.point, _axes(c.position, f"constraint[{i}].position"))
             if c.pose is None and c.velocity is None:
                 continue
         fld = f"constraint[{i}]"
@@ -249,6 +272,19 @@ def parse_scene(data: dict, source: str = "<scene>"):
     terms = {"effort": effort, "acceleration": acceleration}
     for i, o in enumerate(scene.objective):
         call(f"objective[{i}]", task.minimize, terms[o.term](), o.weight, o.name)
+    if scene.periodic is not None:
+        per = scene.periodic
+        call("periodic", task.periodic, [tuple(p) for p in per.swap], per.shift, per.impact, per.friction)
+    for i, h in enumerate(scene.hint):
+        at = call(f"hint[{i}].at", task.hint, h.at, f"hint[{i}]")
+        if h.pose is None and h.point is None:
+            raise SceneError("a hint gives a pose, or a point and its position", f"hint[{i}]")
+        if h.pose is not None:
+            call(f"hint[{i}].pose", at.pose, **h.pose)
+        if (h.point is None) != (h.position is None):
+            raise SceneError("a hint's point needs a position and a position a point", f"hint[{i}]")
+        if h.point is not None:
+            call(f"hint[{i}].point", at.point, h.point, _axes(h.position, f"hint[{i}].position"))
     task.solver_defaults = {
         "solver": scene.solver.name,
         "representation": scene.solver.representation,
@@ -256,6 +292,14 @@ def parse_scene(data: dict, source: str = "<scene>"):
         "tolerance": scene.solver.tolerance,
     }
     return task
+
+
+def _axes(d: dict, field: str) -> tuple:
+    """(x, y, z) from a TOML table naming some axes; None for the others."""
+    bad = sorted(set(d) - {"x", "y", "z"})
+    if bad:
+        raise SceneError(f"axis {bad[0]!r}; use x, y and z", field)
+    return tuple(d.get(a) for a in ("x", "y", "z"))
 
 
 def _values(v, field: str):
@@ -344,6 +388,23 @@ def task_to_scene(task) -> dict:
         else:
             where = {a: v for a, v in zip("xyz", c.position) if v is not None}
             cons.append({"at": c.time, "point": c.point, "position": where})
+    for c in task.point_velocities:
+        e = {"at": c.time, "point": c.point}
+        lo = {a: v for a, v in zip("xyz", c.lower) if v is not None}
+        hi = {a: v for a, v in zip("xyz", c.upper) if v is not None}
+        same = {a: v for a, v in lo.items() if hi.get(a) == v}
+        if same:
+            e["point_velocity"] = same
+        if {a: v for a, v in lo.items() if a not in same}:
+            e["point_velocity_min"] = {a: v for a, v in lo.items() if a not in same}
+        if {a: v for a, v in hi.items() if a not in same}:
+            e["point_velocity_max"] = {a: v for a, v in hi.items() if a not in same}
+        cons.append(e)
+    hints = [{"at": c.time, "pose": {names[j]: v for j, v in sorted(c.coords.items())}} for c in task.hint_poses]
+    hints += [
+        {"at": c.time, "point": c.point, "position": {a: v for a, v in zip("xyz", c.position) if v is not None}}
+        for c in task.hint_points
+    ]
     bounds = []
     for b in task.bounds:
         e = {"coordinate": names[b.index]} if b.kind == "coordinate" else {"force": ch.actuated_dofs[b.index]}
@@ -366,7 +427,15 @@ def task_to_scene(task) -> dict:
             for c in task.contacts
         ],
         "objective": [{"term": o.term.kind, "weight": o.weight, "name": o.name} for o in task.objectives],
+        "hint": hints,
     }
+    per = task.periodic_map
+    if per is not None:
+        scene["periodic"] = {
+            "swap": [[names[i], names[j]] for i, j in per.swap],
+            "shift": {names[i]: v for i, v in per.shift.items()},
+            "friction": per.friction,
+        } | ({} if per.impact is None else {"impact": per.impact})
     sd = task.solver_defaults
     if sd:
         scene["solver"] = {

@@ -165,6 +165,26 @@ class Problem:
             upper = np.full_like(target, np.inf) if c.above else target
             nlp.add(Block(f"point@{c.time:g}", fn, [k], par, target, upper))
 
+        # named points' velocities
+        for i, c in enumerate(task.point_velocities):
+            from spacetime.dynamics.tree import points_sx
+
+            k, u = self._where(c)
+            qq, qqd = (q, qd) if u == 0.0 else (qu, qdu)
+            ((_, J),) = points_sx(ch, qq, [c.point])
+            vel = J @ qqd
+            axes = [a for a in range(3) if c.lower[a] is not None or c.upper[a] is not None]
+            fn = ca.Function(
+                f"point_velocity{i}", [z, zn, p2 if u == 0.0 else pu], [ca.vertcat(*[vel[a] for a in axes])]
+            )
+            par = sp[:, [k]] if u == 0.0 else np.array([[u]])
+            lo = np.array([-np.inf if c.lower[a] is None else c.lower[a] for a in axes])
+            hi = np.array([np.inf if c.upper[a] is None else c.upper[a] for a in axes])
+            nlp.add(Block(f"point_velocity@{c.time:g}", fn, [k], par, lo, hi))
+
+        if task.periodic_map is not None:
+            self._add_periodic(task.periodic_map, z, zn)
+
         # bounds over the whole motion: the task's, and the character's joint and torque limits
         for b in task.bounds + self._model_limits():
             if b.kind == "coordinate":
@@ -271,6 +291,67 @@ class Problem:
                 nlp.add(Block(f"above_ground:{n}", fn, free, sp[:, free], ground_min[n], np.inf))
         self.in_contact = in_contact
 
+    def _add_periodic(self, per, z, zn) -> None:
+        """q_0 = Π q_N − shift, q̇_0 = Π q̇⁺ with q̇⁺ = q̇_N − M⁻¹Jᵀ(J M⁻¹ Jᵀ)⁻¹ J q̇_N (the plastic
+        impact of the point ``per.impact``: J q̇⁺ = 0), and its impulse Λ = −(J M⁻¹ Jᵀ)⁻¹ J q̇_N
+        unilateral and in the friction cone. One block linking the last sample to the first."""
+        ch, tr, nlp, K = self.character, self.tr, self.nlp, self.K
+        pp = ca.SX.sym("pp", 4)  # α, β of sample N, then of sample 0
+        qN, qdN, _ = tr.kinematics(z, pp[0:2])
+        q0, qd0, _ = tr.kinematics(zn, pp[2:4])
+        perm = list(range(self.nq))
+        for i, j in per.swap:
+            perm[i], perm[j] = j, i
+        shift = ca.DM([per.shift.get(i, 0.0) for i in range(self.nq)])
+        rows = [q0 - (qN[perm] - shift)]
+        lo, hi = [np.zeros(self.nq)], [np.zeros(self.nq)]
+        qd_plus = qdN
+        if per.impact is not None:
+            from spacetime.dynamics.tree import points_sx
+
+            a = ca.SX.sym("a", self.nv)
+            M = ca.jacobian(inverse_dynamics_expr(ch, qN, ca.SX.zeros(self.nv), a), a)
+            ((_, J3),) = points_sx(ch, qN, [per.impact])
+            axes = [0, 2] if ch.planar else [0, 1, 2]
+            J = J3[axes, :]
+            MiJt = ca.solve(M, J.T)
+            Lam = -ca.solve(J @ MiJt, J @ qdN)
+            qd_plus = qdN + MiJt @ Lam
+            mu, n = per.friction, Lam[-1]
+            cone = ca.vertcat(*[s_ * Lam[t] - mu * n for t in range(len(axes) - 1) for s_ in (1, -1)])
+            rows.append(cone)
+            lo.append(np.full(cone.shape[0], -np.inf))
+            hi.append(np.zeros(cone.shape[0]))
+            self.impulse_fn = ca.Function("impulse", [z, pp], [Lam])
+        rows.insert(1, qd0 - qd_plus[perm])
+        lo.insert(1, np.zeros(self.nv))
+        hi.insert(1, np.zeros(self.nv))
+        # just before the impact the points still in contact are at rest: the last sample's
+        # central difference reaches past T (a ghost point), and without this the last sample's
+        # ground force could kick the state (measured: 2 200 N on the walk's stance foot)
+        stuck = [n for i, n in enumerate(self.contact_points) if self.in_contact[i, K - 1] and n != per.impact]
+        if stuck:
+            from spacetime.dynamics.tree import points_sx
+
+            vel = []
+            by_body: dict = {}
+            for n in stuck:
+                by_body.setdefault(ch.point(n)[0], []).append(n)
+            for names in by_body.values():
+                for j, (_, Jp) in enumerate(points_sx(ch, qN, names)):
+                    axes = ([0, 2], [2])[min(j, 1)] if ch.planar else ([0, 1, 2], [1, 2], [2])[min(j, 2)]
+                    vel += [(Jp @ qdN)[a] for a in axes]
+                    if (ch.planar and j >= 1) or j >= 2:
+                        break
+            rows.append(ca.vertcat(*vel))
+            lo.append(np.zeros(len(vel)))
+            hi.append(np.zeros(len(vel)))
+        fn = ca.Function("periodic", [z, zn, pp], [ca.vertcat(*rows)])
+        sp = self.sample_params
+        par = np.concatenate([sp[:, K - 1], sp[:, 0]])[:, None]
+        nlp.add(Block("periodic", fn, [K - 1], par, np.concatenate(lo), np.concatenate(hi), partner=[0]))
+        self.periodic_params = par
+
     def _pose_rows(self, c, qq) -> tuple[list, list]:
         """Rows and targets of a prescribed pose: each plain coordinate, and three equations per
         quaternion (all four of its entries must be given)."""
@@ -357,12 +438,17 @@ class Problem:
         for c in task.poses:
             for j, v in c.coords.items():
                 keys[j].append((c.time, v))
+        for c in task.hint_poses:  # the user's rough keyframes, where no constraint says otherwise
+            for j, v in c.coords.items():
+                if not any(abs(tk - c.time) < 1e-12 for tk, _ in keys[j]):
+                    keys[j].append((c.time, v))
         q = self._interpolate(t, keys, rest)
-        if task.points:  # points placed by inverse kinematics, from the pose interpolated so far
+        points = task.points + task.hint_points
+        if points:  # points placed by inverse kinematics, from the pose interpolated so far
             from spacetime.dynamics import inverse_kinematics
 
             by_time: dict = {}
-            for c in task.points:
+            for c in points:
                 by_time.setdefault(c.time, []).append(c)
             for time_, cs in sorted(by_time.items()):
                 k = int(np.clip(round(time_ / self.tr.h), 0, K - 1))
@@ -373,7 +459,7 @@ class Problem:
                     if c.above:  # only lifted when it is below
                         want[2] = max(cur[2], c.position[2])
                     fk_targets[c.point] = want
-                for pc in task.poses:
+                for pc in task.poses + task.hint_poses:
                     if abs(pc.time - time_) < 1e-12:
                         fixed.update({ch.coord_names[j]: v for j, v in pc.coords.items()})
                 sol = inverse_kinematics(ch, fk_targets, q0=q[k], fixed=fixed)

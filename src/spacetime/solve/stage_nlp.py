@@ -32,6 +32,9 @@ class Block:
     lower: np.ndarray | None = None  # (m, n) for constraints
     upper: np.ndarray | None = None
     objective: bool = False
+    # the stage whose variables are the function's second argument (default: k + 1, the chain
+    # neighbour); another stage links the ends of a motion, e.g. a periodic gait's last and first
+    partner: np.ndarray | None = None
     # filled by StageNLP
     rows: np.ndarray | None = field(default=None, repr=False)  # (m, n) global row indices
 
@@ -117,8 +120,14 @@ class StageNLP:
 
     def add(self, block: Block) -> Block:
         block.stages = np.asarray(block.stages, dtype=np.int64)
-        if block.stages.size and block.stages.max() >= self.S - 1:
-            raise ValueError(f"block {block.name}: stage index beyond the last stage with a successor")
+        if block.partner is None:
+            if block.stages.size and block.stages.max() >= self.S - 1:
+                raise ValueError(f"block {block.name}: stage index beyond the last stage with a successor")
+            block.partner = block.stages + 1
+        else:
+            block.partner = np.asarray(block.partner, dtype=np.int64)
+            if block.partner.shape != block.stages.shape or (block.partner.size and block.partner.max() >= self.S):
+                raise ValueError(f"block {block.name}: partner stages must match the stages and exist")
         n = block.stages.size
         block.params = np.asarray(block.params, dtype=float).reshape(-1, n) if n else np.zeros((0, 0))
         if not block.objective:
@@ -167,9 +176,11 @@ class StageNLP:
                 np.add.at(counts, b.stages, b.fn.size1_out(0))
         return counts.tolist()
 
-    def _args(self, Z, s: np.ndarray):
-        """MX arguments (z_k, z_{k+1}) of a mapped call over the stages s."""
+    def _args(self, Z, s: np.ndarray, partner: np.ndarray):
+        """MX arguments (z_k, z_{partner(k)}) of a mapped call over the stages s."""
         n = s.size
+        if not np.array_equal(partner, s + 1):
+            return ca.horzcat(*[Z[:, int(i)] for i in s]), ca.horzcat(*[Z[:, int(i)] for i in partner])
         if n == self.S - 1 and np.array_equal(s, np.arange(n)):
             zk, zn = Z[:, 0 : self.S - 1], Z[:, 1 : self.S]
         elif n > 1 and np.all(np.diff(s) == 1):
@@ -212,9 +223,9 @@ class StageNLP:
         # three per block (creating a map over 100 000 stages costs about 0.1 s)
         groups: dict[tuple, list[Block]] = {}
         for b in self.objs + self.cons:
-            groups.setdefault(tuple(b.stages.tolist()), []).append(b)
+            groups.setdefault((tuple(b.stages.tolist()), tuple(b.partner.tolist())), []).append(b)
         for gi, blocks in enumerate(groups.values()):
-            stages = blocks[0].stages
+            stages, partner = blocks[0].stages, blocks[0].partner
             n = stages.size
             cons = [b for b in blocks if not b.objective]
             objs = [b for b in blocks if b.objective]
@@ -237,13 +248,18 @@ class StageNLP:
             P = ca.vertcat(*pks)
             k1 = ca.Function(f"group{gi}", [zs, zn, P], [r, terms, _nonzeros(jac), _nonzeros(grad)])
             k2 = ca.Function(f"group{gi}_hess", [zs, zn, P, lam, sigma], [_nonzeros(hess)])
-            zk_, zn_ = self._args(Z, stages)
+            zk_, zn_ = self._args(Z, stages, partner)
             Pv = ca.DM(np.vstack([b.params for b in blocks])) if P.numel() else ca.DM(0, n)
             rows = np.vstack([b.rows for b in cons]) if cons else np.zeros((0, n), dtype=np.int64)
             lam_b = ca.reshape(lam_g[rows.ravel(order="F").tolist()], m, n) if m else ca.MX(0, n)
             rv, tv, jv, gv = self._mapped(k1, n)(zk_, zn_, Pv)
             hv = self._mapped(k2, n)(zk_, zn_, Pv, lam_b, ca.repmat(lam_f, 1, n))
             base = (stages * nz)[None, :]
+            pbase = (partner * nz)[None, :] - nz  # a local index nz + i is entry i of the partner
+
+            def place(local, base=base, pbase=pbase):
+                return np.where(local[:, None] < nz, local[:, None] + base, local[:, None] + pbase)
+
             if objs:
                 sums = ca.sum2(tv)
                 f_terms.append(ca.sum1(sums))
@@ -252,7 +268,7 @@ class StageNLP:
                 gr, gc = (np.asarray(a, np.int64) for a in gsp.get_triplet())
                 if gc.size:
                     grad_vals.append(ca.vec(gv))
-                    grad_idx.append((gc[:, None] + base).ravel(order="F"))
+                    grad_idx.append(place(gc).ravel(order="F"))
             if m:
                 g_vals.append(ca.vec(rv))
                 g_rows.append(rows.ravel(order="F"))
@@ -260,12 +276,13 @@ class StageNLP:
                 if jr.size:
                     j_vals.append(ca.vec(jv))
                     j_rows.append(rows[jr, :].ravel(order="F"))
-                    j_cols.append((jc[:, None] + base).ravel(order="F"))
+                    j_cols.append(place(jc).ravel(order="F"))
             hr, hc = (np.asarray(a, np.int64) for a in hsp.get_triplet())
             if hr.size:
                 h_vals.append(ca.vec(hv))
-                h_rows.append((hr[:, None] + base).ravel(order="F"))
-                h_cols.append((hc[:, None] + base).ravel(order="F"))
+                gr_, gc_ = place(hr), place(hc)  # a partner before its stage lands below the diagonal
+                h_rows.append(np.minimum(gr_, gc_).ravel(order="F"))
+                h_cols.append(np.maximum(gr_, gc_).ravel(order="F"))
 
         nw, ng = self.nw, self.ng
         # entries on the last stage's padding are derivatives with respect to constants: drop them

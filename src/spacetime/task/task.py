@@ -54,6 +54,31 @@ class ForceLimit:
 
 
 @dataclass(frozen=True)
+class PointVelocity:
+    """Bounds (m/s, world frame) on a named point's velocity at one time; None leaves an axis free."""
+
+    time: float
+    point: str
+    lower: tuple
+    upper: tuple
+    field: str
+
+
+@dataclass(frozen=True)
+class Periodic:
+    """The motion repeats: q(0) = Π q(T) − shift and q̇(0) = Π q̇⁺(T), where Π swaps the named
+    coordinate pairs (a gait's left and right legs) and q̇⁺ is the velocity just after a plastic
+    impact of the point ``impact`` at T (M (q̇⁺ − q̇⁻) = Jᵀ Λ, J q̇⁺ = 0; None: no impact, q̇⁺ = q̇(T)).
+    The impulse Λ is unilateral and inside the friction cone of coefficient ``friction``."""
+
+    swap: tuple  # ((i, j), …) coordinate index pairs
+    shift: dict  # {coordinate index: value}
+    impact: str | None
+    friction: float
+    field: str
+
+
+@dataclass(frozen=True)
 class Objective:
     name: str
     term: ObjectiveTerm
@@ -98,18 +123,11 @@ class During:
         a ground force (N) that is unilateral, at most ``max_force`` along the normal and inside
         the friction cone |f_t| ≤ ``friction`` f_n. Outside its phases a point's force is zero and
         it stays above the ground."""
-        ch = self._task.character
         fld = self._field + ".contact"
         if not points:
             raise TaskError('name at least one point, e.g. contact("heel", "toe")', fld)
         for p in points:
-            try:
-                ch.point(p)
-            except (ModelError, AttributeError):
-                known = [n for b in getattr(ch, "bodies", ()) for n, _ in b.points]
-                raise TaskError(
-                    f"{ch.name} has no named point {p!r}; its points: " + (", ".join(known) or "none"), fld
-                ) from None
+            self._task._check_point(p, fld)
         mu = _number(friction, fld + ".friction", "friction coefficient", positive=True)
         fmax = None if max_force is None else _number(max_force, fld + ".max_force", "max_force (N)", positive=True)
         g = _number(ground, fld + ".ground", "ground height (m)")
@@ -120,8 +138,19 @@ class During:
 class At:
     """What must hold at one time; returned by ``Task.at(t)``. Methods chain."""
 
-    def __init__(self, task: Task, time: float, field: str):
+    def __init__(self, task: Task, time: float, field: str, hint: bool = False):
         self._task, self.time, self._field = task, time, field
+        self._hint = hint  # a keyframe for the initial guess only (Task.hint)
+
+    def _add_pose(self, c: PoseConstraint) -> None:
+        if self._hint:
+            self._task.hint_poses.append(c)
+        else:
+            self._task._add_pose(c)
+
+    @property
+    def _points(self) -> list:
+        return self._task.hint_points if self._hint else self._task.points
 
     def pose(self, values=None, velocity=None, **coords) -> At:
         """Prescribe coordinates (m or rad) and optionally velocities (m/s or rad/s).
@@ -146,7 +175,7 @@ class At:
                 vdict = {i: float(v) for i, v in enumerate(vvec)}
         except ModelError as e:
             raise TaskError(str(e), fld + (".velocity" if "velocity" in str(e) else ".pose")) from None
-        self._task._add_pose(PoseConstraint(self.time, cdict, vdict, fld))
+        self._add_pose(PoseConstraint(self.time, cdict, vdict, fld))
         return self
 
     def position(self, **coords) -> At:
@@ -160,33 +189,52 @@ class At:
             vvec = ch.velocity_vector(value, "velocity")
         except ModelError as e:
             raise TaskError(str(e), self._field + ".velocity") from None
-        self._task._add_pose(PoseConstraint(self.time, {}, {i: float(v) for i, v in enumerate(vvec)}, self._field))
+        self._add_pose(PoseConstraint(self.time, {}, {i: float(v) for i, v in enumerate(vvec)}, self._field))
         return self
 
     def point(self, name: str, position) -> At:
         """Put the named point (a contact site, an end effector) at a world position (3,) m;
         an entry None leaves that axis free (``point("toe", (0.5, None, 0.0))``)."""
-        ch = self._task.character
         fld = f"{self._field}.point({name!r})"
-        try:
-            ch.point(name)  # raises for an unknown point
-        except (ModelError, AttributeError):
-            known = [n for b in getattr(ch, "bodies", ()) for n, _ in b.points]
-            raise TaskError(
-                f"{ch.name} has no named point {name!r}; its points: " + (", ".join(known) or "none"), fld
-            ) from None
+        self._task._check_point(name, fld)
         pos = tuple(position)
         if len(pos) != 3 or all(v is None for v in pos):
             raise TaskError(f"position must be three numbers (m) or None per axis, got {position!r}", fld)
         pos = tuple(None if v is None else _number(v, fld, "position") for v in pos)
-        self._task.points.append(PointConstraint(self.time, name, pos, fld))
+        self._points.append(PointConstraint(self.time, name, pos, fld))
+        return self
+
+    def point_velocity(self, name: str, velocity=None, lower=None, upper=None) -> At:
+        """The named point's world velocity (3,) m/s: ``velocity`` prescribes it, ``lower`` and
+        ``upper`` bound it; an entry None leaves that axis free. A swing foot leaving the ground:
+        ``point_velocity("foot_right", lower=(None, None, 0.0))``."""
+        fld = f"{self._field}.point_velocity({name!r})"
+        self._task._check_point(name, fld)
+
+        def axes(v, what):
+            if v is None:
+                return (None, None, None)
+            t = tuple(v)
+            if len(t) != 3:
+                raise TaskError(f"{what} must be three numbers (m/s) or None per axis, got {v!r}", fld)
+            return tuple(None if x is None else _number(x, fld, what) for x in t)
+
+        vel, lo, hi = axes(velocity, "velocity"), axes(lower, "lower"), axes(upper, "upper")
+        lo = tuple(v if v is not None else a for v, a in zip(vel, lo))
+        hi = tuple(v if v is not None else a for v, a in zip(vel, hi))
+        if all(a is None for a in lo + hi):
+            raise TaskError("give velocity, lower or upper for at least one axis", fld)
+        for a, b in zip(lo, hi):
+            if a is not None and b is not None and a > b:
+                raise TaskError(f"lower {a} is above upper {b}", fld)
+        self._task.point_velocities.append(PointVelocity(self.time, name, lo, hi, fld))
         return self
 
     def above(self, name: str, height: float) -> At:
         """Keep the named point at least ``height`` m high at this time (a hurdle to clear)."""
         self.point(name, (None, None, height))
-        last = self._task.points.pop()
-        self._task.points.append(PointConstraint(last.time, last.point, last.position, last.field, above=True))
+        last = self._points.pop()
+        self._points.append(PointConstraint(last.time, last.point, last.position, last.field, above=True))
         return self
 
     def rest(self, pose=None) -> At:
@@ -224,6 +272,10 @@ class Task:
         self.force_limits: list[ForceLimit] = []
         self.contacts: list[ContactPhase] = []
         self.objectives: list[Objective] = []
+        self.point_velocities: list[PointVelocity] = []
+        self.periodic_map: Periodic | None = None
+        self.hint_poses: list[PoseConstraint] = []
+        self.hint_points: list[PointConstraint] = []
         self.solver_defaults: dict = {}
 
     # ---------------------------------------------------------------- grid
@@ -249,7 +301,64 @@ class Task:
         for p in self.poses:
             t._add_pose(p)
         t.points = list(self.points)
+        t.point_velocities = list(self.point_velocities)
+        t.periodic_map = self.periodic_map
+        t.hint_poses, t.hint_points = list(self.hint_poses), list(self.hint_points)
         return t
+
+    def _check_point(self, name: str, fld: str) -> None:
+        ch = self.character
+        try:
+            ch.point(name)
+        except (ModelError, AttributeError):
+            known = [n for b in getattr(ch, "bodies", ()) for n, _ in b.points]
+            raise TaskError(
+                f"{ch.name} has no named point {name!r}; its points: " + (", ".join(known) or "none"), fld
+            ) from None
+
+    def periodic(self, swap=(), shift=None, impact: str | None = None, friction: float = 1.0) -> Task:
+        """The motion is one period of a cycle: the end state, mapped, is the start state.
+
+        ``swap``: pairs of coordinate names exchanged by the map (``[("hip_left", "hip_right"),
+        ("knee_left", "knee_right")]`` for a step of a gait); ``shift``: {coordinate: value}
+        subtracted (a step length along x); ``impact``: a named point that strikes the ground at
+        the end (a heel strike: plastic, the point stops; Kelly 2017, appendix F), with its impulse
+        unilateral and inside the friction cone ``friction``. Then q(0) = Π q(T) − shift and
+        q̇(0) = Π q̇⁺(T)."""
+        ch, fld = self.character, "periodic"
+        if self.periodic_map is not None:
+            raise TaskError("the task is periodic already; call periodic() once", fld)
+        pairs = []
+        for pair in swap:
+            if len(pair) != 2:
+                raise TaskError(f"swap entries are pairs of coordinate names, got {pair!r}", fld + ".swap")
+            idx = []
+            for n in pair:
+                if n not in ch.coord_names:
+                    raise TaskError(
+                        f"unknown coordinate {n!r}; {ch.name} has " + ", ".join(ch.coord_names), fld + ".swap"
+                    )
+                idx.append(ch.coord_names.index(n))
+            pairs.append(tuple(idx))
+        used = [i for p in pairs for i in p]
+        if len(set(used)) != len(used):
+            raise TaskError("a coordinate appears in more than one swap pair", fld + ".swap")
+        sh = {}
+        for n, v in (shift or {}).items():
+            if n not in ch.coord_names:
+                raise TaskError(f"unknown coordinate {n!r}; {ch.name} has " + ", ".join(ch.coord_names), fld + ".shift")
+            sh[ch.coord_names.index(n)] = _number(v, f"{fld}.shift.{n}", "shift")
+        if callable(getattr(ch, "quaternion_slices", None)) and ch.quaternion_slices():
+            raise TaskError(
+                f"{ch.name} has a free or ball joint; periodic motions are supported for characters "
+                "without quaternion coordinates (planar ones such as biped5)",
+                fld,
+            )
+        if impact is not None:
+            self._check_point(impact, fld + ".impact")
+        mu = _number(friction, fld + ".friction", "friction coefficient", positive=True)
+        self.periodic_map = Periodic(tuple(pairs), sh, impact, mu, fld)
+        return self
 
     # ----------------------------------------------------------- constraints
     def during(self, start: float, end: float, field: str | None = None) -> During:
@@ -271,6 +380,14 @@ class Task:
         ``field`` names the constraint in error messages (a scene's ``constraint[2]``)."""
         fld = field or f"at({t!r})"
         return At(self, self.check_time(t, fld + ".at" if field else fld), fld)
+
+    def hint(self, t: float, field: str | None = None) -> At:
+        """A rough keyframe that shapes only the initial guess, never the solution:
+        ``task.hint(0.4).point("foot_right", (0.0, None, 0.1))``, ``task.hint(0.0).pose(x=-0.25)``.
+        The guess interpolates the task's poses and hints in time and places points by inverse
+        kinematics; a far start is the usual reason a nonlinear solve fails."""
+        fld = field or f"hint({t!r})"
+        return At(self, self.check_time(t, fld + ".at" if field else fld), fld, hint=True)
 
     def _add_pose(self, c: PoseConstraint) -> None:
         self.poses.append(c)

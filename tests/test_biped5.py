@@ -1,0 +1,83 @@
+"""P4: the five-link biped's periodic walk through the heel-strike map, checked with MuJoCo."""
+
+import mujoco
+import numpy as np
+import pytest
+
+import spacetime as st
+from spacetime.motion.check import mujoco_residuals
+
+
+@pytest.fixture(scope="module")
+def walk():
+    m = st.load_scene("biped5-walk").solve()
+    assert m.solved, m.summary.get("reason")
+    return m
+
+
+def _mujoco_m_and_j(m, k, site):
+    model = mujoco.MjModel.from_xml_string(m.model_xml)
+    data = mujoco.MjData(model)
+    data.qpos[:] = m.q[k]
+    mujoco.mj_forward(model, data)
+    M = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, M)
+    J = np.zeros((3, model.nv))
+    mujoco.mj_jacSite(model, data, J, None, mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, site))
+    return M, J[[0, 2]]
+
+
+def test_walk_obeys_newton_and_the_ground(walk):
+    m = walk
+    assert mujoco_residuals(m.model_xml, m)["max_dynamics_residual"] < 1e-6
+    assert list(m.contact_name) == ["foot_left"]
+    f = m.contact_force[:, 0]
+    assert f[:, 2].min() >= -1e-9 and (np.abs(f[:, 0]) <= f[:, 2] + 1e-6).all()  # unilateral, μ = 1
+    np.testing.assert_allclose(m.contact_point[:, 0, [0, 2]], 0.0, atol=1e-9)  # stance foot at the origin
+    fk = st.forward_kinematics(st.characters.biped5(), m.q)["point"]["foot_right"]
+    assert fk[1:-1, 2].min() >= -1e-9 and fk[40, 2] >= 0.05 - 1e-9  # the swing foot clears the ground
+    np.testing.assert_allclose(fk[-1, [0, 2]], [0.5, 0.0], atol=1e-9)  # and lands one step ahead
+    assert m.q[:, [4, 6]].min() >= -1e-9  # knees flex, never hyperextend
+    # the last sample's ground force is of the order of the weight, not a one-sample kick
+    assert f[-1, 2] < 2 * 40.0 * 9.81
+
+
+def test_walk_is_periodic_through_the_heel_strike(walk):
+    m = walk
+    perm = [0, 1, 2, 5, 6, 3, 4]
+    np.testing.assert_allclose(m.q[0], m.q[-1][perm] - np.array([0.5, 0, 0, 0, 0, 0, 0]), atol=1e-9)
+    # the impact computed independently from MuJoCo's mass matrix and the foot's Jacobian
+    M, J = _mujoco_m_and_j(m, -1, "foot_right")
+    qd = m.qd[-1]
+    A = J @ np.linalg.solve(M, J.T)
+    impulse = -np.linalg.solve(A, J @ qd)
+    qd_plus = qd + np.linalg.solve(M, J.T @ impulse)
+    assert impulse[1] > 0 and abs(impulse[0]) <= impulse[1]  # pushes up, inside the friction cone
+    np.testing.assert_allclose(m.qd[0], qd_plus[perm], atol=1e-7)
+    # the foot that leaves the ground at t = 0 moves upward; the one that lands, downward
+    _, J0 = _mujoco_m_and_j(m, 0, "foot_right")
+    assert (J0 @ m.qd[0])[1] >= -1e-9 and (J @ qd)[1] <= 1e-9
+
+
+def test_walk_energy_balance(walk):
+    """Over the step the actuators' work replaces what the heel strike dissipates."""
+    m = walk
+    ke = []
+    for k in (0, -1):
+        M, _ = _mujoco_m_and_j(m, k, "foot_right")
+        ke.append(0.5 * m.qd[k] @ M @ m.qd[k])
+    P = np.einsum("kj,kj->k", m.tau, m.qd)
+    h = m.t[1] - m.t[0]
+    work = h * (P.sum() - (P[0] + P[-1]) / 2)
+    lost = ke[1] - ke[0]  # the potential energy is the same at both ends (legs swapped)
+    assert lost > 1.0
+    assert work == pytest.approx(lost, rel=0.02)
+
+
+def test_walk_scene_round_trips(walk, tmp_path):
+    walk.save(tmp_path / "w")
+    t = st.load_scene(tmp_path / "w" / "task.toml")
+    assert t.periodic_map is not None and t.periodic_map.impact == "foot_right"
+    assert len(t.point_velocities) == 2 and len(t.hint_points) == 3
+    again = t.solve()
+    assert again.solved and again.summary["objective"] == pytest.approx(walk.summary["objective"], rel=1e-6)
