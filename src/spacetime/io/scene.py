@@ -51,8 +51,13 @@ class CharacterSpec(_Strict):
 
 
 class TimeSpec(_Strict):
-    duration: float = Field(gt=0, description="s")
+    duration: float = Field(gt=0, description="s (the nominal duration when it is free)")
     steps: int = Field(ge=2)
+    duration_min: float | None = Field(None, gt=0, description="s: the duration is an unknown from here ...")
+    duration_max: float | None = Field(None, gt=0, description="... to here (free final time)")
+    free_phases: list[float] = Field([], description="nominal times (s) between segments of unknown duration")
+    phase_min_fraction: float = Field(0.2, gt=0, description="shortest segment, × its nominal duration")
+    phase_max_fraction: float = Field(5.0, gt=0, description="longest segment, × its nominal duration")
 
 
 class ConstraintSpec(_Strict):
@@ -102,7 +107,7 @@ class ForceLimitSpec(_Strict):
 
 
 class ObjectiveSpec(_Strict):
-    term: Literal["effort", "acceleration"]
+    term: Literal["effort", "acceleration", "duration", "contact_time", "force_rate", "touchdown_speed"]
     weight: float = Field(1.0, ge=0)
     name: str | None = None
 
@@ -269,7 +274,29 @@ def parse_scene(data: dict, source: str = "<scene>"):
             call(f"bound[{i}].force", task.bound_force, b.force, b.lower, b.upper)
     for i, fl in enumerate(scene.force_limit):
         call(f"force_limit[{i}].maximum", task.limit_force, fl.maximum)
-    terms = {"effort": effort, "acceleration": acceleration}
+    ts = scene.time
+    if (ts.duration_min is None) != (ts.duration_max is None):
+        raise SceneError("a free duration needs both duration_min and duration_max", "time")
+    if ts.duration_min is not None:
+        call("time.duration_min", task.free_duration, ts.duration_min, ts.duration_max)
+    if ts.free_phases:
+        call(
+            "time.free_phases",
+            task.free_phases,
+            *ts.free_phases,
+            min_fraction=ts.phase_min_fraction,
+            max_fraction=ts.phase_max_fraction,
+        )
+    from spacetime.task import contact_time, duration, force_rate, touchdown_speed
+
+    terms = {
+        "effort": effort,
+        "acceleration": acceleration,
+        "duration": duration,
+        "contact_time": contact_time,
+        "force_rate": force_rate,
+        "touchdown_speed": touchdown_speed,
+    }
     for i, o in enumerate(scene.objective):
         call(f"objective[{i}]", task.minimize, terms[o.term](), o.weight, o.name)
     if scene.periodic is not None:
@@ -417,7 +444,7 @@ def task_to_scene(task) -> dict:
         "name": task.name,
         "description": task.description,
         "character": char,
-        "time": {"duration": task.duration, "steps": task.steps},
+        "time": {"duration": task.duration, "steps": task.steps} | _timing_entries(task),
         "constraint": cons,
         "bound": bounds,
         "force_limit": [{"maximum": f.maximum} for f in task.force_limits],
@@ -445,6 +472,19 @@ def task_to_scene(task) -> dict:
             "tolerance": sd.get("tolerance", 1e-9),
         }
     return {k: v for k, v in scene.items() if v != []}
+
+
+def _timing_entries(task) -> dict:
+    tm = task.timing
+    if tm is None:
+        return {}
+    out = {}
+    if not (tm.lower == tm.upper == task.duration):
+        out |= {"duration_min": tm.lower, "duration_max": tm.upper}
+    if tm.breaks:
+        out |= {"free_phases": list(tm.breaks), "phase_min_fraction": tm.min_fraction}
+        out["phase_max_fraction"] = tm.max_fraction
+    return out
 
 
 def task_to_toml(task) -> str:

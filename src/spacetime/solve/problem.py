@@ -70,18 +70,23 @@ class Problem:
         ch = task.character
         self.character = ch
         self.manifold = mf = manifold_of(ch)
-        self.tr = tr = make_transcription(representation, ch.nq, task.steps, task.duration, mf)
         self.representation = representation
         nq, nv, nu = ch.nq, ch.nv, ch.nu
         self.nq, self.nv, self.nu = nq, nv, nu
         # every point that is ever in contact carries a world force (3,) at every stage
         self.contact_points = list(dict.fromkeys(p for ph in task.contacts for p in ph.points))
         nc = len(self.contact_points)
-        self.nz = nz = nq + 2 * nv + nu + 3 * nc
+        n_forces = nq + 2 * nv + nu + 3 * nc
+        # free timing: (t_k, h_{k−1}, h_k) after the forces
+        self.time_index = n_forces if task.timing is not None else None
+        self.nz = nz = n_forces + (3 if task.timing is not None else 0)
+        self.tr = tr = make_transcription(
+            representation, ch.nq, task.steps, task.duration, mf, time_index=self.time_index
+        )
         self.K = K = tr.K
         self.S = S = K + 1
         self.tau_slice = slice(nq + 2 * nv, nq + 2 * nv + nu)
-        self.lam_slice = slice(nq + 2 * nv + nu, nz)
+        self.lam_slice = slice(nq + 2 * nv + nu, n_forces)
         nlp = self.nlp = StageNLP(nz, S, terminal=tr.nx)
         self.sample_params = sp = tr.sample_params()
 
@@ -108,14 +113,17 @@ class Problem:
                 pts.append(pos)
                 ext += J.T @ lam[3 * i : 3 * i + 3]
         self.pts_fn = ca.Function("points", [z, p2], [ca.horzcat(*pts) if pts else ca.SX(3, 0)])
-        self.kin_fn = ca.Function("kinematics", [z, p2], [q, qd, qdd, tau, u_ctl])
+        times = z[self.time_index] if self.time_index is not None else ca.SX(0)
+        self.kin_fn = ca.Function("kinematics", [z, p2], [q, qd, qdd, tau, u_ctl, times])
         allk = np.arange(K)
 
         # the chain
         nlp.add(Block("gap", ca.Function("gap", [z, zn, none], [tr.gap(z, zn)]), allk, np.zeros((0, K)), 0.0, 0.0))
         for k in tr.free_end_samples():
-            nlp.lbx[nq + nv :, k] = 0.0
-            nlp.ubx[nq + nv :, k] = 0.0
+            nlp.lbx[nq + nv : n_forces, k] = 0.0
+            nlp.ubx[nq + nv : n_forces, k] = 0.0
+        if task.timing is not None:
+            self._add_timing(z, zn)
         # quaternions start on the unit sphere; the chain's rotations keep them there
         if mf.quats:
             unit = ca.vertcat(*[ca.sumsqr(z[iq : iq + 4]) - 1 for iq, _ in mf.quats])
@@ -205,11 +213,20 @@ class Problem:
         kind, weights = tr.quadrature()
         ps = ca.SX.sym("ps", 3)  # α, β, quadrature weight
         qs, qds, qdds = tr.kinematics(z, ps[0:2])
+        if task.timing is not None:  # sample k weighs a_k h_{k−1} + b_k h_k
+            ps = ca.SX.sym("ps", 4)
+            qs, qds, qdds = tr.kinematics(z, ps[0:2])
+            hm, hp = tr.steps_of(z)
+            weight_expr, weight_par = ps[2] * hm + ps[3] * hp, tr.step_weights()
+        else:
+            weight_expr, weight_par = ps[2], weights[None, :] if weights is not None else None
         for o in task.objectives:
-            if kind == "samples":
+            if not o.term.is_integral:
+                self._add_event_objective(o, z, zn, p2)
+            elif kind == "samples":
                 L = o.term.integrand(qs, qds, qdds, act(z, ps[0:2]))
-                fn = ca.Function(o.name, [z, zn, ps], [ps[2] * o.weight * L])
-                par = np.vstack([sp, weights[None, :]])
+                fn = ca.Function(o.name, [z, zn, ps], [weight_expr * o.weight * L])
+                par = np.vstack([sp, weight_par])
                 nlp.add(Block(o.name, fn, allk, par, objective=True))
             else:
                 a0, b0 = float(sp[0, 0]), float(sp[1, 0])
@@ -290,6 +307,78 @@ class Problem:
                 fn = ca.Function(f"above{i}", [z, zn, p2], [pts[i][2]])
                 nlp.add(Block(f"above_ground:{n}", fn, free, sp[:, free], ground_min[n], np.inf))
         self.in_contact = in_contact
+
+    def _add_timing(self, z, zn) -> None:
+        """Free timing: t_{k+1} = t_k + h_k and h_{k−1} of stage k + 1 = h_k of stage k, the step
+        constant inside each segment; t_0 = 0, t_N within the duration's bounds, each step within
+        the segment fractions of the nominal step."""
+        task, nlp, K, h = self.task, self.nlp, self.K, self.tr.h
+        tm = task.timing
+        it, ihm, ihp = self.time_index, self.time_index + 1, self.time_index + 2
+        none = ca.SX.sym("none", 0)
+        breaks = {round(b / h) for b in tm.breaks}
+        link = [zn[it] - z[it] - z[ihp], zn[ihm] - z[ihp]]
+        same = [k for k in range(K - 1) if k + 1 not in breaks]
+        at_break = [k for k in range(K - 1) if k + 1 in breaks]
+        fn = ca.Function("timing", [z, zn, none], [ca.vertcat(*link, zn[ihp] - z[ihp])])
+        nlp.add(Block("timing", fn, same, np.zeros((0, len(same))), 0.0, 0.0))
+        if at_break:
+            fb = ca.Function("timing_break", [z, zn, none], [ca.vertcat(*link)])
+            nlp.add(Block("timing", fb, at_break, np.zeros((0, len(at_break))), 0.0, 0.0))
+        f0 = ca.Function("timing_start", [z, zn, none], [z[ihm] - z[ihp]])
+        nlp.add(Block("timing", f0, [0], np.zeros((0, 1)), 0.0, 0.0))
+        nlp.lbx[it, 0] = nlp.ubx[it, 0] = 0.0
+        nlp.lbx[it, K - 1], nlp.ubx[it, K - 1] = tm.lower, tm.upper
+        nlp.lbx[ihm : ihp + 1, :K] = max(tm.min_fraction * h, tm.lower / task.steps / tm.max_fraction)
+        nlp.ubx[ihm : ihp + 1, :K] = tm.max_fraction * h
+
+    def _add_event_objective(self, o, z, zn, p2) -> None:
+        """Objective terms that are not integrals of the state: duration, contact time, the rate
+        of the ground forces, touchdown speeds."""
+        task, nlp, K, tr = self.task, self.nlp, self.K, self.tr
+        kind, w = o.term.kind, o.weight
+        none = ca.SX.sym("none", 0)
+        if kind in ("duration", "contact_time") and task.timing is None:
+            need = "free_duration" if kind == "duration" else "free_phases"
+            raise TaskError(
+                f"the objective {kind!r} is a constant when the timing is fixed; call task.{need}(...) first",
+                "minimize",
+            )
+        if kind == "duration":
+            fn = ca.Function(o.name, [z, zn, none], [w * z[self.time_index]])
+            nlp.add(Block(o.name, fn, [K - 1], np.zeros((0, 1)), objective=True))
+        elif kind == "contact_time":
+            for ph in task.contacts:
+                ks = [k for k in task.contact_samples(ph) if 0 <= k < K][:-1]
+                if ks:
+                    fn = ca.Function(o.name, [z, zn, none], [w * tr.steps_of(z)[1]])
+                    nlp.add(Block(o.name, fn, ks, np.zeros((0, len(ks))), objective=True))
+        elif kind == "force_rate":
+            if not self.contact_points:
+                raise TaskError("the objective 'force_rate' needs contact phases", "minimize")
+            d = zn[self.lam_slice] - z[self.lam_slice]
+            fn = ca.Function(o.name, [z, zn, none], [w * ca.sumsqr(d) / tr.steps_of(z)[1]])
+            nlp.add(Block(o.name, fn, np.arange(K - 1), np.zeros((0, K - 1)), objective=True))
+        elif kind == "touchdown_speed":
+            from spacetime.dynamics.tree import points_sx
+
+            q, qd, _ = tr.kinematics(z, p2)
+            where = []  # (sample, point names)
+            for ph in task.contacts:
+                k0 = task.contact_samples(ph)[0]
+                if 0 < k0 < K:
+                    where.append((k0 - 1, list(ph.points)))
+            per = task.periodic_map
+            if per is not None and per.impact is not None:
+                where.append((K - 1, [per.impact]))
+            if not where:
+                raise TaskError(
+                    "the objective 'touchdown_speed' needs a contact phase after t = 0 or an impact", "minimize"
+                )
+            for k, names in where:
+                speed = sum(ca.sumsqr(J @ qd) for _, J in points_sx(self.character, q, names))
+                fn = ca.Function(o.name, [z, zn, p2], [w * speed])
+                nlp.add(Block(o.name, fn, [k], self.sample_params[:, [k]], objective=True))
 
     def _add_periodic(self, per, z, zn) -> None:
         """q_0 = Π q_N − shift, q̇_0 = Π q̇⁺ with q̇⁺ = q̇_N − M⁻¹Jᵀ(J M⁻¹ Jᵀ)⁻¹ J q̇_N (the plastic
@@ -478,6 +567,9 @@ class Problem:
                     qd_end[1][j] = v
         Z = np.zeros((self.nz, self.S))
         Z[: self.nq + 2 * self.nv] = self.tr.chain_from_samples(q, qd_end[0], qd_end[1])
+        if self.time_index is not None:  # the nominal grid
+            Z[self.time_index, :K] = t
+            Z[self.time_index + 1 : self.time_index + 3, :K] = self.tr.h
         kin = self.kinematics(Z)
         forces = None
         if self.contact_points:  # the weight shared by the points on the ground
@@ -532,7 +624,8 @@ class Problem:
         """q, q̇, q̈ (K, nq) at the samples from a stage matrix (nz, S)."""
         K = self.K
         out = self.kin_fn.map(K)(Z[:, :K], self.sample_params)
-        kin = {k: np.asarray(v).T.reshape(K, -1) for k, v in zip(("q", "qd", "qdd", "tau", "u"), out)}
+        kin = {k: np.asarray(v).T.reshape(K, -1) for k, v in zip(("q", "qd", "qdd", "tau", "u", "t"), out)}
+        kin["t"] = kin["t"].ravel() if self.time_index is not None else self.tr.times
         kin["q"] = self.character.normalized(kin["q"]) if self.manifold.quats else kin["q"]
         kin["qdd"] = self.tr.reported_accelerations(kin["qdd"])
         return kin
@@ -599,8 +692,11 @@ class Problem:
             return np.asarray(gx).ravel() + np.asarray(ca.mtimes(Jx.T, ca.DM(lam))).ravel()
 
         worst_j = worst_h = worst_g = 0.0
+        lb, ub = nlp.flat(nlp.lbx), nlp.flat(nlp.ubx)
+        width = ub - lb
+        scale = np.where(np.isfinite(width), np.minimum(0.1, 0.1 * width), 0.1)  # time steps stay positive
         for _ in range(points):
-            w = w0 + 0.1 * rng.standard_normal(w0.size)
+            w = np.clip(w0 + scale * rng.standard_normal(w0.size), lb, ub)
             lam = rng.standard_normal(nlp.ng)
             d = rng.standard_normal(w0.size)
             _, J = nlp.jac_g_fn(w, [])
@@ -636,7 +732,15 @@ def constraint_residuals(task: Task, motion, representation: str) -> dict:
         )
     h = prob.tr.h
     p = prob.sample_params
-    ab = np.asarray(motion.qdd, float).T * h
+    t = np.asarray(motion.t, float)
+    hp = np.append(np.diff(t), t[-1] - t[-2])  # h_k; the last sample's step is its segment's
+    hm = np.insert(hp[:-1], 0, hp[0])  # h_{k−1}; before sample 0, the first step
+    if prob.time_index is not None:
+        ab = np.asarray(motion.qdd, float).T * (hm + hp) / 2
+        p = np.vstack([hm / (hm + hp), p[1]])  # q̇ = v + h₋/(h₋ + h₊) ā
+        h = hp[-1]
+    else:
+        ab = np.asarray(motion.qdd, float).T * h
     for k in prob.tr.free_end_samples():  # the reported one-sided q̈ is not a variable there
         ab[:, k] = 0.0
     Z = np.zeros((prob.nz, prob.S))
@@ -656,6 +760,10 @@ def constraint_residuals(task: Task, motion, representation: str) -> dict:
         Z[prob.lam_slice, :K] = np.asarray(motion.contact_force, float)[:, order, :].reshape(K, -1).T
     for k in prob.tr.free_end_samples():  # nor are the forces reported there
         Z[prob.tau_slice, k] = 0.0
+    if prob.time_index is not None:
+        Z[prob.time_index, :K] = t
+        Z[prob.time_index + 1, :K] = hm
+        Z[prob.time_index + 2, :K] = hp
     v_last = Z[nq : nq + nv, K - 1] + ab[:, K - 1]
     Z[0:nq, K] = prob.manifold.integrate_np(Z[0:nq, K - 1], h * v_last)
     Z[nq : nq + nv, K] = v_last

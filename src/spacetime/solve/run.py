@@ -132,7 +132,7 @@ def make_motion(problem: Problem, res, solver: str, build_seconds: float) -> Mot
         "build_seconds": build_seconds,
         "solve_seconds": res.solve_seconds,
         "steps": task.steps,
-        "duration": task.duration,
+        "duration": float(kin["t"][-1]),
         "nq": ch.nq,
         "nv": ch.nv,
         "character": ch.name,
@@ -155,7 +155,7 @@ def make_motion(problem: Problem, res, solver: str, build_seconds: float) -> Mot
         contact_force = Z[problem.lam_slice, :K].T.reshape(K, C, 3)
         contact_body = [ch.bodies[ch.point(n)[0]].name for n in problem.contact_points]
     return Motion(
-        t=problem.tr.times,
+        t=kin["t"],
         q=kin["q"],
         qd=kin["qd"],
         qdd=kin["qdd"],

@@ -123,6 +123,12 @@ def run_solver(
     if solver not in SOLVERS:
         raise SolverError(f"unknown solver {solver!r}; choose one of " + ", ".join(SOLVERS))
     nlp = problem.nlp
+    if solver == "fatrop" and nlp.coupling:
+        raise SolverError(
+            "FATROP needs every constraint but the chain's links to involve one stage; this task's "
+            + ", ".join(sorted(nlp.coupling))
+            + ' constraints tie stages together (contact sticking, periodicity, free timing): use solver "ipopt"'
+        )
     if w0 is None:
         w0 = problem.initial_guess()
     printer = stderr_printer if progress is True else (progress if callable(progress) else None)

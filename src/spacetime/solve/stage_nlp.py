@@ -219,6 +219,7 @@ class StageNLP:
 
         self.linear_constraints = True
         self.constant_hessian = True
+        self.coupling: set[str] = set()
         # blocks that act on the same stages share one kernel: two maps per group instead of
         # three per block (creating a map over 100 000 stages costs about 0.1 s)
         groups: dict[tuple, list[Block]] = {}
@@ -231,6 +232,9 @@ class StageNLP:
             objs = [b for b in blocks if b.objective]
             pks = [ca.SX.sym(f"p{j}", b.params.shape[0]) for j, b in enumerate(blocks)]
             out = {id(b): b.fn(zs, zn, pk) for b, pk in zip(blocks, pks)}
+            for b in cons:  # constraints other than the chain's links that tie two stages together
+                if b.name != "gap" and (not np.array_equal(b.partner, b.stages + 1) or ca.depends_on(out[id(b)], zn)):
+                    self.coupling.add(b.name.split("@")[0])
             r = ca.vertcat(*[out[id(b)] for b in cons]) if cons else ca.SX(0, 1)
             terms = ca.vertcat(*[out[id(b)] for b in objs]) if objs else ca.SX(0, 1)
             m = r.shape[0]

@@ -1,6 +1,26 @@
 """What the user asks for: constraints, bounds, objectives. Not how it is solved."""
 
-from spacetime.task.objectives import ObjectiveTerm, acceleration, effort
+from spacetime.task.objectives import (
+    ObjectiveTerm,
+    acceleration,
+    contact_time,
+    duration,
+    effort,
+    force_rate,
+    touchdown_speed,
+)
 from spacetime.task.task import At, ContactPhase, During, Task
 
-__all__ = ["At", "ContactPhase", "During", "ObjectiveTerm", "Task", "acceleration", "effort"]
+__all__ = [
+    "At",
+    "ContactPhase",
+    "During",
+    "ObjectiveTerm",
+    "Task",
+    "acceleration",
+    "contact_time",
+    "duration",
+    "effort",
+    "force_rate",
+    "touchdown_speed",
+]

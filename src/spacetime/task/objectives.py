@@ -19,6 +19,10 @@ class ObjectiveTerm:
     kind: str
     default_name: str
 
+    @property
+    def is_integral(self) -> bool:
+        return self.kind in ("effort", "acceleration")
+
     def integrand(self, q, qd, qdd, tau):
         if self.kind == "effort":
             return ca.sumsqr(tau)
@@ -27,7 +31,14 @@ class ObjectiveTerm:
         raise ValueError(self.kind)
 
 
-TERMS = {"effort": "∫ Σ τ² dt (muscle effort; a particle's fuel ∫|f|² dt)", "acceleration": "∫ Σ q̈² dt (smoothness)"}
+TERMS = {
+    "effort": "∫ Σ τ² dt (muscle effort; a particle's fuel ∫|f|² dt)",
+    "acceleration": "∫ Σ q̈² dt (smoothness)",
+    "duration": "T, the total duration (s; needs free_duration): hurry",
+    "contact_time": "the summed durations of the contact phases (s; needs free_phases): light, quick steps",
+    "force_rate": "∫ Σ |dλ/dt|² dt of the ground forces (N²/s): gentle loading, walking on eggs",
+    "touchdown_speed": "Σ |v|² of contact points as they touch down (m²/s²): soft landings",
+}
 
 
 def effort() -> ObjectiveTerm:
@@ -38,3 +49,28 @@ def effort() -> ObjectiveTerm:
 def acceleration() -> ObjectiveTerm:
     """∫ Σ q̈_j² dt over all coordinates: penalizes jerky motion."""
     return ObjectiveTerm("acceleration", "acceleration")
+
+
+def duration() -> ObjectiveTerm:
+    """The motion's total duration T (s); with ``Task.free_duration`` it hurries the motion
+    (the style "pursued by a bear")."""
+    return ObjectiveTerm("duration", "duration")
+
+
+def contact_time() -> ObjectiveTerm:
+    """The summed durations (s) of the task's contact phases; with ``Task.free_phases`` it makes
+    contacts brief (the style "walking on hot coals")."""
+    return ObjectiveTerm("contact_time", "contact_time")
+
+
+def force_rate() -> ObjectiveTerm:
+    """∫ Σ |dλ/dt|² dt over the contact points' ground forces (N²/s), from sample to sample: the
+    ground is loaded and unloaded gently (the style "walking on eggs", with a bounded peak force:
+    ``contact(..., max_force=)``)."""
+    return ObjectiveTerm("force_rate", "force_rate")
+
+
+def touchdown_speed() -> ObjectiveTerm:
+    """Σ |v|² (m²/s²) of every contact point at the sample before it touches down (the start of
+    each contact phase after t = 0, and a periodic task's impact point at T): soft landings."""
+    return ObjectiveTerm("touchdown_speed", "touchdown_speed")

@@ -79,6 +79,21 @@ class Periodic:
 
 
 @dataclass(frozen=True)
+class Timing:
+    """Unknown durations. The samples keep their indices (constraints and contact phases still
+    say which samples they hold at, by their nominal times k·duration/steps), but the time
+    between samples is solved for: constant inside each segment between the nominal ``breaks``,
+    each segment's duration within [min_fraction, max_fraction] × its nominal duration; the total
+    duration within [lower, upper] s (equal: fixed)."""
+
+    breaks: tuple  # nominal break times (s), strictly inside (0, duration)
+    lower: float
+    upper: float
+    min_fraction: float
+    max_fraction: float
+
+
+@dataclass(frozen=True)
 class Objective:
     name: str
     term: ObjectiveTerm
@@ -274,6 +289,7 @@ class Task:
         self.objectives: list[Objective] = []
         self.point_velocities: list[PointVelocity] = []
         self.periodic_map: Periodic | None = None
+        self.timing: Timing | None = None
         self.hint_poses: list[PoseConstraint] = []
         self.hint_points: list[PointConstraint] = []
         self.solver_defaults: dict = {}
@@ -304,7 +320,57 @@ class Task:
         t.point_velocities = list(self.point_velocities)
         t.periodic_map = self.periodic_map
         t.hint_poses, t.hint_points = list(self.hint_poses), list(self.hint_points)
+        t.timing = self.timing
         return t
+
+    # ---------------------------------------------------------------- timing
+    def free_duration(self, lower: float, upper: float) -> Task:
+        """The total duration becomes an unknown within [lower, upper] s (free final time); the
+        task's ``duration`` is then the nominal one that the times of its constraints refer to
+        (a constraint at t holds at sample round(t / (duration / steps)), wherever that lands).
+        Penalize it with ``minimize(spacetime.duration(), weight)`` to hurry the motion."""
+        fld = "free_duration"
+        lo = _number(lower, fld + ".lower", "shortest duration (s)", positive=True)
+        hi = _number(upper, fld + ".upper", "longest duration (s)", positive=True)
+        if lo > hi:
+            raise TaskError(f"lower {lo} s is above upper {hi} s", fld)
+        if not lo <= self.duration <= hi:
+            raise TaskError(
+                f"the task's nominal duration {self.duration} s (the start of the search) must lie within "
+                f"[{lo}, {hi}] s",
+                fld,
+            )
+        t = self.timing
+        self.timing = Timing(t.breaks if t else (), lo, hi, t.min_fraction if t else 0.2, t.max_fraction if t else 5.0)
+        return self
+
+    def free_phases(self, *breaks: float, min_fraction: float = 0.2, max_fraction: float = 5.0) -> Task:
+        """The segments of time between the nominal ``breaks`` (s) get unknown durations, each
+        within [min_fraction, max_fraction] × its nominal duration, the total staying at
+        ``duration`` (unless ``free_duration`` frees it too). Contact phases that start or end at
+        a break then start or end when the optimizer decides: stance and flight times become
+        unknowns (``minimize(spacetime.contact_time(), w)`` shortens the time on the ground)."""
+        fld = "free_phases"
+        if not breaks:
+            raise TaskError("name at least one break time, e.g. free_phases(0.6)", fld)
+        h = self.h
+        bs = []
+        for b in breaks:
+            b = self.check_time(b, fld)
+            k = round(b / h)
+            if abs(b / h - k) > 1e-6 or not 0 < k < self.steps:
+                raise TaskError(f"break {b!r} s must be a sample time strictly inside the motion (k·{h:g} s)", fld)
+            bs.append(b)
+        if len(set(bs)) != len(bs):
+            raise TaskError("the breaks must differ", fld)
+        lo = _number(min_fraction, fld + ".min_fraction", "min_fraction", positive=True)
+        hi = _number(max_fraction, fld + ".max_fraction", "max_fraction", positive=True)
+        if not lo <= 1.0 <= hi:
+            raise TaskError(f"min_fraction ≤ 1 ≤ max_fraction is needed, got {lo} and {hi}", fld)
+        t = self.timing
+        total = (t.lower, t.upper) if t else (self.duration, self.duration)
+        self.timing = Timing(tuple(sorted(bs)), total[0], total[1], lo, hi)
+        return self
 
     def _check_point(self, name: str, fld: str) -> None:
         ch = self.character

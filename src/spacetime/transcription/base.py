@@ -53,6 +53,9 @@ class Transcription:
     steps: int
     duration: float
     manifold: Manifold | None = None  # where q holds quaternions (None: q̇ = dq/dt everywhere)
+    # free timing: stage variables (t_k, h_{k−1}, h_k) at z[time_index : time_index + 3] (see
+    # ``kinematics``); None: the steps are all duration / steps
+    time_index: int | None = None
 
     @property
     def nv(self) -> int:
@@ -99,18 +102,32 @@ class Transcription:
             beta[:] = self.h / 6.0
         return np.vstack([alpha, beta])
 
+    def steps_of(self, z):
+        """(h_{k−1}, h_k) of stage z: symbols under free timing, else the grid's constant step."""
+        if self.time_index is None:
+            return self.h, self.h
+        return z[self.time_index + 1], z[self.time_index + 2]
+
     def kinematics(self, z, params):
-        """SX (q, q̇, q̈) of a sample from its stage variables z and its (α, β)."""
+        """SX (q, q̇, q̈) of a sample from its stage variables z and its (α, β).
+
+        Under free timing the steps around a sample may differ (where two phases of unknown
+        durations meet), and the second-order differences on an uneven grid are used:
+        q̇ = v + h₋/(h₋ + h₊) ā and q̈ = 2 ā / (h₋ + h₊), which are the central ones when h₋ = h₊."""
         c, v, ab = self._split(z)
         alpha, beta = params[0], params[1]
         # β ≠ 0 only for the B-spline, which is not offered on quaternions
         q = c + beta * ab if self._m.flat else c
+        if self.time_index is not None:
+            hm, hp = self.steps_of(z)
+            return q, v + hm / (hm + hp) * ab, 2 * ab / (hm + hp)
         return q, v + alpha * ab, ab / self.h
 
     def gap(self, z, zn):
         """SX residual x_{k+1} − F(x_k, u_k) of the chain link from stage k to k + 1 (2 nq,),
         written in the sign and form that FATROP's structure detection expects."""
-        nq, nv, h = self.nq, self.nv, self.h
+        nq, nv = self.nq, self.nv
+        h = self.steps_of(z)[1]
         c, v, ab = self._split(z)
         return ca.vertcat(zn[0:nq] - self._m.integrate(c, h * (v + ab)), zn[nq : nq + nv] - (v + ab))
 
@@ -135,6 +152,16 @@ class Transcription:
         return qdd
 
     # ----------------------------------------------------------------- integrals
+    def step_weights(self) -> np.ndarray:
+        """(2, K) rows (a_k, b_k): sample k's quadrature weight is a_k h_{k−1} + b_k h_k (the
+        trapezoidal rule on an uneven grid; used under free timing)."""
+        K = self.K
+        ab = np.full((2, K), 0.5)
+        ab[0, 0] = ab[1, -1] = 0.0
+        if self.name == "fd-one-sided":
+            ab[:, 0] = ab[:, -1] = 0.0
+        return ab
+
     def quadrature(self):
         """How ∫ L dt is summed: ("samples", weights (K,)) or ("simpson", None)."""
         K, h = self.K, self.h
@@ -178,7 +205,12 @@ class Transcription:
 
 
 def make_transcription(
-    representation: str, nq: int, steps: int, duration: float, manifold: Manifold | None = None
+    representation: str,
+    nq: int,
+    steps: int,
+    duration: float,
+    manifold: Manifold | None = None,
+    time_index: int | None = None,
 ) -> Transcription:
     if representation not in REPRESENTATIONS:
         raise TaskError(
@@ -191,4 +223,10 @@ def make_transcription(
             '"fd", whose finite differences step along the rotation manifold',
             "representation",
         )
-    return Transcription(representation, nq, steps, duration, manifold)
+    if representation == "bspline" and time_index is not None:
+        raise TaskError(
+            'free timing (an unknown duration or phase durations) needs representation "fd" or '
+            '"fd-one-sided": a uniform B-spline has fixed knots',
+            "representation",
+        )
+    return Transcription(representation, nq, steps, duration, manifold, time_index)
