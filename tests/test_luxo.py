@@ -98,3 +98,54 @@ def test_luxo_hurdle_clears_it(jump):
     assert m.contact_point[50, :, 2].min() >= 0.15 - 1e-7  # … this one clears it
     assert mujoco_residuals(m.model_xml, m)["max_dynamics_residual"] < 1e-6
     assert m.objective > jump.objective
+
+
+def _head_motion(m):
+    """The head's absolute angle and the second differences of its centre of mass and angle,
+    from the written q through forward kinematics (independent of the objective's expression)."""
+    lamp = st.characters.luxo()
+    fk = st.forward_kinematics(lamp, m.q)
+    R, p = fk["body_rotation"]["head"], fk["body_position"]["head"]
+    com = p + R @ np.asarray(lamp.bodies[-1].com)
+    angle = np.arctan2(R[:, 0, 2], R[:, 0, 0])
+    h = m.t[1] - m.t[0]
+    acc = np.diff(com, 2, axis=0) / h**2
+    alpha = np.diff(angle, 2) / h**2
+    return angle, h * (np.sum(acc**2) + np.sum(alpha**2))
+
+
+def test_luxo_soup_keeps_the_head_level(jump):
+    m = st.load_scene("luxo-soup").solve()
+    assert m.solved, m.summary.get("reason")
+    assert mujoco_residuals(m.model_xml, m)["max_dynamics_residual"] < 1e-6
+    angle, sloshing = _head_motion(m)
+    angle0, sloshing0 = _head_motion(jump)
+    rest = 0.4 - 0.9 + 0.6  # the head's absolute angle in the rest pose
+    assert np.abs(angle - rest).max() <= 0.05 + 1e-7
+    assert np.abs(angle0 - rest).max() > 0.2  # the plain jump swings its head far more
+    assert sloshing < 0.5 * sloshing0
+    assert m.contact_point[50, :, 2].min() > 0.0 and m.q[50, 1] > 0.05  # and it still jumps
+
+
+def test_body_acceleration_term_is_the_second_derivative_of_forward_kinematics():
+    """The integrand |a|² + |α|² along a smooth path q(t), against central differences of the
+    head's centre of mass and angle from forward kinematics."""
+    import casadi as ca
+
+    lamp = st.characters.luxo()
+    rng = np.random.default_rng(3)
+    a, b, c = rng.normal(size=(3, 6))
+
+    def q_of(t):
+        return a + b * t + c * t**2 + 0.3 * np.sin(3 * t)
+
+    q, qd, qdd = (ca.SX.sym(n, 6) for n in ("q", "qd", "qdd"))
+    f = ca.Function("f", [q, qd, qdd], [st.body_acceleration("head").integrand(q, qd, qdd, None, lamp)])
+    t0, e = 0.4, 1e-4
+    exact = float(f(q_of(t0), b + 2 * c * t0 + 0.9 * np.cos(3 * t0), 2 * c - 2.7 * np.sin(3 * t0)))
+    fk = st.forward_kinematics(lamp, np.array([q_of(t0 - e), q_of(t0), q_of(t0 + e)]))
+    R, p = fk["body_rotation"]["head"], fk["body_position"]["head"]
+    com = p + R @ np.asarray(lamp.bodies[-1].com)
+    angle = np.unwrap(np.arctan2(R[:, 0, 2], R[:, 0, 0]))
+    fd = np.sum(((com[2] - 2 * com[1] + com[0]) / e**2) ** 2) + ((angle[2] - 2 * angle[1] + angle[0]) / e**2) ** 2
+    assert exact == pytest.approx(fd, rel=1e-4)

@@ -97,7 +97,7 @@ def test_timing_errors():
         task.solve(solver="fatrop")
 
 
-@pytest.mark.parametrize("name", ["biped5-bear", "biped5-eggs", "biped5-hot-coals"])
+@pytest.mark.parametrize("name", ["biped5-bear", "biped5-eggs", "biped5-hot-coals", "luxo-soup"])
 def test_style_scenes_round_trip(name, tmp_path):
     from spacetime.io.scene import task_to_toml
 
@@ -105,7 +105,7 @@ def test_style_scenes_round_trip(name, tmp_path):
     p = tmp_path / "t.toml"
     p.write_text(task_to_toml(task))
     again = st.load_scene(p)
-    assert again.timing == task.timing
+    assert again.timing == task.timing and again.levels == task.levels
     assert [(o.name, o.term, o.weight) for o in again.objectives] == [
         (o.name, o.term, o.weight) for o in task.objectives
     ]

@@ -22,6 +22,7 @@ _LAZY = {
     "effort": "spacetime.task",
     "acceleration": "spacetime.task",
     "duration": "spacetime.task",
+    "body_acceleration": "spacetime.task",
     "contact_time": "spacetime.task",
     "force_rate": "spacetime.task",
     "touchdown_speed": "spacetime.task",

@@ -107,9 +107,18 @@ class ForceLimitSpec(_Strict):
 
 
 class ObjectiveSpec(_Strict):
-    term: Literal["effort", "acceleration", "duration", "contact_time", "force_rate", "touchdown_speed"]
+    term: Literal[
+        "effort", "acceleration", "duration", "contact_time", "force_rate", "touchdown_speed", "body_acceleration"
+    ]
     weight: float = Field(1.0, ge=0)
     name: str | None = None
+    body: str | None = Field(None, description="body_acceleration: the body")
+
+
+class LevelSpec(_Strict):
+    body: str
+    tolerance: float = Field(gt=0, description="rad")
+    pose: list[float] | None = Field(None, description="the reference pose (default: the character's rest pose)")
 
 
 class SolverSpec(_Strict):
@@ -130,6 +139,7 @@ class Scene(_Strict):
     force_limit: list[ForceLimitSpec] = []
     objective: list[ObjectiveSpec] = Field(min_length=1)
     periodic: PeriodicSpec | None = None
+    level: list[LevelSpec] = []
     hint: list[HintSpec] = []
     solver: SolverSpec = SolverSpec()
 
@@ -297,8 +307,17 @@ def parse_scene(data: dict, source: str = "<scene>"):
         "force_rate": force_rate,
         "touchdown_speed": touchdown_speed,
     }
+    for i, lv in enumerate(scene.level):
+        call(f"level[{i}]", task.keep_level, lv.body, lv.tolerance, lv.pose)
+    from spacetime.task import body_acceleration
+
     for i, o in enumerate(scene.objective):
-        call(f"objective[{i}]", task.minimize, terms[o.term](), o.weight, o.name)
+        if (o.term == "body_acceleration") != (o.body is not None):
+            raise SceneError(
+                'body = "..." goes with term = "body_acceleration" only, and it needs one', f"objective[{i}]"
+            )
+        term = body_acceleration(o.body) if o.body is not None else terms[o.term]()
+        call(f"objective[{i}]", task.minimize, term, o.weight, o.name)
     if scene.periodic is not None:
         per = scene.periodic
         call("periodic", task.periodic, [tuple(p) for p in per.swap], per.shift, per.impact, per.friction)
@@ -453,7 +472,14 @@ def task_to_scene(task) -> dict:
             | ({} if c.max_force is None else {"max_force": c.max_force})
             for c in task.contacts
         ],
-        "objective": [{"term": o.term.kind, "weight": o.weight, "name": o.name} for o in task.objectives],
+        "objective": [
+            {"term": o.term.kind, "weight": o.weight, "name": o.name} | ({"body": o.term.body} if o.term.body else {})
+            for o in task.objectives
+        ],
+        "level": [
+            {"body": ch.bodies[lv.body].name, "tolerance": lv.tolerance} | ({"pose": list(lv.pose)} if lv.pose else {})
+            for lv in task.levels
+        ],
         "hint": hints,
     }
     per = task.periodic_map

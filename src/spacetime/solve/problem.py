@@ -205,6 +205,16 @@ class Problem:
                 col = nq + 2 * nv + b.index
                 nlp.lbx[col, :K] = np.maximum(nlp.lbx[col, :K], b.lower)
                 nlp.ubx[col, :K] = np.minimum(nlp.ubx[col, :K], b.upper)
+        for lv in task.levels:  # a body kept level (soup on it)
+            from spacetime.dynamics.tree import forward_kinematics_sx
+
+            Rrel = forward_kinematics_sx(ch, q)[0][lv.body].R @ ca.DM(np.asarray(lv.reference)).T
+            if ch.planar:  # the pitch from the reference, about y
+                fn = ca.Function("level", [z, zn, p2], [ca.atan2(Rrel[0, 2], Rrel[0, 0])])
+                nlp.add(Block(f"level:{ch.bodies[lv.body].name}", fn, allk, sp, -lv.tolerance, lv.tolerance))
+            else:  # the tilt of the body's vertical axis
+                fn = ca.Function("level", [z, zn, p2], [Rrel[2, 2]])
+                nlp.add(Block(f"level:{ch.bodies[lv.body].name}", fn, allk, sp, np.cos(lv.tolerance), np.inf))
         for fl in task.force_limits:
             fn = ca.Function("force_limit", [z, zn, p2], [ca.sumsqr(tau)])
             nlp.add(Block("force_limit", fn, allk, sp, -np.inf, fl.maximum**2))
@@ -224,8 +234,8 @@ class Problem:
             if not o.term.is_integral:
                 self._add_event_objective(o, z, zn, p2)
             elif kind == "samples":
-                L = o.term.integrand(qs, qds, qdds, act(z, ps[0:2]))
-                fn = ca.Function(o.name, [z, zn, ps], [weight_expr * o.weight * L])
+                L = o.term.integrand(qs, qds, qdds, act(z, ps[0:2]), ch)
+                fn = ca.Function(_safe(o.name), [z, zn, ps], [weight_expr * o.weight * L])
                 par = np.vstack([sp, weight_par])
                 nlp.add(Block(o.name, fn, allk, par, objective=True))
             else:
@@ -235,11 +245,11 @@ class Problem:
                 qm, qdm, qddm = tr.spline_kinematics(z, zn, 0.5)
                 # forces (or a muscle's rest angle) are linear splines between the knots
                 um = (z[self.tau_slice] + zn[self.tau_slice]) / 2
-                La = o.term.integrand(qa, qda, qdda, act(z, ca.DM([a0, b0])))
-                Lb = o.term.integrand(qb, qdb, qddb, act(zn, ca.DM([a0, b0])))
-                Lm = o.term.integrand(qm, qdm, qddm, actuator_force_expr(ch, um, qm, qdm))
+                La = o.term.integrand(qa, qda, qdda, act(z, ca.DM([a0, b0])), ch)
+                Lb = o.term.integrand(qb, qdb, qddb, act(zn, ca.DM([a0, b0])), ch)
+                Lm = o.term.integrand(qm, qdm, qddm, actuator_force_expr(ch, um, qm, qdm), ch)
                 expr = o.weight * tr.h / 6 * (La + 4 * Lm + Lb)
-                fn = ca.Function(o.name, [z, zn, none], [expr])
+                fn = ca.Function(_safe(o.name), [z, zn, none], [expr])
                 nlp.add(Block(o.name, fn, np.arange(K - 1), np.zeros((0, K - 1)), objective=True))
         nlp.build()
 
@@ -345,19 +355,19 @@ class Problem:
                 "minimize",
             )
         if kind == "duration":
-            fn = ca.Function(o.name, [z, zn, none], [w * z[self.time_index]])
+            fn = ca.Function(_safe(o.name), [z, zn, none], [w * z[self.time_index]])
             nlp.add(Block(o.name, fn, [K - 1], np.zeros((0, 1)), objective=True))
         elif kind == "contact_time":
             for ph in task.contacts:
                 ks = [k for k in task.contact_samples(ph) if 0 <= k < K][:-1]
                 if ks:
-                    fn = ca.Function(o.name, [z, zn, none], [w * tr.steps_of(z)[1]])
+                    fn = ca.Function(_safe(o.name), [z, zn, none], [w * tr.steps_of(z)[1]])
                     nlp.add(Block(o.name, fn, ks, np.zeros((0, len(ks))), objective=True))
         elif kind == "force_rate":
             if not self.contact_points:
                 raise TaskError("the objective 'force_rate' needs contact phases", "minimize")
             d = zn[self.lam_slice] - z[self.lam_slice]
-            fn = ca.Function(o.name, [z, zn, none], [w * ca.sumsqr(d) / tr.steps_of(z)[1]])
+            fn = ca.Function(_safe(o.name), [z, zn, none], [w * ca.sumsqr(d) / tr.steps_of(z)[1]])
             nlp.add(Block(o.name, fn, np.arange(K - 1), np.zeros((0, K - 1)), objective=True))
         elif kind == "touchdown_speed":
             from spacetime.dynamics.tree import points_sx
@@ -377,7 +387,7 @@ class Problem:
                 )
             for k, names in where:
                 speed = sum(ca.sumsqr(J @ qd) for _, J in points_sx(self.character, q, names))
-                fn = ca.Function(o.name, [z, zn, p2], [w * speed])
+                fn = ca.Function(_safe(o.name), [z, zn, p2], [w * speed])
                 nlp.add(Block(o.name, fn, [k], self.sample_params[:, [k]], objective=True))
 
     def _add_periodic(self, per, z, zn) -> None:
@@ -710,6 +720,14 @@ class Problem:
             fdh = (grad_lagrangian(w + eps * d, lam) - grad_lagrangian(w - eps * d, lam)) / (2 * eps)
             worst_h = max(worst_h, _rel(Hd, fdh))
         return DerivativeCheck(worst_j, worst_h, worst_g, points)
+
+
+def _safe(name: str) -> str:
+    """A CasADi function name for a user's term name (letters, digits, single underscores)."""
+    import re
+
+    out = re.sub(r"_+", "_", re.sub(r"[^A-Za-z0-9]", "_", name)).strip("_")
+    return "term_" + out if not out[:1].isalpha() else out
 
 
 def _rel(a: np.ndarray, b: np.ndarray) -> float:

@@ -3,6 +3,7 @@
 from spacetime.task.objectives import (
     ObjectiveTerm,
     acceleration,
+    body_acceleration,
     contact_time,
     duration,
     effort,
@@ -18,6 +19,7 @@ __all__ = [
     "ObjectiveTerm",
     "Task",
     "acceleration",
+    "body_acceleration",
     "contact_time",
     "duration",
     "effort",

@@ -18,16 +18,25 @@ class ObjectiveTerm:
 
     kind: str
     default_name: str
+    body: str | None = None  # body_acceleration: the body
 
     @property
     def is_integral(self) -> bool:
-        return self.kind in ("effort", "acceleration")
+        return self.kind in ("effort", "acceleration", "body_acceleration")
 
-    def integrand(self, q, qd, qdd, tau):
+    def integrand(self, q, qd, qdd, tau, character=None):
         if self.kind == "effort":
             return ca.sumsqr(tau)
         if self.kind == "acceleration":
             return ca.sumsqr(qdd)
+        if self.kind == "body_acceleration":
+            from spacetime.dynamics.tree import forward_kinematics_sx
+
+            bi = character.body_index(self.body)
+            s = forward_kinematics_sx(character, q, qd, qdd)[0][bi]
+            r = s.R @ ca.DM(character.bodies[bi].com)
+            a_com = s.a + ca.cross(s.dw, r) + ca.cross(s.w, ca.cross(s.w, r))
+            return ca.sumsqr(a_com) + ca.sumsqr(s.dw)
         raise ValueError(self.kind)
 
 
@@ -38,6 +47,7 @@ TERMS = {
     "contact_time": "the summed durations of the contact phases (s; needs free_phases): light, quick steps",
     "force_rate": "∫ Σ |dλ/dt|² dt of the ground forces (N²/s): gentle loading, walking on eggs",
     "touchdown_speed": "Σ |v|² of contact points as they touch down (m²/s²): soft landings",
+    "body_acceleration": "∫ |a|² + |α|² dt of one body (its centre of mass and its turn): carry soup",
 }
 
 
@@ -74,3 +84,10 @@ def touchdown_speed() -> ObjectiveTerm:
     """Σ |v|² (m²/s²) of every contact point at the sample before it touches down (the start of
     each contact phase after t = 0, and a periodic task's impact point at T): soft landings."""
     return ObjectiveTerm("touchdown_speed", "touchdown_speed")
+
+
+def body_acceleration(body: str) -> ObjectiveTerm:
+    """∫ (|a|² + |α|²) dt of the named body: its centre of mass's linear acceleration (m/s²) and
+    its angular acceleration (rad/s²), world frame — carrying a bowl of hot soup (with
+    ``Task.keep_level``)."""
+    return ObjectiveTerm("body_acceleration", f"body_acceleration:{body}", body)

@@ -79,6 +79,19 @@ class Periodic:
 
 
 @dataclass(frozen=True)
+class Level:
+    """A body's orientation stays within ``tolerance`` rad of a reference one, over the whole
+    motion: planar characters, the pitch angle; 3D ones, the tilt of the body's vertical axis
+    (turning about the vertical is free)."""
+
+    body: int
+    tolerance: float
+    reference: tuple  # the body's world rotation (3 × 3 rows) in the reference pose
+    pose: tuple | None  # the reference pose as given (None: the character's rest pose)
+    field: str
+
+
+@dataclass(frozen=True)
 class Timing:
     """Unknown durations. The samples keep their indices (constraints and contact phases still
     say which samples they hold at, by their nominal times k·duration/steps), but the time
@@ -290,6 +303,7 @@ class Task:
         self.point_velocities: list[PointVelocity] = []
         self.periodic_map: Periodic | None = None
         self.timing: Timing | None = None
+        self.levels: list[Level] = []
         self.hint_poses: list[PoseConstraint] = []
         self.hint_points: list[PointConstraint] = []
         self.solver_defaults: dict = {}
@@ -321,7 +335,33 @@ class Task:
         t.periodic_map = self.periodic_map
         t.hint_poses, t.hint_points = list(self.hint_poses), list(self.hint_points)
         t.timing = self.timing
+        t.levels = list(self.levels)
         return t
+
+    def keep_level(self, body: str, tolerance: float, pose=None) -> Task:
+        """Keep the named body's orientation within ``tolerance`` rad of the one it has in
+        ``pose`` (default: the character's rest pose) for the whole motion — a bowl of hot soup
+        carried on it. Planar characters: its pitch; 3D: the tilt of its vertical axis."""
+        fld = f"keep_level({body!r})"
+        ch = self.character
+        try:
+            bi = ch.body_index(body)
+        except (ModelError, AttributeError):
+            names = [b.name for b in getattr(ch, "bodies", ())]
+            raise TaskError(
+                f"{ch.name} has no body {body!r}; its bodies: " + (", ".join(names) or "none"), fld
+            ) from None
+        tol = _number(tolerance, fld + ".tolerance", "tolerance (rad)", positive=True)
+        try:
+            q = ch.rest if pose is None else ch.pose_vector(pose, "pose")
+        except ModelError as e:
+            raise TaskError(str(e), fld + ".pose") from None
+        from spacetime.dynamics import forward_kinematics
+
+        R = forward_kinematics(ch, np.asarray(q, float))["body_rotation"][body]
+        ref = tuple(tuple(float(x) for x in row) for row in R)
+        self.levels.append(Level(bi, tol, ref, None if pose is None else tuple(float(x) for x in q), fld))
+        return self
 
     # ---------------------------------------------------------------- timing
     def free_duration(self, lower: float, upper: float) -> Task:
@@ -504,6 +544,15 @@ class Task:
             raise TaskError(
                 f"weight must be ≥ 0 (a negative weight rewards the term), got {weight!r}", "minimize.weight"
             )
+        if term.body is not None:
+            try:
+                self.character.body_index(term.body)
+            except (ModelError, AttributeError):
+                names = [b.name for b in getattr(self.character, "bodies", ())]
+                raise TaskError(
+                    f"{self.character.name} has no body {term.body!r}; its bodies: " + (", ".join(names) or "none"),
+                    "minimize",
+                ) from None
         nm = name or term.default_name
         if any(o.name == nm for o in self.objectives):
             raise TaskError(
