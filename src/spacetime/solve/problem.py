@@ -267,10 +267,29 @@ class Problem:
         hi = np.full((3 * len(idx), K), 0.0)
         ground_min = {n: np.inf for n in idx}
         ptn = self.pts_fn(zn, p2)  # the points at the next stage (same sample parameters)
+        # where a pose prescribes every coordinate, the points' heights follow from it: checking
+        # them here instead of adding rows keeps the Jacobian's rank (with the rows, the
+        # humanoid's jump has 12 dependent rows at its two posed samples)
+        posed = {}
+        for c in task.poses:
+            k, u = self._where(c)
+            if u == 0.0 and len(c.coords) == self.nq:
+                posed[k] = c
         for ph_i, ph in enumerate(task.contacts):
             ks = [k for k in task.contact_samples(ph) if 0 <= k < K]
             if not ks:
                 continue
+            for k in [k for k in ks if k in posed]:
+                c = posed[k]
+                qk = np.array([c.coords[j] for j in range(self.nq)])
+                for n in ph.points:
+                    zk = self._point_now(qk, n)[2]
+                    if abs(zk - ph.ground) > 1e-6:
+                        raise TaskError(
+                            f"the pose at t = {c.time:g} s puts the contact point {n!r} at z = {zk:.6g} m, but it "
+                            f"is on the ground z = {ph.ground:g} m then ({ph.field}); correct the pose or the phase",
+                            c.field + ".pose",
+                        )
             by_body: dict = {}
             for n in ph.points:
                 by_body.setdefault(ch.point(n)[0], []).append(n)
@@ -287,7 +306,9 @@ class Problem:
                         a = 1 if abs(d[0]) >= abs(d[1]) else 0
                         slide_rows.append(ptn[a, i] - pts[i][a])
             fz = ca.Function(f"contact{ph_i}", [z, zn, p2], [ca.vertcat(*z_rows)])
-            nlp.add(Block(f"contact_height:{'+'.join(ph.points)}", fz, ks, sp[:, ks], ph.ground, ph.ground))
+            kz = [k for k in ks if k not in posed]
+            if kz:
+                nlp.add(Block(f"contact_height:{'+'.join(ph.points)}", fz, kz, sp[:, kz], ph.ground, ph.ground))
             if len(ks) > 1:
                 fs = ca.Function(f"stick{ph_i}", [z, zn, p2], [ca.vertcat(*slide_rows)])
                 kk = ks[:-1]
@@ -309,6 +330,15 @@ class Problem:
                     cone += [lam[3 * i + 1] - mu * lam[3 * i + 2], -lam[3 * i + 1] - mu * lam[3 * i + 2]]
                 fc = ca.Function(f"cone{ph_i}_{i}", [z, zn, p2], [ca.vertcat(*cone)])
                 nlp.add(Block(f"friction_cone:{n}", fc, ks, sp[:, ks], -np.inf, 0.0))
+        # a sample where contact begins or ends stands for a time cell of which only half is in
+        # contact: its force is the cell's average, so half the bound (else the last sample of a
+        # take-off delivers a bounded kick over a whole cell: an O(h) artifact, measured as a
+        # 15 % drift of luxo-jump's objective from N = 400 to 1 000)
+        inside = np.pad(in_contact, ((0, 0), (1, 1)), constant_values=True)
+        edge = in_contact & ~(inside[:, :-2] & inside[:, 2:])
+        for i in range(len(idx)):
+            ks = np.flatnonzero(edge[i])
+            hi[3 * i + 2, ks] = hi[3 * i + 2, ks] / 2
         nlp.lbx[self.lam_slice, :K] = lo
         nlp.ubx[self.lam_slice, :K] = hi
         for n, i in idx.items():  # above the ground whenever not in contact
@@ -604,6 +634,49 @@ class Problem:
         Z[self.tau_slice, :K] = u
         lo, hi = self.nlp.lbx, self.nlp.ubx
         return self.nlp.flat(np.clip(Z, lo, hi))
+
+    def guess_from_motion(self, motion) -> np.ndarray:
+        """Stage variables from a motion of the same task on any grid (a coarse solve to refine):
+        every array resampled by sample index (so phases and free timing line up), the chain then
+        rebuilt to hold exactly, forces clipped into their bounds."""
+        ch, K = self.character, self.K
+        if motion.q.shape[1] != self.nq:
+            raise TaskError(f"the guess has {motion.q.shape[1]} coordinates, the task's character {self.nq}", "guess")
+        Kc = motion.q.shape[0]
+        s = np.linspace(0.0, Kc - 1.0, K)  # fine sample k sits at coarse index s_k
+        idx = np.arange(Kc)
+
+        def res(a):
+            a = np.asarray(a, float).reshape(Kc, -1)
+            return np.stack([np.interp(s, idx, a[:, j]) for j in range(a.shape[1])], axis=1)
+
+        q = self.manifold.interpolate_np(s, idx, motion.q)
+        qd = res(motion.qd)
+        Z = np.zeros((self.nz, self.S))
+        Z[: self.nq + 2 * self.nv] = self.tr.chain_from_samples(q, qd[0], qd[-1])
+        u = res(np.asarray(motion.tau)[:, np.array(ch.actuated)]) if ch.nu else np.zeros((K, 0))
+        mi = 0
+        for k, m in enumerate(ch.muscles):
+            if m is not None:
+                u[:, k] = res(motion.muscle_rest[:, mi])[:, 0]
+                mi += 1
+        Z[self.tau_slice, :K] = u.T
+        if self.contact_points:
+            names = list(motion.contact_name)
+            for i, n in enumerate(self.contact_points):
+                if n in names:
+                    Z[self.lam_slice.start + 3 * i : self.lam_slice.start + 3 * i + 3, :K] = res(
+                        motion.contact_force[:, names.index(n)]
+                    ).T
+        if self.time_index is not None:
+            t = res(motion.t)[:, 0]
+            steps = np.diff(t)
+            Z[self.time_index, :K] = t
+            Z[self.time_index + 1, :K] = np.insert(steps, 0, steps[0])
+            Z[self.time_index + 2, :K] = np.append(steps, steps[-1])
+        for k in self.tr.free_end_samples():
+            Z[self.nq + self.nv : self.lam_slice.stop, k] = 0.0
+        return self.nlp.flat(np.clip(Z, self.nlp.lbx, self.nlp.ubx))
 
     def _interpolate(self, t: np.ndarray, keys: list, rest: np.ndarray) -> np.ndarray:
         """Poses (K, nq) through each coordinate's keyframes (the rest pose where it has none);

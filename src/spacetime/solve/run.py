@@ -25,19 +25,46 @@ def solve_task(
     guess: Motion | None = None,
     progress=None,
     solver_options: dict | None = None,
+    refine: bool | None = None,
 ) -> Motion:
     """Solve a task; see ``Task.solve``. Never raises for a failed solve: the Motion's status
-    says why, and its arrays hold the solver's last iterate."""
+    says why, and its arrays hold the solver's last iterate.
+
+    ``refine`` (default: on for tasks with contacts and at least REFINE_FROM steps): solve the
+    task on a coarse grid first (about 100 steps, where every constraint time is still a
+    sample) and start from that motion, resampled. On fine grids a start from keyframes alone
+    takes several times the iterations and can settle in a poorer optimum (luxo-jump, N = 400)."""
     if solver not in SOLVERS:
         raise TaskError(f"unknown solver {solver!r}; choose one of " + ", ".join(SOLVERS), "solver")
     if not task.objectives:
         raise TaskError("the task has no objective; add one, e.g. task.minimize(spacetime.effort())", "objective")
     t0 = time.perf_counter()
     problem = Problem(task, representation)
-    w0 = problem.initial_guess()
     lam_g0 = lam_x0 = None
-    if guess is not None:
+    coarse = None
+    if guess is None and refine is None:
+        refine = task.steps >= REFINE_FROM and bool(task.contacts)
+    if guess is None and refine:
+        coarse_steps = _coarse_steps(task, representation)
+        if coarse_steps is not None:  # solve on a coarse grid first; its motion is the start here
+            coarse = solve_task(
+                task.with_steps(coarse_steps),
+                solver=solver,
+                representation=representation,
+                max_iterations=max_iterations,
+                tolerance=tolerance,
+                progress=progress,
+                solver_options=solver_options,
+                refine=False,
+            )
+            if coarse.solved:
+                guess = coarse
+    if guess is None:
+        w0 = problem.initial_guess()
+    elif guess.q.shape[0] == problem.K and (guess.solution or {}).get("w") is not None:
         w0, lam_g0, lam_x0 = _warm(problem, guess)
+    else:
+        w0 = problem.guess_from_motion(guess)
     t1 = time.perf_counter()
     res = run_solver(
         problem,
@@ -51,6 +78,14 @@ def solve_task(
         solver_options=solver_options,
     )
     motion = make_motion(problem, res, solver, build_seconds=t1 - t0 + res.setup_seconds)
+    if coarse is not None:  # the contract counts every iteration, continuation included
+        motion.summary["continuation"] = {
+            "steps": coarse.summary["steps"],
+            "status": coarse.status,
+            "iterations": coarse.summary["iterations"],
+            "seconds": coarse.summary["build_seconds"] + coarse.summary["solve_seconds"],
+        }
+        motion.summary["iterations"] += coarse.summary["iterations"]
     if motion.status in ("iteration_limit", "not_converged", "diverged") and (
         motion.summary["max_constraint_violation"] > TOLERANCE or motion.summary["max_dynamics_residual"] > TOLERANCE
     ):
@@ -58,10 +93,31 @@ def solve_task(
     return motion
 
 
+REFINE_FROM = 200  # steps from which a contact task is first solved on a coarse grid
+COARSE_STEPS = 100
+
+
+def _coarse_steps(task, representation: str) -> int | None:
+    """The coarse grid: the number of steps nearest COARSE_STEPS (at most half the task's) on
+    which every time of the task is still a sample time; None when there is none."""
+    times = [c.time for c in task.poses + task.points + task.point_velocities]
+    times += [t for ph in task.contacts for t in (ph.start, ph.end)]
+    if task.timing is not None:
+        times += list(task.timing.breaks)
+    best = None
+    for n in range(min(COARSE_STEPS, task.steps // 2), 9, -1):
+        h = task.duration / n
+        if all(abs(t / h - round(t / h)) < 1e-6 for t in times):
+            best = n
+            break
+    return best
+
+
 def _diagnose(problem: Problem, res, motion: Motion) -> None:
     """A failed solve that ends infeasible: is there any motion that meets the constraints?"""
     t = time.perf_counter()
-    found = least_violation(problem, res.w)
+    # never much longer than the solve itself took
+    found = least_violation(problem, res.w, max_seconds=max(5.0, res.solve_seconds))
     motion.summary["diagnosis_seconds"] = time.perf_counter() - t
     if found is None:
         return

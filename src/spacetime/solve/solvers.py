@@ -249,12 +249,14 @@ def _first_error_line(text: str) -> str:
     return lines[0].split(": ", 1)[-1] if lines else text
 
 
-def least_violation(problem, w0, max_iterations: int = 500) -> tuple[float, np.ndarray] | None:
+def least_violation(
+    problem, w0, max_iterations: int = 500, max_seconds: float = 30.0
+) -> tuple[float, np.ndarray] | None:
     """Phase-1 check: how close can any decision vector come to meeting every constraint?
     Solves min ½‖e‖² + ½ ρ‖w − w0‖² subject to lbg ≤ g(w) + e ≤ ubg and the variable bounds (a
     tiny ρ keeps directions that no constraint sees well-posed). A positive optimum proves
     (locally) that the task is infeasible. Returns (max |e|, |e| per row), or None when this
-    check itself does not converge."""
+    check itself does not converge (within max_iterations and max_seconds)."""
     nlp = problem.nlp
     nw, ng = nlp.nw, nlp.ng
     rho = 1e-8
@@ -279,6 +281,7 @@ def least_violation(problem, w0, max_iterations: int = 500) -> tuple[float, np.n
         "ipopt.print_level": 0,
         "ipopt.sb": "yes",
         "ipopt.max_iter": max_iterations,
+        "ipopt.max_wall_time": float(max_seconds),
         "ipopt.tol": 1e-10,
         "ipopt.mumps_mem_percent": 5,
     }

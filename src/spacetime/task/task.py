@@ -567,9 +567,11 @@ class Task:
 
         solver: "ipopt" (default), "sqp" or "fatrop". representation: "fd" (default),
         "fd-one-sided" or "bspline". options: max_iterations, tolerance, guess (a Motion of the same
-        task and grid to warm-start from), progress (True: a line per iteration on stderr; or a
-        callable that receives {"iteration", "objective", "inf_pr", "elapsed"} each iteration),
-        solver_options (passed to CasADi's nlpsol as they are).
+        task to start from: on the same grid it is a warm start with its multipliers, on another
+        grid it is resampled), refine (solve on a coarse grid first and start from that; default:
+        on for contact tasks of 200 steps or more), progress (True: a line per iteration on stderr;
+        or a callable that receives {"iteration", "objective", "inf_pr", "elapsed"} each
+        iteration), solver_options (passed to CasADi's nlpsol as they are).
         """
         from spacetime.solve import solve_task
 
