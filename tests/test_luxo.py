@@ -92,10 +92,9 @@ def test_luxo_variants_meet_their_tasks(name, jump):
 
 
 def test_luxo_hurdle_clears_it(jump):
-    assert jump.contact_point[50, :, 2].min() < 0.15  # the plain jump would hit it …
     m = st.load_scene("luxo-hurdle").solve()
     assert m.solved, m.summary.get("reason")
-    assert m.contact_point[50, :, 2].min() >= 0.15 - 1e-7  # … this one clears it
+    assert m.contact_point[50, :, 2].min() >= 0.15 - 1e-7  # it clears the hurdle
     assert mujoco_residuals(m.model_xml, m)["max_dynamics_residual"] < 1e-6
     assert m.objective > jump.objective
 

@@ -169,6 +169,14 @@ class Tree(Character):
         )
         return replace(self, bodies=bodies, actuator="muscle")
 
+    def with_all_actuated(self) -> Tree:
+        """The same character with every joint actuated, the root's included: "residual" forces
+        and torques on the root, the usual help for a first, easier solve (a continuation)."""
+        from dataclasses import replace
+
+        bodies = tuple(replace(b, joints=tuple(replace(j, actuated=True) for j in b.joints)) for b in self.bodies)
+        return replace(self, bodies=bodies)
+
     @property
     def rest(self) -> np.ndarray:
         return np.array(self.rest_pose)

@@ -26,42 +26,102 @@ def solve_task(
     progress=None,
     solver_options: dict | None = None,
     refine: bool | None = None,
+    residuals: bool | None = None,
 ) -> Motion:
     """Solve a task; see ``Task.solve``. Never raises for a failed solve: the Motion's status
     says why, and its arrays hold the solver's last iterate.
 
-    ``refine`` (default: on for tasks with contacts and at least REFINE_FROM steps): solve the
-    task on a coarse grid first (about 100 steps, where every constraint time is still a
-    sample) and start from that motion, resampled. On fine grids a start from keyframes alone
-    takes several times the iterations and can settle in a poorer optimum (luxo-jump, N = 400)."""
+    Two continuations give robust starts (each counted in the summary's iterations):
+
+    * ``refine`` (default: on for tasks with contacts and at least REFINE_FROM steps): solve the
+      task on a coarse grid first (about 100 steps, where every constraint time is still a
+      sample) and start from that motion, resampled. On fine grids a start from keyframes alone
+      takes several times the iterations and can settle in a poorer optimum (luxo-jump, N = 400).
+    * ``residuals`` (default: first for free-floating 3D characters, else only when the direct
+      solve fails): solve with every joint actuated, the root's "residual" forces penalized
+      (RESIDUAL_WEIGHT × their effort), then from that motion without them. The humanoid's jump
+      stalls from keyframes alone and converges this way."""
     if solver not in SOLVERS:
         raise TaskError(f"unknown solver {solver!r}; choose one of " + ", ".join(SOLVERS), "solver")
     if not task.objectives:
         raise TaskError("the task has no objective; add one, e.g. task.minimize(spacetime.effort())", "objective")
+    opts = dict(
+        solver=solver,
+        representation=representation,
+        max_iterations=max_iterations,
+        tolerance=tolerance,
+        progress=progress,
+        solver_options=solver_options,
+    )
+    stages = []
+    if guess is None and (refine if refine is not None else task.steps >= REFINE_FROM and bool(task.contacts)):
+        coarse_steps = _coarse_steps(task, representation)
+        if coarse_steps is not None:  # solve on a coarse grid first; its motion is the start here
+            coarse = solve_task(task.with_steps(coarse_steps), **opts, refine=False, residuals=residuals)
+            stages.append((f"coarse grid, {coarse_steps} steps", coarse))
+            if coarse.solved:
+                guess = coarse
+    helped = _residual_task(task)
+    first = residuals if residuals is not None else (guess is None and _floating_3d(task.character))
+    motion = None
+    if not (first and helped is not None and guess is None):
+        motion = _solve_once(task, guess=guess, **opts)
+    if helped is not None and (motion is None or (not motion.solved and residuals is not False)):
+        if motion is not None:
+            stages.append(("direct", motion))
+        start = _solve_once(helped, guess=guess, **opts)
+        stages.append(("root residuals", start))
+        motion = _solve_once(task, guess=start, **opts)
+    if stages:  # the contract counts every iteration, continuation included
+        motion.summary["continuation"] = [
+            {
+                "stage": name,
+                "steps": m.summary["steps"],
+                "status": m.status,
+                "iterations": m.summary["iterations"],
+                "seconds": m.summary["build_seconds"] + m.summary["solve_seconds"],
+            }
+            for name, m in stages
+        ]
+        motion.summary["iterations"] += sum(m.summary["iterations"] for _, m in stages)
+    return motion
+
+
+RESIDUAL_WEIGHT = 10.0
+
+
+def _floating_3d(ch) -> bool:
+    return any(j.type == "free" for j in getattr(ch, "joints", ()))
+
+
+def _residual_task(task):
+    """The task with every joint actuated and the new (root) actuators' effort penalized, or None
+    when the character has no unactuated joint to help."""
+    ch = task.character
+    if not hasattr(ch, "with_all_actuated") or ch.nu == ch.nv or ch.muscle_dofs:
+        return None
+    from spacetime.task import effort
+
+    full = ch.with_all_actuated()
+    extra = [d for d in full.actuated_dofs if d not in ch.actuated_dofs]
+    t = task.with_steps(task.steps)
+    t.character = full
+    t.objectives = []
+    for o in task.objectives:  # the task's own effort stays over its own actuators
+        term = effort(ch.actuated_dofs) if o.term.kind == "effort" and o.term.dofs is None else o.term
+        t.minimize(term, o.weight, o.name)
+    t.minimize(effort(extra), RESIDUAL_WEIGHT, "root_residuals")
+    return t
+
+
+def _solve_once(task, solver, representation, max_iterations, tolerance, guess, progress, solver_options) -> Motion:
     t0 = time.perf_counter()
     problem = Problem(task, representation)
     lam_g0 = lam_x0 = None
-    coarse = None
-    if guess is None and refine is None:
-        refine = task.steps >= REFINE_FROM and bool(task.contacts)
-    if guess is None and refine:
-        coarse_steps = _coarse_steps(task, representation)
-        if coarse_steps is not None:  # solve on a coarse grid first; its motion is the start here
-            coarse = solve_task(
-                task.with_steps(coarse_steps),
-                solver=solver,
-                representation=representation,
-                max_iterations=max_iterations,
-                tolerance=tolerance,
-                progress=progress,
-                solver_options=solver_options,
-                refine=False,
-            )
-            if coarse.solved:
-                guess = coarse
+    w = (guess.solution or {}).get("w") if guess is not None else None
     if guess is None:
         w0 = problem.initial_guess()
-    elif guess.q.shape[0] == problem.K and (guess.solution or {}).get("w") is not None:
+    elif guess.q.shape[0] == problem.K and w is not None and w.size == problem.nlp.nw:
         w0, lam_g0, lam_x0 = _warm(problem, guess)
     else:
         w0 = problem.guess_from_motion(guess)
@@ -78,14 +138,6 @@ def solve_task(
         solver_options=solver_options,
     )
     motion = make_motion(problem, res, solver, build_seconds=t1 - t0 + res.setup_seconds)
-    if coarse is not None:  # the contract counts every iteration, continuation included
-        motion.summary["continuation"] = {
-            "steps": coarse.summary["steps"],
-            "status": coarse.status,
-            "iterations": coarse.summary["iterations"],
-            "seconds": coarse.summary["build_seconds"] + coarse.summary["solve_seconds"],
-        }
-        motion.summary["iterations"] += coarse.summary["iterations"]
     if motion.status in ("iteration_limit", "not_converged", "diverged") and (
         motion.summary["max_constraint_violation"] > TOLERANCE or motion.summary["max_dynamics_residual"] > TOLERANCE
     ):

@@ -157,8 +157,14 @@ def run_solver(
         }
         # measured: MUMPS's default ordering and scaling cost 0.7 s of a 1-iteration P1 solve at
         # N = 10 000 and 8 s at 100 000; AMD without scaling takes 0.2 s and 3 s, and leaves the
-        # iterates of P2 (arm3-reach, N = 100 … 400) as they were
-        opts.update({"ipopt.mumps_pivot_order": 0, "ipopt.mumps_scaling": 0, "ipopt.mumps_permuting_scaling": 0})
+        # iterates of P2 (arm3-reach, N = 100 … 400) as they were. Stages of 100+ variables
+        # (the humanoid: 170) have dense blocks, where METIS halves MUMPS's time (measured)
+        order = 5 if nlp.nz >= 100 else 0
+        opts.update({"ipopt.mumps_pivot_order": order, "ipopt.mumps_scaling": 0, "ipopt.mumps_permuting_scaling": 0})
+        if not (nlp.linear_constraints and nlp.constant_hessian):
+            # a smaller first barrier parameter than IPOPT's 0.1 (measured on luxo-jump, N = 100:
+            # 131 iterations to J = 23.30 at 0.1, 67 to a better optimum, J = 22.77, at 0.01)
+            opts["ipopt.mu_init"] = 1e-2
         if nlp.linear_constraints and nlp.constant_hessian:
             # a QP: the least-squares multiplier estimate (one more factorization) buys nothing;
             # on nonlinear problems it does (P2 lands in far poorer optima without it)

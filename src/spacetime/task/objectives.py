@@ -19,6 +19,7 @@ class ObjectiveTerm:
     kind: str
     default_name: str
     body: str | None = None  # body_acceleration: the body
+    dofs: tuple | None = None  # effort: only these actuated degrees of freedom (names); None: all
 
     @property
     def is_integral(self) -> bool:
@@ -26,7 +27,10 @@ class ObjectiveTerm:
 
     def integrand(self, q, qd, qdd, tau, character=None):
         if self.kind == "effort":
-            return ca.sumsqr(tau)
+            if self.dofs is None:
+                return ca.sumsqr(tau)
+            act = list(character.actuated_dofs)
+            return ca.sumsqr(ca.vertcat(*[tau[act.index(d)] for d in self.dofs]))
         if self.kind == "acceleration":
             return ca.sumsqr(qdd)
         if self.kind == "body_acceleration":
@@ -51,9 +55,13 @@ TERMS = {
 }
 
 
-def effort() -> ObjectiveTerm:
-    """∫ Σ τ_j² dt over the actuated degrees of freedom (for the particle, ∫ |f|² dt)."""
-    return ObjectiveTerm("effort", "effort")
+def effort(dofs=None) -> ObjectiveTerm:
+    """∫ Σ τ_j² dt over the actuated degrees of freedom (for the particle, ∫ |f|² dt); ``dofs``
+    (names) restricts the sum to some of them."""
+    if dofs is None:
+        return ObjectiveTerm("effort", "effort")
+    dofs = tuple(dofs)
+    return ObjectiveTerm("effort", "effort:" + "+".join(dofs), dofs=dofs)
 
 
 def acceleration() -> ObjectiveTerm:

@@ -544,6 +544,14 @@ class Task:
             raise TaskError(
                 f"weight must be ≥ 0 (a negative weight rewards the term), got {weight!r}", "minimize.weight"
             )
+        if term.dofs is not None:
+            bad = [d for d in term.dofs if d not in self.character.actuated_dofs]
+            if bad:
+                raise TaskError(
+                    f"{bad[0]!r} carries no actuator; actuated degrees of freedom of {self.character.name}: "
+                    + ", ".join(self.character.actuated_dofs),
+                    "minimize",
+                )
         if term.body is not None:
             try:
                 self.character.body_index(term.body)
