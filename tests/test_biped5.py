@@ -81,3 +81,46 @@ def test_walk_scene_round_trips(walk, tmp_path):
     assert len(t.point_velocities) == 2 and len(t.hint_points) == 3
     again = t.solve()
     assert again.solved and again.summary["objective"] == pytest.approx(walk.summary["objective"], rel=1e-6)
+
+
+@pytest.fixture(scope="module")
+def ankle_walk():
+    m = st.load_scene("biped5-walk-ankle").solve()
+    assert m.solved, m.summary.get("reason")
+    return m
+
+
+def _angular_momentum_y(m, k, about):
+    """The whole body's angular momentum about a world point (y component), from MuJoCo."""
+    model = mujoco.MjModel.from_xml_string(m.model_xml)
+    data = mujoco.MjData(model)
+    data.qpos[:], data.qvel[:] = m.q[k], m.qd[k]
+    mujoco.mj_forward(model, data)
+    mujoco.mj_subtreeVel(model, data)
+    mass = model.body_subtreemass[0]
+    c, v, L = data.subtree_com[0], data.subtree_linvel[0], data.subtree_angmom[0]
+    return float((L + np.cross(c - np.asarray(about), mass * v))[1])
+
+
+def test_ankle_walk_pins_the_foot_and_repeats(ankle_walk, walk):
+    m = ankle_walk
+    assert mujoco_residuals(m.model_xml, m)["max_dynamics_residual"] < 1e-6
+    assert m.contact_name.size == 0  # a pinned foot, no contact force
+    ch = st.characters.biped5_pinned()
+    fk = st.forward_kinematics(ch, m.q)
+    foot = fk["point"]["foot_swing"]
+    np.testing.assert_allclose(foot[-1, [0, 2]], [0.5, 0.0], atol=1e-9)
+    assert foot[1:-1, 2].min() >= -1e-9
+
+    def angle(R):
+        return np.arctan2(R[..., 0, 2], R[..., 0, 0])
+
+    rot = fk["body_rotation"]
+    for a, b in (("tibia_stance", "tibia_swing"), ("femur_stance", "femur_swing"), ("torso", "torso")):
+        assert angle(rot[a][0]) == pytest.approx(angle(rot[b][-1]), abs=1e-9)  # the legs' roles swap
+    # a plastic impact conserves the angular momentum about the point that strikes
+    before = _angular_momentum_y(m, -1, foot[-1])
+    after = _angular_momentum_y(m, 0, (0.0, 0.0, 0.0))
+    assert after == pytest.approx(before, rel=1e-6)
+    # an ankle torque can only help: the passive-ankle walk is one of its motions
+    assert m.objective < walk.objective

@@ -10,6 +10,7 @@ BUILTINS = {
     "arm3": "P2: a three-link planar arm on a fixed base, rods of 0.5 m and 1 kg, three torques",
     "luxo": "P3: Witkin & Kass's jumping lamp: base, two arms, head; planar root (x, z, pitch)",
     "biped5": "P4: Kelly's planar five-link biped: torso, femurs, tibias, point feet; planar root at the hip",
+    "biped5-pinned": "P4's biped with the stance foot pinned at the origin and an actuated ankle (the tutorial's model)",
     "humanoid": "P5: a 3D humanoid of 70 kg (Winter's tables), free root, 30 degrees of freedom, box feet",
 }
 
@@ -163,6 +164,72 @@ def biped5() -> Tree:
     return Tree.make("biped5", bodies, planar=True, rest=(0.0, 0.8, 0.0, 0.0, 0.0, 0.0, 0.0))
 
 
+def biped5_pinned() -> Tree:
+    """P4's biped as the optimal-control tutorial writes it: the stance foot is a pinned root
+    joint at the origin with an ankle torque. The chain runs up the stance leg and down the
+    swing leg: q = (ankle, knee_stance, hip_stance, hip_swing, knee_swing), relative angles
+    about +y (0: standing straight). ``ankle`` turns the stance tibia, ``knee_stance`` the femur
+    on it (flexion is negative here, the tibia being the parent), ``hip_stance`` the torso on that
+    femur, ``hip_swing`` the swing femur on the torso, ``knee_swing`` its tibia (flexion
+    positive). The swing foot is the point ``foot_swing``. All five joints are actuated."""
+    hinge = (0.0, 1.0, 0.0)
+    b = [
+        Body(
+            "tibia_stance",
+            -1,
+            (0.0, 0.0, 0.0),
+            3.2,
+            (0.0, 0.0, 0.4 - 0.128),
+            _diag(0.93, 0.93, 0.93),
+            joints=(Joint("ankle", "hinge", hinge),),
+            points=(("foot_stance", (0.0, 0.0, 0.0)),),
+            shape=("capsule", (0.04, 0, 0, 0, 0, 0, 0.4)),
+        ),
+        Body(
+            "femur_stance",
+            0,
+            (0.0, 0.0, 0.4),
+            6.8,
+            (0.0, 0.0, 0.4 - 0.163),
+            _diag(1.08, 1.08, 1.08),
+            joints=(Joint("knee_stance", "hinge", hinge, limits=(-2.6, 0.0)),),
+            shape=("capsule", (0.05, 0, 0, 0, 0, 0, 0.4)),
+        ),
+        Body(
+            "torso",
+            1,
+            (0.0, 0.0, 0.4),
+            20.0,
+            (0.0, 0.0, 0.2),
+            _diag(2.22, 2.22, 2.22),
+            joints=(Joint("hip_stance", "hinge", hinge),),
+            shape=("capsule", (0.06, 0, 0, 0, 0, 0, 0.625)),
+        ),
+        Body(
+            "femur_swing",
+            2,
+            (0.0, 0.0, 0.0),
+            6.8,
+            (0.0, 0.0, -0.163),
+            _diag(1.08, 1.08, 1.08),
+            joints=(Joint("hip_swing", "hinge", hinge),),
+            shape=("capsule", (0.05, 0, 0, 0, 0, 0, -0.4)),
+        ),
+        Body(
+            "tibia_swing",
+            3,
+            (0.0, 0.0, -0.4),
+            3.2,
+            (0.0, 0.0, -0.128),
+            _diag(0.93, 0.93, 0.93),
+            joints=(Joint("knee_swing", "hinge", hinge, limits=(0.0, 2.6)),),
+            points=(("foot_swing", (0.0, 0.0, -0.4)),),
+            shape=("capsule", (0.04, 0, 0, 0, 0, 0, -0.4)),
+        ),
+    ]
+    return Tree.make("biped5-pinned", b, planar=True, rest=(0.0, 0.0, 0.0, 0.0, 0.0))
+
+
 def humanoid() -> Tree:
     """P5's humanoid, shipped as MJCF (``spacetime/model/assets/humanoid.xml``): 70 kg, 1.75 m,
     Winter's segment parameters; a free root at the pelvis, ball lumbar, shoulders and hips, hinge
@@ -187,4 +254,6 @@ def by_name(name: str, **params) -> Character:
         return biped5(**params)
     if name == "humanoid":
         return humanoid(**params)
+    if name == "biped5-pinned":
+        return biped5_pinned(**params)
     raise ModelError(f"unknown character {name!r}; built-in characters: " + ", ".join(BUILTINS))

@@ -30,7 +30,7 @@ class MuscleSpec(_Strict):
 
 
 class CharacterSpec(_Strict):
-    builtin: Literal["particle", "arm3", "luxo", "biped5", "humanoid"] | None = Field(
+    builtin: Literal["particle", "arm3", "luxo", "biped5", "biped5-pinned", "humanoid"] | None = Field(
         None, description="a built-in character"
     )
     file: str | None = Field(None, description="an MJCF (.xml) or URDF (.urdf) file, relative to the scene")
@@ -45,7 +45,7 @@ class CharacterSpec(_Strict):
             return {"mass": self.mass, "dim": self.dim}
         if self.builtin == "luxo":
             return {"head_mass": self.head_mass}
-        if self.builtin in ("biped5", "humanoid"):
+        if self.builtin in ("biped5", "biped5-pinned", "humanoid"):
             return {}
         return {"mass": self.mass, "length": self.length}
 
@@ -81,6 +81,7 @@ class HintSpec(_Strict):
 
 class PeriodicSpec(_Strict):
     swap: list[list[str]] = Field([], description="pairs of coordinates exchanged (left and right legs)")
+    swap_bodies: list[list[str]] = Field([], description="pairs of bodies whose angles are exchanged (planar)")
     shift: dict[str, float] = Field({}, description="subtracted from the end pose: { x = step length }")
     impact: str | None = Field(None, description="the point that strikes the ground at the end (heel strike)")
     friction: float = Field(1.0, gt=0)
@@ -197,7 +198,7 @@ def parse_scene(data: dict, source: str = "<scene>"):
         except ModelError as e:
             raise SceneError(str(e), "character.file") from None
     else:
-        fixed = {"biped5", "humanoid"}
+        fixed = {"biped5", "biped5-pinned", "humanoid"}
         unknown = {
             "particle": {"length", "muscles", "head_mass"},
             "arm3": {"dim", "head_mass"},
@@ -320,7 +321,15 @@ def parse_scene(data: dict, source: str = "<scene>"):
         call(f"objective[{i}]", task.minimize, term, o.weight, o.name)
     if scene.periodic is not None:
         per = scene.periodic
-        call("periodic", task.periodic, [tuple(p) for p in per.swap], per.shift, per.impact, per.friction)
+        call(
+            "periodic",
+            task.periodic,
+            [tuple(p) for p in per.swap],
+            per.shift,
+            per.impact,
+            per.friction,
+            swap_bodies=[tuple(p) for p in per.swap_bodies],
+        )
     for i, h in enumerate(scene.hint):
         at = call(f"hint[{i}].at", task.hint, h.at, f"hint[{i}]")
         if h.pose is None and h.point is None:
@@ -403,7 +412,7 @@ def task_to_scene(task) -> dict:
     ch = task.character
     if isinstance(ch, Particle):
         char = {"builtin": "particle", "mass": ch.mass, "dim": ch.nq}
-    elif ch.name in ("arm3", "luxo", "biped5", "humanoid"):
+    elif ch.name in ("arm3", "luxo", "biped5", "biped5-pinned", "humanoid"):
         char = {"builtin": ch.name}
         if ch.name == "arm3":
             char |= {"mass": ch.bodies[0].mass, "length": -ch.bodies[1].pos[2]}
@@ -486,6 +495,7 @@ def task_to_scene(task) -> dict:
     if per is not None:
         scene["periodic"] = {
             "swap": [[names[i], names[j]] for i, j in per.swap],
+            "swap_bodies": [list(p) for p in per.swap_bodies],
             "shift": {names[i]: v for i, v in per.shift.items()},
             "friction": per.friction,
         } | ({} if per.impact is None else {"impact": per.impact})

@@ -428,31 +428,35 @@ class Problem:
         pp = ca.SX.sym("pp", 4)  # α, β of sample N, then of sample 0
         qN, qdN, _ = tr.kinematics(z, pp[0:2])
         q0, qd0, _ = tr.kinematics(zn, pp[2:4])
-        perm = list(range(self.nq))
-        for i, j in per.swap:
-            perm[i], perm[j] = j, i
+        Pi = ca.DM(np.array(per.matrix))
         shift = ca.DM([per.shift.get(i, 0.0) for i in range(self.nq)])
-        rows = [q0 - (qN[perm] - shift)]
+        rows = [q0 - (Pi @ qN - shift)]
         lo, hi = [np.zeros(self.nq)], [np.zeros(self.nq)]
         qd_plus = qdN
         if per.impact is not None:
             from spacetime.dynamics.tree import points_sx
 
-            a = ca.SX.sym("a", self.nv)
-            M = ca.jacobian(inverse_dynamics_expr(ch, qN, ca.SX.zeros(self.nv), a), a)
-            ((_, J3),) = points_sx(ch, qN, [per.impact])
+            # a root pinned to the world by a hinge is freed for the instant of the impact
+            # (slides along x and z added), so that the old stance foot can leave the ground
+            tree = _freed_root(ch)
+            nf = tree.nv - self.nv
+            qe = ca.vertcat(ca.SX.zeros(nf), qN)
+            qde = ca.vertcat(ca.SX.zeros(nf), qdN)
+            a = ca.SX.sym("a", tree.nv)
+            M = ca.jacobian(inverse_dynamics_expr(tree, qe, ca.SX.zeros(tree.nv), a), a)
+            ((_, J3),) = points_sx(tree, qe, [per.impact])
             axes = [0, 2] if ch.planar else [0, 1, 2]
             J = J3[axes, :]
             MiJt = ca.solve(M, J.T)
-            Lam = -ca.solve(J @ MiJt, J @ qdN)
-            qd_plus = qdN + MiJt @ Lam
+            Lam = -ca.solve(J @ MiJt, J @ qde)
+            qd_plus = (qde + MiJt @ Lam)[nf:]
             mu, n = per.friction, Lam[-1]
             cone = ca.vertcat(*[s_ * Lam[t] - mu * n for t in range(len(axes) - 1) for s_ in (1, -1)])
             rows.append(cone)
             lo.append(np.full(cone.shape[0], -np.inf))
             hi.append(np.zeros(cone.shape[0]))
             self.impulse_fn = ca.Function("impulse", [z, pp], [Lam])
-        rows.insert(1, qd0 - qd_plus[perm])
+        rows.insert(1, qd0 - Pi @ qd_plus)
         lo.insert(1, np.zeros(self.nv))
         hi.insert(1, np.zeros(self.nv))
         # just before the impact the points still in contact are at rest: the last sample's
@@ -793,6 +797,26 @@ class Problem:
             fdh = (grad_lagrangian(w + eps * d, lam) - grad_lagrangian(w - eps * d, lam)) / (2 * eps)
             worst_h = max(worst_h, _rel(Hd, fdh))
         return DerivativeCheck(worst_j, worst_h, worst_g, points)
+
+
+def _freed_root(ch):
+    """The character with a root hinge fixed to the world given slides along x and z first (a
+    planar pinned foot set free), or the character itself."""
+    from dataclasses import replace
+
+    from spacetime.model.tree import Joint
+
+    root = ch.bodies[0]
+    if not (ch.planar and len(root.joints) == 1 and root.joints[0].type == "hinge"):
+        return ch
+    slides = (
+        Joint("impact_x", "slide", (1.0, 0.0, 0.0), actuated=False),
+        Joint("impact_z", "slide", (0.0, 0.0, 1.0), actuated=False),
+    )
+    from spacetime.model import Tree
+
+    bodies = (replace(root, joints=slides + root.joints), *ch.bodies[1:])
+    return Tree.make(ch.name + "-freed", bodies, planar=True, rest=(0.0, 0.0, *ch.rest))
 
 
 def _safe(name: str) -> str:

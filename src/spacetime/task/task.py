@@ -76,6 +76,8 @@ class Periodic:
     impact: str | None
     friction: float
     field: str
+    swap_bodies: tuple = ()  # ((body, body), …) whose absolute angles are exchanged (planar)
+    matrix: tuple = ()  # Π as nq × nq rows: q(0) = Π q(T) − shift
 
 
 @dataclass(frozen=True)
@@ -270,6 +272,45 @@ class At:
         return self.pose(pose, velocity=0.0) if pose is not None else self.velocity(0.0)
 
 
+def _body_swap_matrix(ch, pairs, fld) -> np.ndarray:
+    """Π = A⁻¹ P A: A's rows are the slides' coordinates and every body's world angle about y
+    (a planar chain of hinges), P exchanges the paired bodies' rows."""
+    joints = [j for b in getattr(ch, "bodies", ()) for j in b.joints]
+    if not getattr(ch, "planar", False) or any(j.type not in ("hinge", "slide") for j in joints):
+        raise TaskError("swap_bodies needs a planar character of hinges and slides", fld)
+    names = [b.name for b in ch.bodies]
+    nq = ch.nq
+    rows, body_row = [], {}
+    iq = 0
+    angle = {}
+    for bi, b in enumerate(ch.bodies):
+        a = angle[b.parent].copy() if b.parent >= 0 else np.zeros(nq)
+        for j in b.joints:
+            if j.type == "slide":
+                r = np.zeros(nq)
+                r[iq] = 1.0
+                rows.append(r)
+            else:
+                ax = np.asarray(j.axis, float) / np.linalg.norm(j.axis)
+                if abs(abs(ax[1]) - 1.0) > 1e-12:
+                    raise TaskError(f"swap_bodies needs hinges about y; {j.name!r} turns about {j.axis}", fld)
+                a[iq] = ax[1]
+            iq += 1
+        angle[bi] = a
+        body_row[b.name] = len(rows)
+        rows.append(a)
+    A = np.array(rows)
+    if A.shape != (nq, nq) or abs(np.linalg.det(A)) < 1e-9:
+        raise TaskError(f"the bodies' angles and the slides ({A.shape[0]}) do not determine the {nq} coordinates", fld)
+    perm = list(range(nq))
+    for pair in pairs:
+        if len(pair) != 2 or any(n not in names for n in pair):
+            raise TaskError(f"swap_bodies entries are pairs of body names ({', '.join(names)}), got {pair!r}", fld)
+        i, j = body_row[pair[0]], body_row[pair[1]]
+        perm[i], perm[j] = j, i
+    return np.linalg.solve(A, A[perm])
+
+
 class Task:
     """A spacetime-constraints problem: a character over ``duration`` seconds on ``steps``
     time steps (K = steps + 1 samples, h = duration / steps).
@@ -422,7 +463,7 @@ class Task:
                 f"{ch.name} has no named point {name!r}; its points: " + (", ".join(known) or "none"), fld
             ) from None
 
-    def periodic(self, swap=(), shift=None, impact: str | None = None, friction: float = 1.0) -> Task:
+    def periodic(self, swap=(), shift=None, impact: str | None = None, friction: float = 1.0, swap_bodies=()) -> Task:
         """The motion is one period of a cycle: the end state, mapped, is the start state.
 
         ``swap``: pairs of coordinate names exchanged by the map (``[("hip_left", "hip_right"),
@@ -430,7 +471,14 @@ class Task:
         subtracted (a step length along x); ``impact``: a named point that strikes the ground at
         the end (a heel strike: plastic, the point stops; Kelly 2017, appendix F), with its impulse
         unilateral and inside the friction cone ``friction``. Then q(0) = Π q(T) − shift and
-        q̇(0) = Π q̇⁺(T)."""
+        q̇(0) = Π q̇⁺(T).
+
+        ``swap_bodies`` (planar characters of hinges about y, and slides): pairs of bodies whose
+        world angles are exchanged instead — for a tree whose legs are not symmetric in it, such
+        as a stance foot pinned as the root (``biped5-pinned``: [("tibia_stance",
+        "tibia_swing"), ("femur_stance", "femur_swing")]); Π = A⁻¹ P A with A the bodies' angles
+        (and the slides) as linear functions of q. With a pinned root the impact is computed as
+        if the root were free for an instant (the old stance foot lifts off)."""
         ch, fld = self.character, "periodic"
         if self.periodic_map is not None:
             raise TaskError("the task is periodic already; call periodic() once", fld)
@@ -463,7 +511,17 @@ class Task:
         if impact is not None:
             self._check_point(impact, fld + ".impact")
         mu = _number(friction, fld + ".friction", "friction coefficient", positive=True)
-        self.periodic_map = Periodic(tuple(pairs), sh, impact, mu, fld)
+        nq = ch.nq
+        P = np.eye(nq)
+        for i, j in pairs:
+            P[[i, j]] = P[[j, i]]
+        body_pairs = tuple(tuple(p) for p in swap_bodies)
+        if body_pairs:
+            if pairs:
+                raise TaskError("give swap (coordinates) or swap_bodies, not both", fld)
+            P = _body_swap_matrix(ch, body_pairs, fld + ".swap_bodies")
+        matrix = tuple(tuple(float(x) for x in row) for row in P)
+        self.periodic_map = Periodic(tuple(pairs), sh, impact, mu, fld, body_pairs, matrix)
         return self
 
     # ----------------------------------------------------------- constraints
