@@ -1,7 +1,8 @@
 """Benchmarks: `make bench` (or `python benchmarks/run.py [--quick] [--compare OLD.json]`).
 
-Measures P1 (the jet particle) on N = 100 … 100 000 steps for each solver, end-to-end times of
-`spacetime solve`, and the import time of the package and its command. Prints a table and writes
+Measures P1 (the jet particle) on N = 100 … 100 000 steps for each solver, every built-in scene
+as `spacetime solve` runs it (iterations include continuation stages), luxo-jump at N = 100 …
+1 000, end-to-end times of `spacetime solve`, and the import time of the package and its command. Prints a table and writes
 benchmarks/results/latest.json. The machine is small and noisy: compare ratios within one run.
 """
 
@@ -118,21 +119,33 @@ def main() -> None:
                 if n <= SOLVER_MAX_N[solver]:
                     rows.append(p1(n, rep, solver))
                     print(_row(rows[-1]), flush=True)
+    from spacetime.io.scene import examples
+
     scenes = [
-        scene("arm3-reach", 100),
         scene("arm3-reach", 100, representation="bspline"),
         scene("arm3-reach", 100, solver="fatrop"),
-        scene("luxo-jump", 100),
     ]
     for r in scenes:
         print(_row(r), flush=True)
+    for name, _ in examples():  # every built-in scene as a user runs it
+        if not name.startswith("particle"):
+            scenes.append(scene(name))
+            print(_row(scenes[-1]), flush=True)
+    for n in (200, 400, 1000):  # P3's growth with N (contact tasks from 200 steps start coarse)
+        scenes.append(scene("luxo-jump", n))
+        print(_row(scenes[-1]), flush=True)
     dyn = [dynamics_eval(n) for n in ("arm3", "luxo", "biped5", "humanoid")]
     for d in dyn:
         print(d, flush=True)
     cli = {}
     for n in sizes:
-        cli[n] = cli_wall(["solve", "particle", "--steps", str(n), "-o", f"/tmp/st-bench-{n}", "--quiet"])
-        print(f"spacetime solve particle --steps {n}: {cli[n]:.2f} s end to end", flush=True)
+        cli[f"particle --steps {n}"] = cli_wall(
+            ["solve", "particle", "--steps", str(n), "-o", f"/tmp/st-bench-{n}", "--quiet"]
+        )
+    for name in ("luxo-jump", "biped5-walk", "biped5-walk-ankle"):
+        cli[name] = cli_wall(["solve", name, "-o", f"/tmp/st-bench-{name}", "--quiet"])
+    for k, v in cli.items():
+        print(f"spacetime solve {k}: {v:.2f} s end to end", flush=True)
     imp = {
         "import spacetime": import_time("import spacetime"),
         "import spacetime.cli.main": import_time("import spacetime.cli.main"),
@@ -161,15 +174,16 @@ def main() -> None:
 def _row(r: dict) -> str:
     return (
         f"| {r['problem']} | {r['representation']} | {r['solver']} | {r['N']} | {r['status']} | {r['iterations']} | "
-        f"{r['build_s']:.3f} | {r['solve_s']:.3f} | {r['s_per_iter']:.4f} |"
+        f"{r['build_s']:.3f} | {r['solve_s']:.3f} | {r['s_per_iter']:.4f} | {r.get('wall_s', 0):.2f} | "
+        f"{r.get('objective', 0):.5g} |"
     )
 
 
 def table(result: dict, old: dict | None = None) -> str:
     out = [
-        "| problem | representation | solver | N | status | iterations | build s | solve s | s/iteration |"
+        "| problem | representation | solver | N | status | iterations | build s | solve s | s/iteration | wall s | objective |"
         + (" solve s before |" if old else ""),
-        "|---|---|---|---|---|---|---|---|---|" + ("---|" if old else ""),
+        "|---|---|---|---|---|---|---|---|---|---|---|" + ("---|" if old else ""),
     ]
     prev = {(r["representation"], r["solver"], r["N"]): r for r in (old or {}).get("p1", [])}
     for r in result["p1"]:
@@ -178,8 +192,10 @@ def table(result: dict, old: dict | None = None) -> str:
             p = prev.get((r["representation"], r["solver"], r["N"]))
             line += f" {p['solve_s']:.3f} |" if p else " – |"
         out.append(line)
+    prev_s = {(r["problem"], r["solver"], r["representation"], r["N"]): r for r in (old or {}).get("scenes", [])}
     for r in result.get("scenes", []):
-        out.append(_row(r) + (" |" if old else ""))
+        p = prev_s.get((r["problem"], r["solver"], r["representation"], r["N"]))
+        out.append(_row(r) + ((f" {p['solve_s']:.3f} |" if p else " – |") if old else ""))
     out.append("")
     out.append("| character | nq | nv | inverse dynamics µs/state | its Jacobian µs/state | SX nodes |")
     out.append("|---|---|---|---|---|---|")
@@ -191,7 +207,7 @@ def table(result: dict, old: dict | None = None) -> str:
     out.append("| command | seconds |")
     out.append("|---|---|")
     for n, s in result["cli_end_to_end_s"].items():
-        out.append(f"| spacetime solve particle --steps {n} (end to end) | {s:.2f} |")
+        out.append(f"| spacetime solve {n} (end to end) | {s:.2f} |")
     for k, v in result["import_s"].items():
         out.append(f"| {k} | {v:.3f} |")
     return "\n".join(out)
