@@ -112,3 +112,12 @@ def test_style_scenes_round_trip(name, tmp_path):
     assert [(c.start, c.end, c.max_force) for c in again.contacts] == [
         (c.start, c.end, c.max_force) for c in task.contacts
     ]
+
+
+@pytest.mark.parametrize("name", ["biped5-hot-coals", "biped5-eggs", "biped5-bear", "luxo-soup", "biped5-walk-ankle"])
+def test_style_derivatives_are_exact(name):
+    """Free phases, force rates, touchdown speeds, level bodies, periodic maps with impacts:
+    exact Jacobians and Hessians against central differences."""
+    task = st.load_scene(name)
+    task = task.with_steps(20)
+    assert task.check_derivatives(points=2).ok
