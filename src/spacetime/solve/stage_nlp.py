@@ -220,8 +220,8 @@ class StageNLP:
         self.linear_constraints = True
         self.constant_hessian = True
         self.coupling: set[str] = set()
-        # blocks that act on the same stages share one kernel: two maps per group instead of
-        # three per block (creating a map over 100 000 stages costs about 0.1 s)
+        # blocks that act on the same stages share their kernels: a few maps per group instead
+        # of several per block (creating a map over 100 000 stages costs about 0.1 s)
         groups: dict[tuple, list[Block]] = {}
         for b in self.objs + self.cons:
             groups.setdefault((tuple(b.stages.tolist()), tuple(b.partner.tolist())), []).append(b)
@@ -250,13 +250,19 @@ class StageNLP:
             if jac.nnz() and ca.depends_on(jac, zz):
                 self.linear_constraints = False
             P = ca.vertcat(*pks)
-            k1 = ca.Function(f"group{gi}", [zs, zn, P], [r, terms, _nonzeros(jac), _nonzeros(grad)])
+            # values, Jacobian and gradient in separate kernels: a mapped call evaluates all of its
+            # outputs, and IPOPT asks for f and g about twice as often as for their derivatives
+            k0 = ca.Function(f"group{gi}", [zs, zn, P], [r, terms])
+            k1 = ca.Function(f"group{gi}_jac", [zs, zn, P], [_nonzeros(jac)])
+            kg = ca.Function(f"group{gi}_grad", [zs, zn, P], [_nonzeros(grad)])
             k2 = ca.Function(f"group{gi}_hess", [zs, zn, P, lam, sigma], [_nonzeros(hess)])
             zk_, zn_ = self._args(Z, stages, partner)
             Pv = ca.DM(np.vstack([b.params for b in blocks])) if P.numel() else ca.DM(0, n)
             rows = np.vstack([b.rows for b in cons]) if cons else np.zeros((0, n), dtype=np.int64)
             lam_b = ca.reshape(lam_g[rows.ravel(order="F").tolist()], m, n) if m else ca.MX(0, n)
-            rv, tv, jv, gv = self._mapped(k1, n)(zk_, zn_, Pv)
+            rv, tv = self._mapped(k0, n)(zk_, zn_, Pv)
+            jv = self._mapped(k1, n)(zk_, zn_, Pv) if m else None
+            gv = self._mapped(kg, n)(zk_, zn_, Pv) if objs else None
             hv = self._mapped(k2, n)(zk_, zn_, Pv, lam_b, ca.repmat(lam_f, 1, n))
             base = (stages * nz)[None, :]
             pbase = (partner * nz)[None, :] - nz  # a local index nz + i is entry i of the partner
