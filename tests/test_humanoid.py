@@ -1,15 +1,13 @@
 """P5: the 3D humanoid's jump (on a coarse grid to keep the suite quick), through the root-residual
 continuation, checked with MuJoCo and on the task's own numbers."""
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 import spacetime as st
 from spacetime.motion.check import mujoco_residuals
 
-SCENE = Path(__file__).resolve().parents[1] / "benchmarks" / "scenes" / "humanoid-jump.toml"
+SCENE = "humanoid-jump"
 
 
 @pytest.fixture(scope="module")

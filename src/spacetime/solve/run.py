@@ -33,12 +33,13 @@ def solve_task(
 
     Two continuations give robust starts (each counted in the summary's iterations):
 
-    * ``refine`` (default: on for tasks with contacts and at least REFINE_FROM steps): solve the
-      task on a coarse grid first (about 100 steps, where every constraint time is still a
-      sample) and start from that motion, resampled. On fine grids a start from keyframes alone
+    * ``refine`` (default: on for tasks with contacts and at least REFINE_FROM steps, and for
+      free-floating 3D characters with contacts from 2·MIN_COARSE steps): solve the task on a
+      coarse grid first (about 100 steps, or half the steps for a 3D character, where every
+      constraint time is still a sample) and start from that motion, resampled. On fine grids a start from keyframes alone
       takes several times the iterations and can settle in a poorer optimum (luxo-jump, N = 400).
-    * ``residuals`` (default: first for free-floating 3D characters, else only when the direct
-      solve fails): solve with every joint actuated, the root's "residual" forces penalized
+    * ``residuals`` (default: first for free-floating 3D characters with contacts, else only
+      when the direct solve fails): solve with every joint actuated, the root's "residual" forces penalized
       (RESIDUAL_WEIGHT × their effort), then from that motion without them. The humanoid's jump
       stalls from keyframes alone and converges this way."""
     if solver not in SOLVERS:
@@ -54,15 +55,22 @@ def solve_task(
         solver_options=solver_options,
     )
     stages = []
-    if guess is None and (refine if refine is not None else task.steps >= REFINE_FROM and bool(task.contacts)):
-        coarse_steps = _coarse_steps(task, representation)
+    floating = _floating_3d(task.character) and bool(task.contacts)
+    auto = (task.steps >= REFINE_FROM and bool(task.contacts)) or (floating and task.steps >= 2 * MIN_COARSE)
+    if guess is None and (refine if refine is not None else auto):
+        # a free-floating 3D character halves its grid, down to MIN_COARSE steps (the humanoid's
+        # jump: 15 → 30 → 60 steps, 2.3 min, where 60 steps from keyframes did not converge in 25)
+        target = task.steps // 2 if floating else COARSE_STEPS
+        coarse_steps = _coarse_steps(task, representation, target)
         if coarse_steps is not None:  # solve on a coarse grid first; its motion is the start here
-            coarse = solve_task(task.with_steps(coarse_steps), **opts, refine=False, residuals=residuals)
+            coarse = solve_task(
+                task.with_steps(coarse_steps), **opts, refine=None if floating else False, residuals=residuals
+            )
             stages.append((f"coarse grid, {coarse_steps} steps", coarse))
             if coarse.solved:
                 guess = coarse
     helped = _residual_task(task)
-    first = residuals if residuals is not None else (guess is None and _floating_3d(task.character))
+    first = residuals if residuals is not None else (guess is None and floating)
     motion = None
     if not (first and helped is not None and guess is None):
         motion = _solve_once(task, guess=guess, **opts)
@@ -147,17 +155,18 @@ def _solve_once(task, solver, representation, max_iterations, tolerance, guess, 
 
 REFINE_FROM = 200  # steps from which a contact task is first solved on a coarse grid
 COARSE_STEPS = 100
+MIN_COARSE = 15
 
 
-def _coarse_steps(task, representation: str) -> int | None:
-    """The coarse grid: the number of steps nearest COARSE_STEPS (at most half the task's) on
+def _coarse_steps(task, representation: str, target: int = COARSE_STEPS) -> int | None:
+    """The coarse grid: the number of steps nearest ``target`` (at most half the task's) on
     which every time of the task is still a sample time; None when there is none."""
     times = [c.time for c in task.poses + task.points + task.point_velocities]
     times += [t for ph in task.contacts for t in (ph.start, ph.end)]
     if task.timing is not None:
         times += list(task.timing.breaks)
     best = None
-    for n in range(min(COARSE_STEPS, task.steps // 2), 9, -1):
+    for n in range(min(target, task.steps // 2), min(MIN_COARSE, 10) - 1, -1):
         h = task.duration / n
         if all(abs(t / h - round(t / h)) < 1e-6 for t in times):
             best = n
