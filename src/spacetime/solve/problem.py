@@ -9,6 +9,7 @@ import numpy as np
 
 from spacetime.dynamics import actuator_force_expr, generalized_force_expr, inverse_dynamics, inverse_dynamics_expr
 from spacetime.dynamics.manifold import Manifold, manifold_of, quaternion_error
+from spacetime.dynamics.tree import forward_kinematics_sx, point_position_tree, points_sx
 from spacetime.errors import TaskError
 from spacetime.solve.stage_nlp import Block, StageNLP
 from spacetime.task import Task
@@ -107,8 +108,6 @@ class Problem:
         ext = ca.SX.zeros(nv, 1)
         pts = []
         if nc:
-            from spacetime.dynamics.tree import points_sx
-
             for i, (pos, J) in enumerate(points_sx(ch, q, self.contact_points)):
                 pts.append(pos)
                 ext += J.T @ lam[3 * i : 3 * i + 3]
@@ -160,8 +159,6 @@ class Problem:
 
         # named points at world positions
         for i, c in enumerate(task.points):
-            from spacetime.dynamics.tree import point_position_tree
-
             k, u = self._where(c)
             body, local = ch.point(c.point)
             axes = [a for a in range(3) if c.position[a] is not None]
@@ -175,8 +172,6 @@ class Problem:
 
         # named points' velocities
         for i, c in enumerate(task.point_velocities):
-            from spacetime.dynamics.tree import points_sx
-
             k, u = self._where(c)
             qq, qqd = (q, qd) if u == 0.0 else (qu, qdu)
             ((_, J),) = points_sx(ch, qq, [c.point])
@@ -206,8 +201,6 @@ class Problem:
                 nlp.lbx[col, :K] = np.maximum(nlp.lbx[col, :K], b.lower)
                 nlp.ubx[col, :K] = np.minimum(nlp.ubx[col, :K], b.upper)
         for lv in task.levels:  # a body kept level (soup on it)
-            from spacetime.dynamics.tree import forward_kinematics_sx
-
             Rrel = forward_kinematics_sx(ch, q)[0][lv.body].R @ ca.DM(np.asarray(lv.reference)).T
             if ch.planar:  # the pitch from the reference, about y
                 fn = ca.Function("level", [z, zn, p2], [ca.atan2(Rrel[0, 2], Rrel[0, 0])])
@@ -290,21 +283,9 @@ class Problem:
                             f"is on the ground z = {ph.ground:g} m then ({ph.field}); correct the pose or the phase",
                             c.field + ".pose",
                         )
-            by_body: dict = {}
-            for n in ph.points:
-                by_body.setdefault(ch.point(n)[0], []).append(n)
-            z_rows, slide_rows = [], []
-            for names in by_body.values():
-                for j, n in enumerate(names):
-                    i = idx[n]
-                    if j < (2 if planar else 3):  # heights: a planar body has 2 of them, a 3D one 3
-                        z_rows.append(pts[i][2])
-                    if j == 0:  # the first point holds its horizontal place
-                        slide_rows += [ptn[0, i] - pts[i][0]] + ([] if planar else [ptn[1, i] - pts[i][1]])
-                    elif j == 1 and not planar:  # the second stops the turn about the vertical
-                        d = ch.point(n)[1] - ch.point(names[0])[1]
-                        a = 1 if abs(d[0]) >= abs(d[1]) else 0
-                        slide_rows.append(ptn[a, i] - pts[i][a])
+            heights, horizontal = _pinning_rows(ch, ph.points)
+            z_rows = [pts[idx[n]][2] for n in heights]
+            slide_rows = [ptn[a, idx[n]] - pts[idx[n]][a] for n, a in horizontal]
             fz = ca.Function(f"contact{ph_i}", [z, zn, p2], [ca.vertcat(*z_rows)])
             kz = [k for k in ks if k not in posed]
             if kz:
@@ -400,8 +381,6 @@ class Problem:
             fn = ca.Function(_safe(o.name), [z, zn, none], [w * ca.sumsqr(d) / tr.steps_of(z)[1]])
             nlp.add(Block(o.name, fn, np.arange(K - 1), np.zeros((0, K - 1)), objective=True))
         elif kind == "touchdown_speed":
-            from spacetime.dynamics.tree import points_sx
-
             q, qd, _ = tr.kinematics(z, p2)
             where = []  # (sample, point names)
             for ph in task.contacts:
@@ -434,8 +413,6 @@ class Problem:
         lo, hi = [np.zeros(self.nq)], [np.zeros(self.nq)]
         qd_plus = qdN
         if per.impact is not None:
-            from spacetime.dynamics.tree import points_sx
-
             # a root pinned to the world by a hinge is freed for the instant of the impact
             # (slides along x and z added), so that the old stance foot can leave the ground
             tree = _freed_root(ch)
@@ -455,7 +432,6 @@ class Problem:
             rows.append(cone)
             lo.append(np.full(cone.shape[0], -np.inf))
             hi.append(np.zeros(cone.shape[0]))
-            self.impulse_fn = ca.Function("impulse", [z, pp], [Lam])
         rows.insert(1, qd0 - Pi @ qd_plus)
         lo.insert(1, np.zeros(self.nv))
         hi.insert(1, np.zeros(self.nv))
@@ -464,18 +440,9 @@ class Problem:
         # ground force could kick the state (measured: 2 200 N on the walk's stance foot)
         stuck = [n for i, n in enumerate(self.contact_points) if self.in_contact[i, K - 1] and n != per.impact]
         if stuck:
-            from spacetime.dynamics.tree import points_sx
-
-            vel = []
-            by_body: dict = {}
-            for n in stuck:
-                by_body.setdefault(ch.point(n)[0], []).append(n)
-            for names in by_body.values():
-                for j, (_, Jp) in enumerate(points_sx(ch, qN, names)):
-                    axes = ([0, 2], [2])[min(j, 1)] if ch.planar else ([0, 1, 2], [1, 2], [2])[min(j, 2)]
-                    vel += [(Jp @ qdN)[a] for a in axes]
-                    if (ch.planar and j >= 1) or j >= 2:
-                        break
+            heights, horizontal = _pinning_rows(ch, stuck)
+            v = {n: J @ qdN for n, (_, J) in zip(stuck, points_sx(ch, qN, stuck))}
+            vel = [v[n][2] for n in heights] + [v[n][a] for n, a in horizontal]
             rows.append(ca.vertcat(*vel))
             lo.append(np.zeros(len(vel)))
             hi.append(np.zeros(len(vel)))
@@ -483,7 +450,6 @@ class Problem:
         sp = self.sample_params
         par = np.concatenate([sp[:, K - 1], sp[:, 0]])[:, None]
         nlp.add(Block("periodic", fn, [K - 1], par, np.concatenate(lo), np.concatenate(hi), partner=[0]))
-        self.periodic_params = par
 
     def _pose_rows(self, c, qq) -> tuple[list, list]:
         """Rows and targets of a prescribed pose: each plain coordinate, and three equations per
@@ -799,11 +765,31 @@ class Problem:
         return DerivativeCheck(worst_j, worst_h, worst_g, points)
 
 
+def _pinning_rows(ch, names) -> tuple[list[str], list[tuple[str, int]]]:
+    """Which coordinates of points held on the ground are independent: (points whose height is
+    a row, (point, horizontal axis) rows). Points pinning one rigid body more than once get only
+    the independent ones: a planar body two heights and one horizontal position, a 3D body three
+    heights, both horizontal positions of its first point and one of its second (no turn about
+    the vertical). Used for positions (contacts) and velocities (at rest before an impact)."""
+    by_body: dict = {}
+    for n in names:
+        by_body.setdefault(ch.point(n)[0], []).append(n)
+    heights, horizontal = [], []
+    for group in by_body.values():
+        heights += group[: 2 if ch.planar else 3]
+        horizontal += [(group[0], 0)] + ([] if ch.planar else [(group[0], 1)])
+        if len(group) > 1 and not ch.planar:
+            d = ch.point(group[1])[1] - ch.point(group[0])[1]
+            horizontal.append((group[1], 1 if abs(d[0]) >= abs(d[1]) else 0))
+    return heights, horizontal
+
+
 def _freed_root(ch):
     """The character with a root hinge fixed to the world given slides along x and z first (a
     planar pinned foot set free), or the character itself."""
     from dataclasses import replace
 
+    from spacetime.model import Tree
     from spacetime.model.tree import Joint
 
     root = ch.bodies[0]
@@ -813,8 +799,6 @@ def _freed_root(ch):
         Joint("impact_x", "slide", (1.0, 0.0, 0.0), actuated=False),
         Joint("impact_z", "slide", (0.0, 0.0, 1.0), actuated=False),
     )
-    from spacetime.model import Tree
-
     bodies = (replace(root, joints=slides + root.joints), *ch.bodies[1:])
     return Tree.make(ch.name + "-freed", bodies, planar=True, rest=(0.0, 0.0, *ch.rest))
 

@@ -385,13 +385,7 @@ class Task:
         carried on it. Planar characters: its pitch; 3D: the tilt of its vertical axis."""
         fld = f"keep_level({body!r})"
         ch = self.character
-        try:
-            bi = ch.body_index(body)
-        except (ModelError, AttributeError):
-            names = [b.name for b in getattr(ch, "bodies", ())]
-            raise TaskError(
-                f"{ch.name} has no body {body!r}; its bodies: " + (", ".join(names) or "none"), fld
-            ) from None
+        bi = self._check_body(body, fld)
         tol = _number(tolerance, fld + ".tolerance", "tolerance (rad)", positive=True)
         try:
             q = ch.rest if pose is None else ch.pose_vector(pose, "pose")
@@ -461,6 +455,16 @@ class Task:
             known = [n for b in getattr(ch, "bodies", ()) for n, _ in b.points]
             raise TaskError(
                 f"{ch.name} has no named point {name!r}; its points: " + (", ".join(known) or "none"), fld
+            ) from None
+
+    def _check_body(self, name: str, fld: str) -> int:
+        ch = self.character
+        try:
+            return ch.body_index(name)
+        except (ModelError, AttributeError):
+            names = [b.name for b in getattr(ch, "bodies", ())]
+            raise TaskError(
+                f"{ch.name} has no body {name!r}; its bodies: " + (", ".join(names) or "none"), fld
             ) from None
 
     def periodic(self, swap=(), shift=None, impact: str | None = None, friction: float = 1.0, swap_bodies=()) -> Task:
@@ -611,14 +615,7 @@ class Task:
                     "minimize",
                 )
         if term.body is not None:
-            try:
-                self.character.body_index(term.body)
-            except (ModelError, AttributeError):
-                names = [b.name for b in getattr(self.character, "bodies", ())]
-                raise TaskError(
-                    f"{self.character.name} has no body {term.body!r}; its bodies: " + (", ".join(names) or "none"),
-                    "minimize",
-                ) from None
+            self._check_body(term.body, "minimize")
         nm = name or term.default_name
         if any(o.name == nm for o in self.objectives):
             raise TaskError(
