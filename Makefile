@@ -4,7 +4,9 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test bench lint clean
+BUNDLE := src/spacetime/viz/_viewer.js
+
+.PHONY: demo test bench lint clean viewer browser
 
 # constraints.txt pins every transitive dependency too (regenerate: pip freeze --exclude-editable)
 $(STAMP): pyproject.toml constraints.txt
@@ -13,16 +15,26 @@ $(STAMP): pyproject.toml constraints.txt
 	$(BIN)/python -m pip install -q -c constraints.txt -e ".[test]"
 	touch $(STAMP)
 
-demo: $(STAMP)
+# the viewer's script: three.js (pinned in viewer/package-lock.json) bundled by esbuild
+$(BUNDLE): viewer/src/main.js viewer/package.json viewer/package-lock.json
+	cd viewer && npm ci --no-audit --no-fund --loglevel=error && npm run --silent build
+
+viewer: $(BUNDLE)
+
+# the browser tests drive Debian's chromium, headless
+browser:
+	@command -v chromium >/dev/null || (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null)
+
+demo: $(STAMP) $(BUNDLE)
 	$(BIN)/spacetime solve luxo-jump -o out/luxo-jump
 	$(BIN)/spacetime check out/luxo-jump
-	@echo "results in out/luxo-jump/ (summary.json, motion.npz, model.xml, task.toml); the viewer comes with issue 5"
+	@echo "open out/luxo-jump/viewer.html in a browser (or: $(BIN)/spacetime view out/luxo-jump)"
 
-test: $(STAMP)
+test: $(STAMP) $(BUNDLE) browser
 	$(BIN)/ruff check src tests benchmarks examples
 	$(BIN)/python -m pytest
 
-bench: $(STAMP)
+bench: $(STAMP) $(BUNDLE)
 	$(BIN)/python benchmarks/run.py
 
 lint: $(STAMP)
@@ -30,4 +42,4 @@ lint: $(STAMP)
 	$(BIN)/ruff format --check src tests benchmarks examples
 
 clean:
-	rm -rf $(VENV) out
+	rm -rf $(VENV) out viewer/node_modules $(BUNDLE)

@@ -53,8 +53,39 @@ def test_solve_particle_writes_contract(tmp_path):
     assert m["contact_point"].shape == (K, 0, 3) and m["contact_force"].shape == (K, 0, 3)
     assert (out / "model.xml").read_text().startswith("<mujoco")
     assert "[[constraint]]" in (out / "task.toml").read_text()
-    # progress went to stderr, not stdout
-    assert "iter" in r.stderr and r.stdout == ""
+    assert (out / "viewer.html").read_text().startswith("<!doctype html>")
+    assert m["muscle_rest"].shape == (K, 0)
+    # progress went to stderr, not stdout: a plain line per iteration (stderr is a pipe here)
+    assert "iter" in r.stderr and "inf_du" in r.stderr and r.stdout == ""
+    last = [ln.split() for ln in r.stderr.splitlines() if ln.strip()[:1].isdigit()][-1]
+    assert float(last[1]) == pytest.approx(s["objective"], rel=1e-6)
+
+
+def test_view_plot_export_commands(tmp_path):
+    out = tmp_path / "p"
+    assert run("solve", "particle", "-o", out, "-q", "--no-viewer").returncode == 0
+    assert not (out / "viewer.html").exists()
+    r = run("view", out, "--no-browser")
+    assert r.returncode == 0, r.stderr
+    assert (out / "viewer.html").exists() and r.stdout.strip().endswith("viewer.html")
+    r = run("plot", out, "--kind", "torques")
+    assert r.returncode == 0, r.stderr
+    assert (out / "plots" / "torques.png").read_bytes()[:4] == b"\x89PNG"
+    for fmt in ("glb", "bvh", "csv"):
+        r = run("export", out, "--format", fmt)
+        assert r.returncode == 0, r.stderr
+        assert (out / f"motion.{fmt}").stat().st_size > 0
+    r = run("export", out, "-o", tmp_path / "p30.csv", "--fps", "30")
+    assert r.returncode == 0, r.stderr
+    assert len((tmp_path / "p30.csv").read_text().splitlines()) == 1 + 31
+    for args, words in (
+        (("export", out), "--format"),
+        (("export", out, "--format", "fbx"), "fbx"),
+        (("plot", out, "--kind", "spectrum"), "spectrum"),
+        (("view", tmp_path / "nowhere", "--no-browser"), "nowhere"),
+    ):
+        r = run(*args)
+        assert r.returncode == 2 and words in r.stderr and "Traceback" not in r.stderr, (args, r.stderr)
 
 
 def test_solve_options(tmp_path):

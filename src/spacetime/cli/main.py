@@ -40,8 +40,9 @@ def solve(
     ] = None,
     max_iterations: Annotated[Optional[int], typer.Option("--max-iterations", help="iteration limit")] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="no progress display")] = False,
+    viewer: Annotated[bool, typer.Option("--viewer/--no-viewer", help="also write viewer.html")] = True,
 ) -> None:
-    """Solve a scene and write summary.json, motion.npz, model.xml and task.toml into OUT."""
+    """Solve a scene and write summary.json, motion.npz, model.xml, task.toml and viewer.html into OUT."""
     from spacetime.errors import SpacetimeError
     from spacetime.io.scene import load_scene
     from spacetime.solve import SOLVERS
@@ -74,10 +75,14 @@ def solve(
                 f"{opts.get('solver', 'ipopt')} on {opts.get('representation', 'fd')}",
                 file=sys.stderr,
             )
-        motion = task.solve(progress=not quiet)
+        from spacetime.cli.progress import progress_printer
+
+        display, printer = progress_printer(f"{task.name} ({opts.get('solver', 'ipopt')})", quiet)
+        with display:
+            motion = task.solve(progress=printer if printer is not None else False)
     except SpacetimeError as e:
         _fail_input(str(e))
-    motion.save(out)
+    motion.save(out, viewer=viewer)
     s = motion.summary
     line = (
         f"{s['status']}: objective {s['objective']:.8g} in {s['iterations']} iterations "
@@ -134,6 +139,97 @@ def check(
         f"{physics['samples_checked']} samples checked against MuJoCo"
     )
     raise typer.Exit(0 if ok else 1)
+
+
+def _load(out: Path):
+    from spacetime.errors import SpacetimeError
+    from spacetime.motion import Motion
+
+    try:
+        return Motion.load(out)
+    except SpacetimeError as e:
+        _fail_input(str(e))
+
+
+@app.command()
+def view(
+    out: Annotated[Path, typer.Argument(help="a folder written by `spacetime solve`")],
+    serve: Annotated[
+        bool, typer.Option("--serve", help="serve the folder on 127.0.0.1 instead of opening the file")
+    ] = False,
+    port: Annotated[int, typer.Option("--port", help="port for --serve (0: any free one)")] = 0,
+    no_browser: Annotated[bool, typer.Option("--no-browser", help="write viewer.html, open nothing")] = False,
+) -> None:
+    """Open OUT's viewer.html in the browser (written first if it is missing)."""
+    from spacetime.errors import SpacetimeError
+    from spacetime.viz.viewer import open_viewer
+    from spacetime.viz.viewer import serve as serve_folder
+
+    motion = _load(out)
+    try:
+        file = out / "viewer.html"
+        if not file.exists():
+            open_viewer(motion, out, open_browser=False)
+        if serve:
+            serve_folder(out, port, open_browser=not no_browser)
+            return
+        if not no_browser:
+            import webbrowser
+
+            webbrowser.open(file.resolve().as_uri())
+    except SpacetimeError as e:
+        _fail_input(str(e))
+    print(file)
+
+
+@app.command()
+def plot(
+    out: Annotated[Path, typer.Argument(help="a folder written by `spacetime solve`")],
+    kind: Annotated[
+        str, typer.Option("--kind", "-k", help="all | trajectories | torques | forces | convergence | sparsity")
+    ] = "all",
+    to: Annotated[Optional[Path], typer.Option("-o", "--out", help="folder for the PNGs [default: OUT/plots]")] = None,
+) -> None:
+    """Write PNG figures of OUT: trajectories, torques, contact forces, convergence, Jacobian sparsity."""
+    from spacetime.errors import SpacetimeError
+    from spacetime.viz.plots import KINDS
+
+    if kind != "all" and kind not in KINDS:
+        _fail_input(f"--kind: unknown plot {kind!r}; choose one of all, {', '.join(KINDS)}")
+    motion = _load(out)
+    folder = to or out / "plots"
+    try:
+        motion.plot(kind, folder)
+    except SpacetimeError as e:
+        _fail_input(str(e))
+    for k in KINDS if kind == "all" else (kind,):
+        print(folder / f"{k}.png")
+
+
+@app.command()
+def export(
+    out: Annotated[Path, typer.Argument(help="a folder written by `spacetime solve`")],
+    format: Annotated[Optional[str], typer.Option("--format", "-f", help="glb | bvh | csv [default: from -o]")] = None,
+    to: Annotated[
+        Optional[Path], typer.Option("-o", "--out", help="file to write [default: OUT/motion.<format>]")
+    ] = None,
+    fps: Annotated[Optional[float], typer.Option("--fps", help="resample to this many frames per second")] = None,
+) -> None:
+    """Export OUT's motion as glTF binary (Blender, game engines), BVH (mocap tools) or CSV."""
+    from spacetime.errors import SpacetimeError
+    from spacetime.io.export import FORMATS
+
+    if format is None and to is None:
+        _fail_input("give --format glb|bvh|csv or -o FILE with one of those suffixes")
+    if format is not None and format.lower() not in FORMATS + ("gltf",):
+        _fail_input(f"--format: unknown format {format!r}; choose one of {', '.join(FORMATS)}")
+    motion = _load(out)
+    path = to or out / f"motion.{format.lower()}"
+    try:
+        written = motion.export(path, format=format, fps=fps)
+    except SpacetimeError as e:
+        _fail_input(str(e))
+    print(written)
 
 
 @app.command()

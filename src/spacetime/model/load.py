@@ -8,9 +8,10 @@ from pathlib import Path
 import numpy as np
 
 from spacetime.errors import ModelError
-from spacetime.model.tree import Body, Joint, Tree, quat_matrix
+from spacetime.model.tree import Body, Geom, Joint, Tree, quat_matrix
 
 _TYPES = {0: "free", 1: "ball", 2: "slide", 3: "hinge"}  # mjtJoint
+_GEOMS = {2: "sphere", 3: "capsule", 4: "ellipsoid", 5: "cylinder", 6: "box", 7: "mesh"}  # mjtGeom
 
 
 def load_character(path, name: str | None = None, passive: str = "error") -> Tree:
@@ -89,6 +90,7 @@ def load_character(path, name: str | None = None, passive: str = "error") -> Tre
                 tuple(joints),
                 tuple(float(v) for v in m.body_quat[i]),
                 points,
+                geoms=_geoms(m, i),
             )
         )
     g = tuple(float(v) for v in m.opt.gravity)
@@ -98,3 +100,34 @@ def load_character(path, name: str | None = None, passive: str = "error") -> Tre
         for j in b.joints
     )
     return replace(Tree.make(name or p.stem, bodies, planar=planar), gravity_vector=g, source=str(p.resolve()))
+
+
+def _geoms(m, body: int) -> tuple[Geom, ...]:
+    """The body's visual shapes: its geoms in groups 0–2 (those MuJoCo's viewer shows by
+    default; group 3 and up usually hold collision proxies), planes and height fields left out."""
+    out = []
+    for g in np.flatnonzero(m.geom_bodyid == body):
+        t = _GEOMS.get(int(m.geom_type[g]))
+        if t is None or m.geom_group[g] >= 3:
+            continue
+        rgba = m.mat_rgba[m.geom_matid[g]] if m.geom_matid[g] >= 0 else m.geom_rgba[g]
+        verts: tuple = ()
+        faces: tuple = ()
+        if t == "mesh":
+            k = int(m.geom_dataid[g])
+            v0, nv = int(m.mesh_vertadr[k]), int(m.mesh_vertnum[k])
+            f0, nf = int(m.mesh_faceadr[k]), int(m.mesh_facenum[k])
+            verts = tuple(float(x) for x in m.mesh_vert[v0 : v0 + nv].ravel())
+            faces = tuple(int(x) for x in m.mesh_face[f0 : f0 + nf].ravel())
+        out.append(
+            Geom(
+                t,
+                tuple(float(x) for x in m.geom_size[g]),
+                tuple(float(x) for x in m.geom_pos[g]),
+                tuple(float(x) for x in m.geom_quat[g]),
+                tuple(float(x) for x in rgba),
+                verts,
+                faces,
+            )
+        )
+    return tuple(out)

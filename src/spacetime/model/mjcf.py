@@ -6,6 +6,7 @@ from spacetime.errors import ModelError
 from spacetime.model.character import GRAVITY, Character, Particle
 from spacetime.model.tree import Tree
 
+_SHAPE_RGBA = "0.36 0.55 0.78 1"  # the built-in characters' shapes: one colour
 _AXES = {"x": "1 0 0", "y": "0 1 0", "z": "0 0 1"}
 
 
@@ -69,32 +70,46 @@ def _tree(t: Tree) -> str:
             if kind == "capsule":
                 out.append(
                     f'{pad}  <geom type="capsule" size="{size[0]!r}" fromto="{_v(size[1:7])}" '
-                    'contype="0" conaffinity="0" mass="0"/>'
+                    f'rgba="{_SHAPE_RGBA}" contype="0" conaffinity="0" mass="0"/>'
                 )
             elif kind == "box":
                 out.append(
                     f'{pad}  <geom type="box" size="{_v(size[0:3])}" pos="{_v(size[3:6])}" '
-                    'contype="0" conaffinity="0" mass="0"/>'
+                    f'rgba="{_SHAPE_RGBA}" contype="0" conaffinity="0" mass="0"/>'
                 )
             elif kind == "sphere":
                 out.append(
                     f'{pad}  <geom type="sphere" size="{size[0]!r}" pos="{_v(size[1:4])}" '
-                    'contype="0" conaffinity="0" mass="0"/>'
+                    f'rgba="{_SHAPE_RGBA}" contype="0" conaffinity="0" mass="0"/>'
                 )
+        for g in b.geoms:
+            mesh = ""
+            if g.type == "mesh":
+                mesh = f' mesh="mesh{len(meshes)}"'
+                meshes.append(
+                    f'    <mesh name="mesh{len(meshes)}" vertex="{_v(g.vertices)}" '
+                    f'face="{" ".join(str(int(f)) for f in g.faces)}"/>'
+                )
+            out.append(
+                f'{pad}  <geom type="{g.type}" size="{_v(g.size)}" pos="{_v(g.pos)}" quat="{_v(g.quat)}" '
+                f'rgba="{_v(g.rgba)}"{mesh} contype="0" conaffinity="0" mass="0" group="1"/>'
+            )
         for c in children.get(i, []):
             out += body(c, depth + 1)
         out.append(f"{pad}</body>")
         return out
 
-    lines = []
+    lines: list[str] = []
+    meshes: list[str] = []
     for r in children.get(-1, []):
         lines += body(r, 2)
     g = t.gravity_vector
     bodies = "\n".join(lines)
+    assets = "  <asset>\n" + "\n".join(meshes) + "\n  </asset>\n" if meshes else ""
     return f"""<mujoco model="{t.name}">
   <compiler angle="radian" autolimits="false"/>
   <option gravity="{_v(g)}" timestep="0.001"/>
-  <worldbody>
+{assets}  <worldbody>
 {bodies}
   </worldbody>
 </mujoco>

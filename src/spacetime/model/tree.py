@@ -59,6 +59,23 @@ class Joint:
 
 
 @dataclass(frozen=True)
+class Geom:
+    """A visual shape attached to a body (MuJoCo's conventions): ``type`` one of sphere, capsule,
+    ellipsoid, cylinder, box, mesh; ``size`` MuJoCo's three sizes (radius / half-lengths, m); pose
+    in the body frame; ``rgba``; a mesh's ``vertices`` (V, 3 flattened, m, geom frame) and
+    triangle ``faces`` (F, 3 flattened). Geoms are for display and export only: mass properties
+    come from the body."""
+
+    type: str
+    size: tuple[float, float, float]
+    pos: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    quat: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
+    rgba: tuple[float, float, float, float] = (0.7, 0.7, 0.75, 1.0)
+    vertices: tuple[float, ...] = ()
+    faces: tuple[int, ...] = ()
+
+
+@dataclass(frozen=True)
 class Body:
     """A rigid body: mass (kg), centre of mass (m, body frame), inertia about the centre of mass
     (kg·m², body frame, 3×3 as a tuple of rows), named points (m, body frame)."""
@@ -73,6 +90,7 @@ class Body:
     quat: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
     points: tuple[tuple[str, tuple[float, float, float]], ...] = ()
     shape: tuple[str, tuple[float, ...]] | None = None  # ("capsule", (radius, x0, y0, z0, x1, y1, z1)) …
+    geoms: tuple[Geom, ...] = ()  # visual shapes read from an MJCF/URDF file (display and export)
 
 
 @dataclass(frozen=True)

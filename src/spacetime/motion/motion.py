@@ -23,6 +23,8 @@ ARRAY_KEYS = (
     "contact_point",
     "contact_force",
     "dynamics_enforced",
+    "muscle_name",
+    "muscle_rest",
 )
 
 
@@ -53,6 +55,7 @@ class Motion:
     model_xml: str | None = None
     task: object | None = field(default=None, repr=False)
     solution: dict | None = field(default=None, repr=False)  # decision vector and multipliers
+    folder: Path | None = field(default=None, repr=False)  # where it was loaded from
 
     def __post_init__(self):
         K = self.t.shape[0]
@@ -85,8 +88,9 @@ class Motion:
         )
 
     # ------------------------------------------------------------------ files
-    def save(self, out) -> Path:
-        """Write summary.json, motion.npz, model.xml and task.toml into the folder ``out``."""
+    def save(self, out, viewer: bool = True) -> Path:
+        """Write summary.json, motion.npz, model.xml and task.toml into the folder ``out``, and
+        viewer.html (the motion in a browser, offline) unless ``viewer`` is False."""
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
         (out / "summary.json").write_text(json.dumps(self.summary, indent=2, default=_json_default) + "\n")
@@ -97,16 +101,56 @@ class Motion:
             from spacetime.io.scene import task_to_toml
 
             (out / "task.toml").write_text(task_to_toml(self.task))
+        if viewer and self.model_xml is not None:
+            from spacetime.viz.viewer import BUNDLE, write_viewer
+
+            if BUNDLE.exists():
+                write_viewer(self, out / "viewer.html")
+            else:
+                import sys
+
+                print("note: no viewer.html: the viewer's script is not built (run `make viewer`)", file=sys.stderr)
         return out
 
     @classmethod
     def load(cls, out) -> Motion:
         """Read a folder written by ``save`` (the task itself stays as task.toml)."""
         out = Path(out)
+        from spacetime.errors import SpacetimeError
+
+        if not (out / "motion.npz").exists() or not (out / "summary.json").exists():
+            raise SpacetimeError(
+                f"{str(out)!r} holds no motion (motion.npz and summary.json); give the folder `spacetime solve` wrote"
+            )
         data = np.load(out / "motion.npz", allow_pickle=False)
         summary = json.loads((out / "summary.json").read_text())
         xml = (out / "model.xml").read_text() if (out / "model.xml").exists() else None
-        return cls(**{k: data[k] for k in ARRAY_KEYS}, summary=summary, model_xml=xml)
+        motion = cls(**{k: data[k] for k in ARRAY_KEYS if k in data.files}, summary=summary, model_xml=xml)
+        motion.folder = out
+        return motion
+
+    # ------------------------------------------------- views and exports (delegations)
+    def view(self, path=None, open_browser: bool = True) -> Path:
+        """Write viewer.html (to ``path``, else next to the saved motion, else a temporary
+        folder) and open it in the browser; returns the file."""
+        from spacetime.viz.viewer import open_viewer
+
+        return open_viewer(self, path, open_browser=open_browser)
+
+    def plot(self, kind: str = "all", path=None):
+        """A matplotlib figure of the motion: "trajectories", "torques", "forces",
+        "convergence", "sparsity" (needs the task), or "all" (a dict of them). Saved as PNG
+        when ``path`` is given (a folder for "all")."""
+        from spacetime.viz.plots import plot_motion
+
+        return plot_motion(self, kind, path)
+
+    def export(self, path, format: str | None = None, fps: float | None = None) -> Path:
+        """Write the motion as glTF binary (.glb), BVH (.bvh) or CSV (.csv), chosen by
+        ``format`` or the file's suffix; every sample unless ``fps`` resamples it."""
+        from spacetime.io.export import export
+
+        return export(self, path, format=format, fps=fps)
 
 
 def _json_default(o):

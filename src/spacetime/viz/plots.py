@@ -49,3 +49,162 @@ def plot_jacobian_sparsity(pattern, ax=None, markersize: float | None = None, co
     ax.set_title(f"constraint Jacobian: {pattern.nnz} nonzeros, band of {pattern.bandwidth_in_stages()} stage(s)")
     ax.set_aspect("auto")
     return fig
+
+
+KINDS = ("trajectories", "torques", "forces", "convergence", "sparsity")
+
+
+def _figure(nrows: int = 1, height: float = 3.2):
+    import matplotlib
+
+    if matplotlib.get_backend().lower() not in ("agg", "pdf", "svg") and not _has_display():
+        matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(nrows, 1, figsize=(7.5, height * nrows), sharex=True, squeeze=False)
+    return fig, list(axes[:, 0])
+
+
+def _rotational(motion) -> np.ndarray:
+    """Per coordinate: True for angles (rad), False for lengths (m), from MuJoCo's joint types
+    in the motion's model.xml (quaternion components count as rotational)."""
+    import mujoco
+
+    m = mujoco.MjModel.from_xml_string(motion.model_xml)
+    rot = []
+    for j in range(m.njnt):
+        rot += {0: [False] * 3 + [True] * 4, 1: [True] * 4, 2: [False], 3: [True]}[int(m.jnt_type[j])]
+    return np.array(rot, dtype=bool)
+
+
+def plot_trajectories(motion):
+    """Generalized coordinates over time: lengths (m) above, angles (rad) below."""
+    rot = _rotational(motion) if motion.model_xml is not None else np.zeros(motion.q.shape[1], bool)
+    groups = [(~rot, "position (m)"), (rot, "angle (rad)")]
+    groups = [(sel, label) for sel, label in groups if sel.any()]
+    fig, axes = _figure(len(groups))
+    for ax, (sel, label) in zip(axes, groups):
+        for j in np.flatnonzero(sel):
+            ax.plot(motion.t, motion.q[:, j], label=str(motion.coord_names[j]))
+        ax.set_ylabel(label)
+        ax.legend(fontsize="small", ncol=4, loc="best")
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel("time (s)")
+    axes[0].set_title(f"{motion.summary.get('character', '')}: generalized coordinates q(t)")
+    return fig
+
+
+def plot_torques(motion):
+    """Actuation on the driven coordinates (N·m, N), and the muscles' rest angles if any."""
+    driven = [j for j in range(motion.tau.shape[1]) if np.any(motion.tau[:, j] != 0)]
+    rest = motion.muscle_rest if motion.muscle_rest is not None else np.zeros((motion.t.size, 0))
+    fig, axes = _figure(2 if rest.shape[1] else 1)
+    ax = axes[0]
+    for j in driven:
+        ax.plot(motion.t, motion.tau[:, j], label=str(motion.dof_names[j]))
+    ax.set_ylabel("generalized force (N·m or N)")
+    ax.set_title(f"{motion.summary.get('character', '')}: actuation τ(t)")
+    if driven:
+        ax.legend(fontsize="small", ncol=4)
+    ax.grid(alpha=0.3)
+    if rest.shape[1]:
+        for i in range(rest.shape[1]):
+            axes[1].plot(motion.t, rest[:, i], label=str(motion.muscle_name[i]))
+        axes[1].set_ylabel("muscle rest angle (rad)")
+        axes[1].legend(fontsize="small", ncol=4)
+        axes[1].grid(alpha=0.3)
+    axes[-1].set_xlabel("time (s)")
+    return fig
+
+
+def plot_forces(motion):
+    """Contact forces on the character (world frame): normal component above, tangential
+    magnitude below, one line per contact point."""
+    f = motion.contact_force
+    fig, axes = _figure(2)
+    for c in range(f.shape[1]):
+        name = str(motion.contact_name[c])
+        axes[0].plot(motion.t, f[:, c, 2], label=name)
+        axes[1].plot(motion.t, np.hypot(f[:, c, 0], f[:, c, 1]), label=name)
+    axes[0].set_ylabel("normal force (N)")
+    axes[1].set_ylabel("tangential force (N)")
+    axes[0].set_title(f"{motion.summary.get('character', '')}: contact forces" + ("" if f.shape[1] else " (none)"))
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        if f.shape[1]:
+            ax.legend(fontsize="small", ncol=4)
+    axes[-1].set_xlabel("time (s)")
+    return fig
+
+
+def plot_convergence(motion):
+    """The solver's log: objective above, primal and dual infeasibility (log scale) below, per
+    iteration (of the last solver run; continuation stages are in summary['continuation'])."""
+    log = motion.summary.get("log") or []
+    it = np.array([r["iteration"] for r in log], float)
+    fig, axes = _figure(2)
+    axes[0].plot(it, [r["objective"] for r in log], marker=".", color="k")
+    axes[0].set_ylabel("objective")
+    for key, label in (("inf_pr", "primal infeasibility"), ("inf_du", "dual infeasibility")):
+        vals = np.array([np.nan if r.get(key) is None else r[key] for r in log], float)
+        if np.isfinite(vals).any():
+            axes[1].semilogy(it, np.where(vals > 0, vals, np.nan), marker=".", label=label)
+    axes[1].set_ylabel("infeasibility")
+    axes[1].legend(fontsize="small")
+    axes[1].set_xlabel("iteration")
+    s = motion.summary
+    axes[0].set_title(
+        f"{s.get('character', '')}: {s.get('solver', '')} {s.get('status', '')}, {len(log) - 1} iterations"
+    )
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    return fig
+
+
+def _task_of(motion):
+    task = getattr(motion, "task", None)
+    if task is None and getattr(motion, "folder", None) is not None:
+        from pathlib import Path
+
+        toml = Path(motion.folder) / "task.toml"
+        if toml.exists():
+            from spacetime.io.scene import load_scene
+
+            task = load_scene(toml)
+    if task is None:
+        from spacetime.errors import SpacetimeError
+
+        raise SpacetimeError("the sparsity plot needs the motion's task (task.toml next to motion.npz)")
+    return task
+
+
+def plot_motion(motion, kind: str = "all", path=None):
+    """One figure (``kind`` in KINDS) or a dict of all of them ("all"); written as PNG when
+    ``path`` is given (a file for one figure, a folder — one <kind>.png each — for "all")."""
+    from pathlib import Path
+
+    from spacetime.errors import SpacetimeError
+
+    makers = {
+        "trajectories": plot_trajectories,
+        "torques": plot_torques,
+        "forces": plot_forces,
+        "convergence": plot_convergence,
+        "sparsity": lambda m: plot_jacobian_sparsity(
+            _task_of(m).jacobian_sparsity(representation=m.summary.get("representation", "fd"))
+        ),
+    }
+    if kind != "all" and kind not in makers:
+        raise SpacetimeError(f"unknown plot {kind!r}; choose one of {', '.join(KINDS)} or all")
+    kinds = KINDS if kind == "all" else (kind,)
+    figs = {k: makers[k](motion) for k in kinds}
+    if path is not None:
+        path = Path(path)
+        if kind == "all" or path.suffix.lower() != ".png":
+            path.mkdir(parents=True, exist_ok=True)
+            for k, fig in figs.items():
+                fig.savefig(path / f"{k}.png", dpi=110, bbox_inches="tight")
+        else:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            figs[kind].savefig(path, dpi=110, bbox_inches="tight")
+    return figs if kind == "all" else figs[kind]

@@ -1,0 +1,403 @@
+"""Motion exports: glTF 2.0 binary (.glb), BVH (.bvh) and CSV (.csv).
+
+Everything comes from the motion's arrays and its ``model.xml`` (through MuJoCo's compiler and
+forward kinematics), so every character — built-in or loaded — exports the same way. Every
+sample of ``motion.npz`` is kept unless ``fps`` asks for resampling.
+
+Axes: spacetime's world is z-up (x forward, y left). glTF requires y-up, and BVH files are y-up
+by convention (Blender's importer assumes it): both get (x, y, z) → (x, z, −y), a rotation, so
+handedness and angles are preserved. Lengths stay in metres, times in seconds.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from spacetime.errors import SpacetimeError
+
+FORMATS = ("glb", "bvh", "csv")
+# z-up → y-up: x stays, z becomes y, y becomes −z
+C = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+
+
+def export(motion, path, format: str | None = None, fps: float | None = None) -> Path:
+    """Write ``motion`` to ``path`` as ``format`` (default: the file's suffix)."""
+    path = Path(path)
+    fmt = (format or path.suffix.lstrip(".")).lower()
+    if fmt == "gltf":
+        fmt = "glb"
+    if fmt not in FORMATS:
+        raise SpacetimeError(
+            f"export format {fmt or path.name!r} is not one of {', '.join(FORMATS)}; "
+            "give --format glb|bvh|csv or a file name ending in one of them"
+        )
+    if motion.model_xml is None:
+        raise SpacetimeError("the motion has no model.xml; save it with motion.save(out) or solve it again")
+    if fps is not None:
+        motion = resample(motion, fps)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    {"glb": write_glb, "bvh": write_bvh, "csv": write_csv}[fmt](motion, path)
+    return path
+
+
+# ------------------------------------------------------------------ shared
+def _model(motion):
+    import mujoco
+
+    return mujoco.MjModel.from_xml_string(motion.model_xml)
+
+
+def _quat_slices(m) -> list[slice]:
+    out = []
+    for j in range(m.njnt):
+        a = int(m.jnt_qposadr[j])
+        if m.jnt_type[j] == 0:
+            out.append(slice(a + 3, a + 7))
+        elif m.jnt_type[j] == 1:
+            out.append(slice(a, a + 4))
+    return out
+
+
+def resample(motion, fps: float):
+    """The motion at ``fps`` samples per second from its first to its last time (the last
+    sample kept): linear interpolation, quaternions renormalized (their sign kept continuous)."""
+    from dataclasses import replace
+
+    if not (fps and fps > 0):
+        raise SpacetimeError(f"--fps must be a positive number of frames per second, got {fps!r}")
+    t0, t1 = float(motion.t[0]), float(motion.t[-1])
+    n = max(int(np.floor((t1 - t0) * fps + 1e-9)) + 1, 2)
+    t = t0 + np.arange(n) / fps
+    if t[-1] < t1 - 1e-12:
+        t = np.append(t, t1)
+
+    def interp(a):
+        a = np.asarray(a, float)
+        flat = a.reshape(a.shape[0], -1)
+        out = np.empty((t.size, flat.shape[1]))
+        for j in range(flat.shape[1]):
+            out[:, j] = np.interp(t, motion.t, flat[:, j])
+        return out.reshape((t.size, *a.shape[1:]))
+
+    q = np.array(motion.q, float)
+    for s in _quat_slices(_model(motion)):
+        for k in range(1, q.shape[0]):
+            if np.dot(q[k, s], q[k - 1, s]) < 0:
+                q[k, s] *= -1
+    qn = interp(q)
+    for s in _quat_slices(_model(motion)):
+        qn[:, s] /= np.linalg.norm(qn[:, s], axis=1, keepdims=True)
+    enforced = np.interp(t, motion.t, motion.dynamics_enforced.astype(float)) > 0.5
+    summary = {**motion.summary, "resampled_fps": float(fps)}
+    return replace(
+        motion,
+        t=t,
+        q=qn,
+        qd=interp(motion.qd),
+        qdd=interp(motion.qdd),
+        tau=interp(motion.tau),
+        contact_point=interp(motion.contact_point),
+        contact_force=interp(motion.contact_force),
+        muscle_rest=interp(motion.muscle_rest),
+        dynamics_enforced=enforced,
+        summary=summary,
+        solution=None,
+    )
+
+
+def _kinematics(motion, m):
+    """Body world poses at every sample: pos (K, B, 3), rotation matrices (K, B, 3, 3)."""
+    import mujoco
+
+    d = mujoco.MjData(m)
+    K, B = motion.t.size, m.nbody - 1
+    pos = np.empty((K, B, 3))
+    rot = np.empty((K, B, 3, 3))
+    for k in range(K):
+        d.qpos[:] = motion.q[k]
+        mujoco.mj_kinematics(m, d)
+        pos[k] = d.xpos[1:]
+        rot[k] = d.xmat[1:].reshape(B, 3, 3)
+    return pos, rot
+
+
+def mat_to_quat(R: np.ndarray) -> np.ndarray:
+    """Unit quaternions (…, 4) as (x, y, z, w) of rotation matrices (…, 3, 3)."""
+    R = np.asarray(R, float)
+    flat = R.reshape(-1, 3, 3)
+    out = np.empty((flat.shape[0], 4))
+    for i, M in enumerate(flat):
+        tr = M[0, 0] + M[1, 1] + M[2, 2]
+        if tr > 0:
+            s = 2.0 * np.sqrt(tr + 1.0)
+            w, x, y, z = 0.25 * s, (M[2, 1] - M[1, 2]) / s, (M[0, 2] - M[2, 0]) / s, (M[1, 0] - M[0, 1]) / s
+        elif M[0, 0] > M[1, 1] and M[0, 0] > M[2, 2]:
+            s = 2.0 * np.sqrt(1.0 + M[0, 0] - M[1, 1] - M[2, 2])
+            w, x, y, z = (M[2, 1] - M[1, 2]) / s, 0.25 * s, (M[0, 1] + M[1, 0]) / s, (M[0, 2] + M[2, 0]) / s
+        elif M[1, 1] > M[2, 2]:
+            s = 2.0 * np.sqrt(1.0 + M[1, 1] - M[0, 0] - M[2, 2])
+            w, x, y, z = (M[0, 2] - M[2, 0]) / s, (M[0, 1] + M[1, 0]) / s, 0.25 * s, (M[1, 2] + M[2, 1]) / s
+        else:
+            s = 2.0 * np.sqrt(1.0 + M[2, 2] - M[0, 0] - M[1, 1])
+            w, x, y, z = (M[1, 0] - M[0, 1]) / s, (M[0, 2] + M[2, 0]) / s, (M[1, 2] + M[2, 1]) / s, 0.25 * s
+        out[i] = (x, y, z, w)
+    out /= np.linalg.norm(out, axis=1, keepdims=True)
+    for i in range(1, out.shape[0]):  # keep the sign continuous for interpolating players
+        if np.dot(out[i], out[i - 1]) < 0:
+            out[i] *= -1
+    return out.reshape((*R.shape[:-2], 4))
+
+
+# ------------------------------------------------------------------ CSV
+def _coord_units(m) -> tuple[list[str], list[str]]:
+    """Units of each qpos and qvel column from the joint types."""
+    uq, uv = [], []
+    for j in range(m.njnt):
+        t = int(m.jnt_type[j])
+        uq += {0: ["m"] * 3 + ["1"] * 4, 1: ["1"] * 4, 2: ["m"], 3: ["rad"]}[t]
+        uv += {0: ["m/s"] * 3 + ["rad/s"] * 3, 1: ["rad/s"] * 3, 2: ["m/s"], 3: ["rad/s"]}[t]
+    return uq, uv
+
+
+def write_csv(motion, path: Path) -> None:
+    """One row per sample; the header names every column with its unit in brackets:
+    t, q, qd, qdd, tau, contact points and forces (world frame), muscle rest angles."""
+    m = _model(motion)
+    uq, uv = _coord_units(m)
+    dd = {"m/s": "m/s²", "rad/s": "rad/s²"}
+    force = {"m/s": "N", "rad/s": "N·m"}
+    names = ["t [s]"]
+    cols = [motion.t[:, None]]
+    names += [f"q.{n} [{u}]" for n, u in zip(motion.coord_names, uq)]
+    cols.append(motion.q)
+    names += [f"qd.{n} [{u}]" for n, u in zip(motion.dof_names, uv)]
+    cols.append(motion.qd)
+    names += [f"qdd.{n} [{dd[u]}]" for n, u in zip(motion.dof_names, uv)]
+    cols.append(motion.qdd)
+    names += [f"tau.{n} [{force[u]}]" for n, u in zip(motion.dof_names, uv)]
+    cols.append(motion.tau)
+    for c, cn in enumerate(motion.contact_name):
+        names += [f"contact.{cn}.{a} [m]" for a in "xyz"]
+        cols.append(motion.contact_point[:, c, :])
+    for c, cn in enumerate(motion.contact_name):
+        names += [f"force.{cn}.{a} [N]" for a in "xyz"]
+        cols.append(motion.contact_force[:, c, :])
+    for i, mn in enumerate(motion.muscle_name):
+        names.append(f"muscle_rest.{mn} [rad]")
+        cols.append(motion.muscle_rest[:, i : i + 1])
+    data = np.concatenate(cols, axis=1)
+    with open(path, "w", encoding="utf-8", newline="") as f:
+        f.write(",".join(_csv_field(n) for n in names) + "\n")
+        np.savetxt(f, data, delimiter=",", fmt="%.10g")
+
+
+def _csv_field(s: str) -> str:
+    return f'"{s}"' if "," in s or '"' in s else s
+
+
+# ------------------------------------------------------------------ BVH
+ORDER = "ZYX"  # every joint's rotation channels: Zrotation Yrotation Xrotation (R = Rz·Ry·Rx)
+
+
+def euler_zyx(R: np.ndarray) -> np.ndarray:
+    """Angles (z, y, x) in degrees with R = Rz(z)·Ry(y)·Rx(x), for (…, 3, 3) matrices,
+    unwrapped along the first axis so that curves stay continuous."""
+    R = np.asarray(R, float)
+    y = np.arcsin(np.clip(-R[..., 2, 0], -1.0, 1.0))
+    z = np.arctan2(R[..., 1, 0], R[..., 0, 0])
+    x = np.arctan2(R[..., 2, 1], R[..., 2, 2])
+    ang = np.stack([z, y, x], axis=-1)
+    if ang.ndim > 1:
+        ang = np.unwrap(ang, axis=0)
+    return np.degrees(ang)
+
+
+def write_bvh(motion, path: Path) -> None:
+    """The kinematic tree as the BVH hierarchy (one joint per body, OFFSET = the body's origin
+    in its parent's frame, y-up metres), the root with position channels, every joint with
+    rotation channels in ZYX order (plus position channels where a slide joint moves it); one
+    frame per sample. BVH needs a constant frame time: a motion on an uneven grid (free phase
+    durations) is resampled at its mean step first."""
+    t = motion.t
+    if t.size > 2 and np.ptp(np.diff(t)) > 1e-9 * max(1.0, t[-1]):
+        motion = resample(motion, (t.size - 1) / (t[-1] - t[0]))
+        t = motion.t
+    m = _model(motion)
+    pos, rot = _kinematics(motion, m)
+    B = m.nbody - 1
+    parent = [int(m.body_parentid[b + 1]) - 1 for b in range(B)]
+    # bodies whose origin moves in the parent's frame: a slide or free joint, or a hinge/ball
+    # whose anchor is off the origin. They get position channels (and a zero OFFSET, so readers
+    # that add the two and readers that replace one by the other agree)
+    slides = {
+        int(m.jnt_bodyid[j]) - 1
+        for j in range(m.njnt)
+        if m.jnt_type[j] in (0, 2) or np.linalg.norm(m.jnt_pos[j]) > 1e-12
+    }
+    Cw = C  # world z-up → y-up
+    # local transforms in the parent's frame, then conjugated into y-up axes
+    loc_p = np.empty_like(pos)
+    loc_R = np.empty_like(rot)
+    for b in range(B):
+        if parent[b] < 0:
+            loc_p[:, b] = pos[:, b]
+            loc_R[:, b] = rot[:, b]
+        else:
+            Rp = rot[:, parent[b]]
+            loc_p[:, b] = np.einsum("kji,kj->ki", Rp, pos[:, b] - pos[:, parent[b]])
+            loc_R[:, b] = np.einsum("kji,kjl->kil", Rp, rot[:, b])
+    loc_p = loc_p @ Cw.T
+    loc_R = Cw @ loc_R @ Cw.T
+    names = [m.body(b + 1).name or f"body{b + 1}" for b in range(B)]
+    children: dict[int, list[int]] = {}
+    for b in range(B):
+        children.setdefault(parent[b], []).append(b)
+    lines = ["HIERARCHY"]
+    channels: list[tuple[int, bool]] = []  # (body, has position channels)
+
+    def joint(b: int, depth: int, root: bool) -> None:
+        pad = "  " * depth
+        lines.append(f"{pad}{'ROOT' if root else 'JOINT'} {names[b]}")
+        lines.append(pad + "{")
+        has_pos = root or b in slides
+        off = np.zeros(3) if has_pos else (Cw @ m.body_pos[b + 1])
+        lines.append(f"{pad}  OFFSET {off[0]:.6f} {off[1]:.6f} {off[2]:.6f}")
+        ch = (["Xposition", "Yposition", "Zposition"] if has_pos else []) + ["Zrotation", "Yrotation", "Xrotation"]
+        lines.append(f"{pad}  CHANNELS {len(ch)} " + " ".join(ch))
+        channels.append((b, has_pos))
+        kids = children.get(b, [])
+        for c in kids:
+            joint(c, depth + 1, False)
+        if not kids:
+            tip = Cw @ _tip(m, b + 1)
+            lines.append(f"{pad}  End Site")
+            lines.append(pad + "  {")
+            lines.append(f"{pad}    OFFSET {tip[0]:.6f} {tip[1]:.6f} {tip[2]:.6f}")
+            lines.append(pad + "  }")
+        lines.append(pad + "}")
+
+    roots = children.get(-1, [])
+    if len(roots) != 1:
+        raise SpacetimeError(
+            f"BVH needs one root body; this character has {len(roots)} ({', '.join(names[r] for r in roots)})"
+        )
+    joint(roots[0], 0, True)
+    ang = {b: euler_zyx(loc_R[:, b]) for b in range(B)}
+    rows = []
+    for k in range(t.size):
+        vals = []
+        for b, has_pos in channels:
+            if has_pos:
+                vals += list(loc_p[k, b])
+            vals += list(ang[b][k])
+        rows.append(" ".join(f"{v:.6f}" for v in vals))
+    h = (t[-1] - t[0]) / max(t.size - 1, 1)
+    lines += ["MOTION", f"Frames: {t.size}", f"Frame Time: {h:.8f}", *rows]
+    path.write_text("\n".join(lines) + "\n")
+
+
+def _tip(m, body: int) -> np.ndarray:
+    """An end-site offset for a leaf body: its farthest geom or site from the origin, else twice
+    its centre of mass, else 5 cm up."""
+    cands = [np.asarray(m.geom_pos[g]) * 2 for g in range(m.ngeom) if m.geom_bodyid[g] == body]
+    cands += [np.asarray(m.site_pos[s]) for s in range(m.nsite) if m.site_bodyid[s] == body]
+    cands.append(2 * np.asarray(m.body_ipos[body]))
+    best = max(cands, key=lambda v: float(np.linalg.norm(v)))
+    return best if np.linalg.norm(best) > 1e-9 else np.array([0.0, 0.0, 0.05])
+
+
+# ------------------------------------------------------------------ glTF
+def write_glb(motion, path: Path) -> None:
+    """glTF 2.0 binary: one node per body (world-space rigid animation: translation and rotation
+    channels, LINEAR, times in seconds from 0), the body's shapes as one mesh in its frame,
+    y-up (z-up converted)."""
+    import pygltflib as g
+
+    m = _model(motion)
+    pos, rot = _kinematics(motion, m)
+    B = m.nbody - 1
+    trans = (pos @ C.T).astype(np.float32)  # (K, B, 3)
+    quat = mat_to_quat(np.swapaxes(C @ rot @ C.T, 0, 1)).astype(np.float32)  # (B, K, 4) x y z w
+    times = (motion.t - motion.t[0]).astype(np.float32)
+
+    blob = bytearray()
+    views: list = []
+    accessors: list = []
+
+    def add(arr: np.ndarray, kind: str, target=None, minmax: bool = False) -> int:
+        arr = np.ascontiguousarray(arr)
+        while len(blob) % 4:
+            blob.append(0)
+        views.append(g.BufferView(buffer=0, byteOffset=len(blob), byteLength=arr.nbytes, target=target))
+        blob.extend(arr.tobytes())
+        comp = g.UNSIGNED_INT if arr.dtype == np.uint32 else g.FLOAT
+        acc = g.Accessor(bufferView=len(views) - 1, componentType=comp, count=arr.shape[0], type=kind)
+        if minmax:
+            acc.min = [float(x) for x in np.atleast_1d(arr.min(axis=0))]
+            acc.max = [float(x) for x in np.atleast_1d(arr.max(axis=0))]
+        accessors.append(acc)
+        return len(accessors) - 1
+
+    materials: list = []
+    meshes: list = []
+    nodes: list = []
+    t_acc = add(times, g.SCALAR, minmax=True)
+    channels, samplers = [], []
+    from spacetime.io.shapes import geom_triangles
+
+    for b in range(B):
+        prims = []
+        for gi in np.flatnonzero(m.geom_bodyid == b + 1):
+            tri = geom_triangles(m, int(gi))
+            if tri is None:
+                continue
+            v, f, nrm = tri
+            v = (v @ C.T).astype(np.float32)
+            nrm = (nrm @ C.T).astype(np.float32)
+            rgba = m.mat_rgba[m.geom_matid[gi]] if m.geom_matid[gi] >= 0 else m.geom_rgba[gi]
+            materials.append(
+                g.Material(
+                    pbrMetallicRoughness=g.PbrMetallicRoughness(
+                        baseColorFactor=[float(x) for x in rgba], metallicFactor=0.0, roughnessFactor=0.7
+                    ),
+                    alphaMode="BLEND" if rgba[3] < 1 else "OPAQUE",
+                )
+            )
+            pa = add(v, g.VEC3, g.ARRAY_BUFFER, minmax=True)
+            na = add(nrm, g.VEC3, g.ARRAY_BUFFER)
+            ia = add(f.astype(np.uint32).ravel(), g.SCALAR, g.ELEMENT_ARRAY_BUFFER)
+            prims.append(
+                g.Primitive(attributes=g.Attributes(POSITION=pa, NORMAL=na), indices=ia, material=len(materials) - 1)
+            )
+        node = g.Node(name=m.body(b + 1).name or f"body{b + 1}", translation=[float(x) for x in trans[0, b]])
+        node.rotation = [float(x) for x in quat[b, 0]]
+        if prims:
+            meshes.append(g.Mesh(name=node.name, primitives=prims))
+            node.mesh = len(meshes) - 1
+        nodes.append(node)
+        ta = add(trans[:, b], g.VEC3)
+        ra = add(quat[b], g.VEC4)
+        samplers += [
+            g.AnimationSampler(input=t_acc, output=ta, interpolation="LINEAR"),
+            g.AnimationSampler(input=t_acc, output=ra, interpolation="LINEAR"),
+        ]
+        channels += [
+            g.AnimationChannel(sampler=len(samplers) - 2, target=g.AnimationChannelTarget(node=b, path="translation")),
+            g.AnimationChannel(sampler=len(samplers) - 1, target=g.AnimationChannelTarget(node=b, path="rotation")),
+        ]
+    gl = g.GLTF2(
+        asset=g.Asset(generator="spacetime", version="2.0"),
+        scene=0,
+        scenes=[g.Scene(name=str(motion.summary.get("character", "motion")), nodes=list(range(B)))],
+        nodes=nodes,
+        meshes=meshes,
+        materials=materials,
+        accessors=accessors,
+        bufferViews=views,
+        buffers=[g.Buffer(byteLength=len(blob))],
+        animations=[g.Animation(name=str(motion.summary.get("task", "motion")), channels=channels, samplers=samplers)],
+    )
+    gl.set_binary_blob(bytes(blob))
+    gl.save_binary(str(path))
