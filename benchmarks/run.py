@@ -2,7 +2,8 @@
 
 Measures P1 (the jet particle) on N = 100 … 100 000 steps for each solver, every built-in scene
 as `spacetime solve` runs it (iterations include continuation stages), luxo-jump at N = 100 …
-1 000, end-to-end times of `spacetime solve`, and the import time of the package and its command. Prints a table and writes
+1 000, end-to-end times of `spacetime solve`, the import time of the package and its command, and
+viewer.html sizes and opening times in headless Chromium (`--viewer-only` for just those). Prints a table and writes
 benchmarks/results/latest.json. The machine is small and noisy: compare ratios within one run.
 """
 
@@ -29,7 +30,12 @@ def p1(steps: int, representation: str, solver: str) -> dict:
     return {**scene("particle", steps, solver, representation), "problem": "P1"}
 
 
-def scene(name: str, steps: int | None = None, solver: str = "ipopt", representation: str = "fd") -> dict:
+SAVED = Path("/tmp/st-bench-scenes")  # each built-in scene's motion, for the viewer figures
+
+
+def scene(
+    name: str, steps: int | None = None, solver: str = "ipopt", representation: str = "fd", save: bool = False
+) -> dict:
     import spacetime as st
 
     task = st.load_scene(name)
@@ -38,6 +44,8 @@ def scene(name: str, steps: int | None = None, solver: str = "ipopt", representa
     t0 = time.perf_counter()
     m = task.solve(solver=solver, representation=representation)
     wall = time.perf_counter() - t0
+    if save:
+        m.save(SAVED / name)
     s = m.summary
     return {
         "problem": name,
@@ -104,12 +112,82 @@ def import_time(code: str, repeat: int = 5) -> float:
     return best
 
 
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+
+
+def viewer_open(files: dict, repeat: int = 3) -> list[dict]:
+    """viewer.html: its size, and the milliseconds from navigation to the first drawn frame in
+    headless Chromium (software WebGL), best of ``repeat`` fresh pages."""
+    import shutil
+
+    out = []
+    chromium = shutil.which("chromium")
+    if chromium is None:
+        print("no chromium: viewer open times not measured (make test installs it)", flush=True)
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=chromium, args=CHROMIUM_ARGS) if chromium else None
+        for name, f in files.items():
+            if not f.exists():
+                continue
+            ms = []
+            for _ in range(repeat if browser else 0):
+                page = browser.new_page(viewport={"width": 1000, "height": 700})
+                page.goto(f.resolve().as_uri())
+                while not page.evaluate("!!(window.spacetime && window.spacetime.ready)"):  # (CSP: no eval)
+                    time.sleep(0.01)
+                ms.append(page.evaluate("window.spacetime.readyMs"))
+                page.close()
+            row = {"motion": name, "bytes": f.stat().st_size, "open_ms": min(ms) if ms else None}
+            out.append(row)
+            print(row, flush=True)
+        if browser:
+            browser.close()
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--quick", action="store_true", help="N up to 10 000 only")
     ap.add_argument("--compare", type=Path, help="a previous results JSON to compare with")
     ap.add_argument("--out", type=Path, default=HERE / "results" / "latest.json")
+    ap.add_argument(
+        "--viewer-only",
+        action="store_true",
+        help="only the viewer figures (luxo-jump solved again; other scenes' motions reused from " + str(SAVED) + ")",
+    )
     a = ap.parse_args()
+    if a.viewer_only:
+        scene("luxo-jump", save=True)
+        subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "spacetime.cli.main",
+                "solve",
+                "particle",
+                "--steps",
+                "100000",
+                "-q",
+                "-o",
+                "/tmp/st-bench-100000",
+            ],
+            check=True,
+        )
+        rows = viewer_open(_viewer_files())
+        print(_viewer_table(rows))
+        return
 
     rows = []
     sizes = [100, 1_000, 10_000] + ([] if a.quick else [100_000])
@@ -129,7 +207,7 @@ def main() -> None:
         print(_row(r), flush=True)
     for name, _ in examples():  # every built-in scene as a user runs it
         if not name.startswith("particle"):
-            scenes.append(scene(name))
+            scenes.append(scene(name, save=True))
             print(_row(scenes[-1]), flush=True)
     for n in (200, 400, 1000):  # P3's growth with N (contact tasks from 200 steps start coarse)
         scenes.append(scene("luxo-jump", n))
@@ -138,7 +216,7 @@ def main() -> None:
     for d in dyn:
         print(d, flush=True)
     cli = {}
-    for n in sizes:
+    for n in sizes:  # (the 100 000-step one also gives the viewer's downsampling figure)
         cli[f"particle --steps {n}"] = cli_wall(
             ["solve", "particle", "--steps", str(n), "-o", f"/tmp/st-bench-{n}", "--quiet"]
         )
@@ -154,7 +232,9 @@ def main() -> None:
     t0 = time.perf_counter()
     subprocess.run([sys.executable, "-m", "spacetime.cli.main", "--help"], check=True, capture_output=True)
     imp["spacetime --help"] = time.perf_counter() - t0
+    viewers = viewer_open(_viewer_files())
     result = {
+        "viewer": viewers,
         "machine": os.uname().nodename,
         "cpus": os.cpu_count(),
         "p1": rows,
@@ -169,6 +249,20 @@ def main() -> None:
     print()
     print(table(result, json.loads(a.compare.read_text()) if a.compare else None))
     print(f"\nwrote {a.out}")
+
+
+def _viewer_files() -> dict:
+    files = {n: SAVED / n / "viewer.html" for n in ("luxo-jump", "biped5-walk", "humanoid-jump")}
+    files["particle --steps 100000"] = Path("/tmp/st-bench-100000/viewer.html")
+    return files
+
+
+def _viewer_table(rows: list[dict]) -> str:
+    out = ["| viewer.html of | MB | opens in (ms, headless Chromium) |", "|---|---|---|"]
+    for r in rows:
+        ms = "–" if r["open_ms"] is None else f"{r['open_ms']:.0f}"
+        out.append(f"| {r['motion']} | {r['bytes'] / 1e6:.2f} | {ms} |")
+    return "\n".join(out)
 
 
 def _row(r: dict) -> str:
@@ -210,6 +304,8 @@ def table(result: dict, old: dict | None = None) -> str:
         out.append(f"| spacetime solve {n} (end to end) | {s:.2f} |")
     for k, v in result["import_s"].items():
         out.append(f"| {k} | {v:.3f} |")
+    if result.get("viewer"):
+        out += ["", _viewer_table(result["viewer"])]
     return "\n".join(out)
 
 

@@ -110,7 +110,7 @@ def test_viewer_in_headless_chromium(scene, luxo, tmp_path):
         page.on("pageerror", lambda e: errors.append(str(e)))
         page.on("request", lambda r: requests.append(r.url))
         page.goto(file.resolve().as_uri())
-        page.wait_for_function("window.spacetime && window.spacetime.shadows", timeout=30_000)
+        wait_until(page, "!!(window.spacetime && window.spacetime.shadows)")
         page.click("#play")  # pause the playback
         assert page.inner_text("#play").endswith("play")
         frames = page.evaluate("window.spacetime.frames")
@@ -135,6 +135,19 @@ def test_viewer_in_headless_chromium(scene, luxo, tmp_path):
     assert requests == [file.resolve().as_uri()]  # the page itself, nothing else
 
 
+def wait_until(page, expr: str, timeout: float = 30.0) -> None:
+    """Poll a JavaScript expression from Python (page.evaluate goes through the DevTools
+    protocol; wait_for_function would evaluate a string inside the page, which the viewer's
+    Content-Security-Policy rightly forbids)."""
+    import time
+
+    end = time.monotonic() + timeout
+    while not page.evaluate(expr):
+        if time.monotonic() > end:
+            raise AssertionError(f"timed out waiting for {expr}")
+        time.sleep(0.02)
+
+
 def _data(file):
     return re.search(r'<script id="motion" type="application/json">(.*?)</script>', file.read_text(), re.S).group(1)
 
@@ -153,3 +166,24 @@ def test_motion_view_writes_next_to_the_saved_motion(luxo):
     (out / "viewer.html").unlink()
     file = m.view(open_browser=False)
     assert file == out / "viewer.html" and file.exists()
+
+
+def test_a_failed_motion_with_non_finite_numbers_still_gets_a_viewer():
+    m = synthetic_motion(st.characters.luxo(), K=20)
+    m.q[5:8] = np.nan
+    m.summary["objective"] = float("nan")
+    m.summary["status"] = "diverged"
+    html = viewer_html(m)
+    data = json.loads(re.search(r'<script id="motion" type="application/json">(.*?)</script>', html, re.S).group(1))
+    assert data["objective"] is None and all(np.isfinite(data["extent"]))
+
+
+def test_ski_jump_shows_the_take_off_platform_above_the_lower_floor(tmp_path):
+    m = load_scene("luxo-ski").solve()
+    for motion in (m, Motion.load(m.save(tmp_path, viewer=False))):  # from the task, and from the files alone
+        data = payload(motion)
+        assert data["floor"] == pytest.approx(-0.2, abs=1e-6)
+        (pf,) = data["platforms"]
+        assert pf["height"] == pytest.approx(0.0, abs=1e-6)
+        # under the base's heel and toe (x = ∓0.1) at take-off
+        assert pf["lo"][0] == pytest.approx(-0.1, abs=1e-3) and pf["hi"][0] == pytest.approx(0.1, abs=1e-3)

@@ -62,6 +62,22 @@ grid.rotation.x = Math.PI / 2; // GridHelper lies in x-z; ours is the x-y plane
 grid.position.set(centre.x, centre.y, data.floor + 1e-4);
 scene.add(grid);
 
+// grounds above the floor (a take-off platform): a slab from the floor up to them, under the
+// contact points that stand on them
+for (const pf of data.platforms) {
+  const m = 0.15 * size;
+  const w = pf.hi[0] - pf.lo[0] + 2 * m;
+  const d = Math.max(pf.hi[1] - pf.lo[1] + 2 * m, size);
+  const hgt = pf.height - data.floor;
+  const slab = new THREE.Mesh(
+    new THREE.BoxGeometry(w, d, hgt),
+    new THREE.MeshStandardMaterial({ color: 0xc3cad3, roughness: 0.9 }),
+  );
+  slab.position.set((pf.lo[0] + pf.hi[0]) / 2, (pf.lo[1] + pf.hi[1]) / 2, data.floor + hgt / 2);
+  slab.receiveShadow = true;
+  scene.add(slab);
+}
+
 function gridStep(s) {
   return s > 4 ? 1 : s > 1 ? 0.25 : 0.1;
 }

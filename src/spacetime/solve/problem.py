@@ -66,8 +66,13 @@ class DerivativeCheck:
 class Problem:
     """A task transcribed: the stage NLP plus what is needed to read a motion back out of it."""
 
-    def __init__(self, task: Task, representation: str = "fd"):
+    def __init__(self, task: Task, representation: str = "fd", stage_local: bool = False):
+        """``stage_local``: write every constraint on one stage's variables where the
+        representation allows (contact sticking through the chain link), the form FATROP needs.
+        The same constraints; IPOPT keeps the two-stage form, on which its iterates were measured
+        (the humanoid's jump lands in another optimum with the one-stage form)."""
         self.task = task
+        self.stage_local = stage_local
         ch = task.character
         self.character = ch
         self.manifold = mf = manifold_of(ch)
@@ -259,7 +264,10 @@ class Problem:
         lo = np.full((3 * len(idx), K), 0.0)
         hi = np.full((3 * len(idx), K), 0.0)
         ground_min = {n: np.inf for n in idx}
-        ptn = self.pts_fn(zn, p2)  # the points at the next stage (same sample parameters)
+        # the points at the next sample (same sample parameters); for FATROP written through the
+        # chain link with this stage's variables, so that sticking rows involve one stage each
+        z_next = self.tr.next_stage_local(z) if self.stage_local else None
+        ptn = self.pts_fn(z_next if z_next is not None else zn, p2)
         # where a pose prescribes every coordinate, the points' heights follow from it: checking
         # them here instead of adding rows keeps the Jacobian's rank (with the rows, the
         # humanoid's jump has 12 dependent rows at its two posed samples)

@@ -124,7 +124,7 @@ def _residual_task(task):
 
 def _solve_once(task, solver, representation, max_iterations, tolerance, guess, progress, solver_options) -> Motion:
     t0 = time.perf_counter()
-    problem = Problem(task, representation)
+    problem = Problem(task, representation, stage_local=solver == "fatrop")
     lam_g0 = lam_x0 = None
     w = (guess.solution or {}).get("w") if guess is not None else None
     if guess is None:

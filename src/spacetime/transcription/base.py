@@ -123,6 +123,19 @@ class Transcription:
             return q, v + hm / (hm + hp) * ab, 2 * ab / (hm + hp)
         return q, v + alpha * ab, ab / self.h
 
+    def next_stage_local(self, z):
+        """Stage variables whose coordinates c are the next stage's, c_{k+1} = c_k ⊕ h (v_k + ā_k),
+        written with stage k's own variables (the rest copied from z), or None when the next
+        sample's q also needs the next stage's controls (the B-spline: q = c + β ā). A constraint
+        on the next sample's position written through it involves one stage only, as FATROP needs
+        (the chain link makes it the same constraint)."""
+        if self.name == "bspline":
+            return None
+        nq = self.nq
+        h = self.steps_of(z)[1]
+        c, v, ab = self._split(z)
+        return ca.vertcat(self._m.integrate(c, h * (v + ab)), z[nq:])
+
     def gap(self, z, zn):
         """SX residual x_{k+1} − F(x_k, u_k) of the chain link from stage k to k + 1 (2 nq,),
         written in the sign and form that FATROP's structure detection expects."""

@@ -152,18 +152,14 @@ def payload(motion, max_frames: int = MAX_FRAMES) -> dict:
                 "data": _b64(cf[:, :, 2]),
             }
         )
-    floor = 0.0
-    task = getattr(motion, "task", None)
-    if task is not None and getattr(task, "contacts", None):
-        floor = min(float(ph.ground) for ph in task.contacts)
-    elif cp.size and np.any(cf[:, :, 2] > 0):
-        floor = float(cp[:, :, 2][cf[:, :, 2] > 0].min())
+    grounds = _grounds(motion)
+    floor = min(grounds) if grounds else 0.0
     return {
         "name": str(motion.summary.get("character", "")),
         "status": str(motion.summary.get("status", "")),
-        "objective": float(motion.summary.get("objective", float("nan"))),
+        "objective": _finite(motion.summary.get("objective")),
         "samples": int(motion.t.size),
-        "t": [float(x) for x in motion.t[frames]],
+        "t": [_finite(x) or 0.0 for x in motion.t[frames]],
         "bodies": [{"name": n, "geoms": _geoms(m, b + 1)} for b, n in enumerate(names)],
         "pose": _b64(pose),
         "com": _b64(com),
@@ -173,10 +169,55 @@ def payload(motion, max_frames: int = MAX_FRAMES) -> dict:
             "force": _b64(cf),
         },
         "series": series,
-        "extent": [float(x) for x in (*lo, *hi)],
-        "floor": floor,
-        "weight": mass * g,
+        # a failed solve may hold non-finite numbers: the page still opens (JSON has no NaN)
+        "extent": [float(x) for x in np.nan_to_num(np.concatenate([lo, hi]), nan=0.0, posinf=1.0, neginf=-1.0)],
+        "floor": _finite(floor) or 0.0,
+        # higher grounds than the floor (a platform to take off from): height and the x-y range
+        # of the contact points standing on it
+        "platforms": [
+            {"height": h, "lo": [float(v) for v in r[0]], "hi": [float(v) for v in r[1]]}
+            for h, r in grounds.items()
+            if h > floor + 1e-9
+        ],
+        "weight": _finite(mass * g) or 1.0,
     }
+
+
+def _grounds(motion) -> dict:
+    """{ground height: (lowest (x, y), highest (x, y)) of the contact points on it}: from the
+    task's contact phases when the motion has its task, else from where contact forces push."""
+    cp, cf = motion.contact_point, motion.contact_force
+    out: dict = {}
+
+    def add(h, pts):
+        if pts.size == 0 or not np.isfinite(pts).all():
+            return
+        lo, hi = pts[:, :2].min(axis=0), pts[:, :2].max(axis=0)
+        if h in out:
+            lo, hi = np.minimum(lo, out[h][0]), np.maximum(hi, out[h][1])
+        out[h] = (lo, hi)
+
+    task = getattr(motion, "task", None)
+    if task is not None and getattr(task, "contacts", None):
+        names = [str(n) for n in motion.contact_name]
+        for ph in task.contacts:
+            ks = [k for k in task.contact_samples(ph) if 0 <= k < motion.t.size]
+            cols = [names.index(n) for n in ph.points if n in names]
+            add(float(ph.ground), cp[np.ix_(ks, cols)].reshape(-1, 3) if ks and cols else np.zeros((0, 3)))
+    elif cf.size:
+        on = cf[:, :, 2] > 1e-6
+        for h in np.unique(np.round(cp[:, :, 2][on], 4)):
+            sel = on & (np.abs(cp[:, :, 2] - h) < 1e-3)
+            add(float(h), cp[sel])
+    return out
+
+
+def _finite(x):
+    try:
+        x = float(x)
+    except (TypeError, ValueError):
+        return None
+    return x if np.isfinite(x) else None
 
 
 def _reach(m) -> np.ndarray:
@@ -211,7 +252,7 @@ def viewer_html(motion, max_frames: int = MAX_FRAMES) -> str:
             f"the viewer's script {BUNDLE.name} is not built; run `make viewer` (it needs Node.js and npm) "
             "or install spacetime from a built wheel"
         )
-    data = json.dumps(payload(motion, max_frames), separators=(",", ":"))
+    data = json.dumps(payload(motion, max_frames), separators=(",", ":"), allow_nan=False)
     data = data.replace("</", "<\\/")  # never closes the script element early
     title = f"spacetime · {motion.summary.get('character', 'motion')}"
     s = motion.summary
