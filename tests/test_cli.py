@@ -54,6 +54,7 @@ def test_solve_particle_writes_contract(tmp_path):
     assert (out / "model.xml").read_text().startswith("<mujoco")
     assert "[[constraint]]" in (out / "task.toml").read_text()
     assert (out / "viewer.html").read_text().startswith("<!doctype html>")
+    assert 0 < s["function_seconds"] <= s["solve_seconds"]  # IPOPT's own timers of f, g and derivatives
     assert m["muscle_rest"].shape == (K, 0)
     # progress went to stderr, not stdout: a plain line per iteration (stderr is a pipe here)
     assert "iter" in r.stderr and "inf_du" in r.stderr and r.stdout == ""
@@ -164,6 +165,11 @@ def test_malformed_scene_exits_2_naming_the_field(tmp_path):
     assert r.returncode == 2
     assert "constraint[0].at" in r.stderr and "'soon'" in r.stderr
     assert "Traceback" not in r.stderr
+
+
+def test_bench_command_passes_its_options_on():
+    r = run("bench", "--help-bench")
+    assert r.returncode == 0 and "--viewer-only" in r.stdout and "--compare" in r.stdout
 
 
 def test_examples_lists_name_and_description():

@@ -232,6 +232,16 @@ def export(
     print(written)
 
 
+@app.command(context_settings={"allow_extra_args": True, "ignore_unknown_options": True})
+def bench(ctx: typer.Context) -> None:
+    """Run the benchmark suite (every reference problem and built-in scene; options: --quick,
+    --compare OLD.json, --out FILE, --viewer-only; see `spacetime bench --help-bench`)."""
+    from spacetime.bench import main as bench_main
+
+    args = ["--help" if a == "--help-bench" else a for a in ctx.args]
+    bench_main(args)
+
+
 @app.command()
 def examples() -> None:
     """List the built-in scenes: name, then a short description."""

@@ -248,6 +248,9 @@ def make_motion(problem: Problem, res, solver: str, build_seconds: float) -> Mot
         "constraint_violation_by_kind": resid["constraint_violation_by_kind"],
         "build_seconds": build_seconds,
         "solve_seconds": res.solve_seconds,
+        # where the solve time went: NLP function evaluations vs the solver's own work (linear
+        # algebra); None when the solver keeps no timers
+        "function_seconds": res.function_seconds,
         "steps": task.steps,
         "duration": float(kin["t"][-1]),
         "nq": ch.nq,

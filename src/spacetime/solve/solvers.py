@@ -26,6 +26,9 @@ class SolverResult:
     log: list = field(default_factory=list)
     setup_seconds: float = 0.0
     solve_seconds: float = 0.0
+    # of solve_seconds: evaluating the NLP's functions (f, g and their derivatives, from the
+    # solver's own timers) — the rest is the solver's linear algebra and bookkeeping
+    function_seconds: float | None = None
 
 
 class _Progress(ca.Callback):
@@ -249,6 +252,8 @@ def run_solver(
     elif cb is not None:
         log = [{k: r_[k] for k in ("iteration", "objective", "inf_pr")} | {"inf_du": None} for r_ in cb.rows]
     iterations = int(st.get("iter_count", max(len(log) - 1, 0)))
+    fn_keys = [k for k in st if k.startswith("t_wall_nlp_")]
+    function_seconds = float(sum(st[k] for k in fn_keys)) if fn_keys else None
     return SolverResult(
         w=np.asarray(r["x"]).ravel(),
         lam_g=np.asarray(r["lam_g"]).ravel(),
@@ -260,6 +265,7 @@ def run_solver(
         log=log,
         setup_seconds=t1 - t0,
         solve_seconds=t2 - t1,
+        function_seconds=function_seconds,
     )
 
 

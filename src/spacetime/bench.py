@@ -1,0 +1,320 @@
+"""Benchmarks: `spacetime bench [--quick] [--compare OLD.json] [--viewer-only]` (`make bench`).
+
+Measures P1 (the jet particle) on N = 100 … 100 000 steps for each solver, every built-in scene
+as `spacetime solve` runs it (iterations include continuation stages), luxo-jump at N = 100 …
+1 000, end-to-end times of `spacetime solve`, the import time of the package and its command, and
+viewer.html sizes and opening times in headless Chromium (`--viewer-only` for just those). Prints a table and writes
+benchmarks/results/latest.json. The machine is small and noisy: compare ratios within one run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+DEFAULT_OUT = Path("benchmarks") / "results" / "latest.json"
+
+# solver → largest N measured (sqpmethod+qrqp and FATROP's CasADi front end grow faster than
+# linearly in setup time: 49 s and 130 s at N = 10 000 when first measured)
+SOLVER_MAX_N = {"ipopt": 100_000, "sqp": 1_000, "fatrop": 1_000}
+
+
+def p1(steps: int, representation: str, solver: str) -> dict:
+    return {**scene("particle", steps, solver, representation), "problem": "P1"}
+
+
+SAVED = Path("/tmp/st-bench-scenes")  # each built-in scene's motion, for the viewer figures
+
+
+def scene(
+    name: str, steps: int | None = None, solver: str = "ipopt", representation: str = "fd", save: bool = False
+) -> dict:
+    import spacetime as st
+
+    task = st.load_scene(name)
+    if steps:
+        task = task.with_steps(steps)
+    t0 = time.perf_counter()
+    m = task.solve(solver=solver, representation=representation)
+    wall = time.perf_counter() - t0
+    if save:
+        m.save(SAVED / name)
+    s = m.summary
+    return {
+        "problem": name,
+        "representation": representation,
+        "solver": solver,
+        "N": task.steps,
+        "status": s["status"],
+        "iterations": s["iterations"],
+        "build_s": s["build_seconds"],
+        "solve_s": s["solve_seconds"],
+        "wall_s": wall,
+        # the last solver run's seconds over its own iterations (continuation stages are in wall_s)
+        "s_per_iter": s["solve_seconds"]
+        / max(1, s["iterations"] - sum(c["iterations"] for c in s.get("continuation", []))),
+        "function_share": (s["function_seconds"] / s["solve_seconds"])
+        if s.get("function_seconds") is not None and s["solve_seconds"] > 0
+        else None,
+        "objective": s["objective"],
+    }
+
+
+def dynamics_eval(name: str, states: int = 2000) -> dict:
+    """Inverse dynamics of a built-in character: µs per state of the SX function and of its
+    Jacobian with respect to (q, q̇, q̈), evaluated mapped over many random states."""
+    import casadi as ca
+    import numpy as np
+
+    from spacetime import characters
+    from spacetime.dynamics import inverse_dynamics_expr
+
+    ch = characters.by_name(name)
+    q, v, a = ca.SX.sym("q", ch.nq), ca.SX.sym("v", ch.nv), ca.SX.sym("a", ch.nv)
+    e = inverse_dynamics_expr(ch, q, v, a)
+    x = ca.vertcat(q, v, a)
+    f = ca.Function("id", [x], [e])
+    J = ca.Function("id_jacobian", [x], [ca.jacobian(e, x)])
+    rng = np.random.default_rng(0)
+    X = rng.uniform(-1, 1, (x.shape[0], states))
+    out = {"character": name, "nq": ch.nq, "nv": ch.nv, "id_nodes": f.n_nodes(), "jac_nnz": J.sparsity_out(0).nnz()}
+    for key, fn in (("id_us", f), ("jac_us", J)):
+        m = fn.map(states)
+        m(X)
+        t0 = time.perf_counter()
+        reps = 5
+        for _ in range(reps):
+            m(X)
+        out[key] = (time.perf_counter() - t0) / reps / states * 1e6
+    return out
+
+
+def cli_wall(args: list[str], repeat: int = 1) -> float:
+    exe = [sys.executable, "-m", "spacetime.cli.main"]
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        r = subprocess.run([*exe, *args], capture_output=True, text=True, cwd="/tmp")
+        best = min(best, time.perf_counter() - t0)
+        if r.returncode != 0:
+            raise RuntimeError(r.stderr)
+    return best
+
+
+def import_time(code: str, repeat: int = 5) -> float:
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-c", code], check=True, capture_output=True)
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+
+
+def viewer_open(files: dict, repeat: int = 3) -> list[dict]:
+    """viewer.html: its size, and the milliseconds from navigation to the first drawn frame in
+    headless Chromium (software WebGL), best of ``repeat`` fresh pages."""
+    import shutil
+
+    out = []
+    chromium = shutil.which("chromium")
+    if chromium is None:
+        print("no chromium: viewer open times not measured (make test installs it)", flush=True)
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=chromium, args=CHROMIUM_ARGS) if chromium else None
+        for name, f in files.items():
+            if not f.exists():
+                continue
+            ms = []
+            for _ in range(repeat if browser else 0):
+                page = browser.new_page(viewport={"width": 1000, "height": 700})
+                page.goto(f.resolve().as_uri())
+                while not page.evaluate("!!(window.spacetime && window.spacetime.ready)"):  # (CSP: no eval)
+                    time.sleep(0.01)
+                ms.append(page.evaluate("window.spacetime.readyMs"))
+                page.close()
+            row = {"motion": name, "bytes": f.stat().st_size, "open_ms": min(ms) if ms else None}
+            out.append(row)
+            print(row, flush=True)
+        if browser:
+            browser.close()
+    return out
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(prog="spacetime bench", description=__doc__)
+    ap.add_argument("--quick", action="store_true", help="N up to 10 000 only")
+    ap.add_argument("--compare", type=Path, help="a previous results JSON to compare with")
+    ap.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"results JSON [default: {DEFAULT_OUT}]")
+    ap.add_argument(
+        "--viewer-only",
+        action="store_true",
+        help="only the viewer figures (luxo-jump solved again; other scenes' motions reused from " + str(SAVED) + ")",
+    )
+    a = ap.parse_args(argv)
+    if a.viewer_only:
+        scene("luxo-jump", save=True)
+        subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "spacetime.cli.main",
+                "solve",
+                "particle",
+                "--steps",
+                "100000",
+                "-q",
+                "-o",
+                "/tmp/st-bench-100000",
+            ],
+            check=True,
+        )
+        rows = viewer_open(_viewer_files())
+        print(_viewer_table(rows))
+        return
+
+    rows = []
+    sizes = [100, 1_000, 10_000] + ([] if a.quick else [100_000])
+    for solver in ("ipopt", "sqp", "fatrop"):
+        for rep in ("fd", "bspline"):
+            for n in sizes:
+                if n <= SOLVER_MAX_N[solver]:
+                    rows.append(p1(n, rep, solver))
+                    print(_row(rows[-1]), flush=True)
+    from spacetime.io.scene import examples
+
+    scenes = [
+        scene("arm3-reach", 100, representation="bspline"),
+        scene("arm3-reach", 100, solver="fatrop"),
+    ]
+    for r in scenes:
+        print(_row(r), flush=True)
+    for name, _ in examples():  # every built-in scene as a user runs it
+        if not name.startswith("particle"):
+            scenes.append(scene(name, save=True))
+            print(_row(scenes[-1]), flush=True)
+    for n in (200, 400, 1000):  # P3's growth with N (contact tasks from 200 steps start coarse)
+        scenes.append(scene("luxo-jump", n))
+        print(_row(scenes[-1]), flush=True)
+    dyn = [dynamics_eval(n) for n in ("arm3", "luxo", "biped5", "humanoid")]
+    for d in dyn:
+        print(d, flush=True)
+    cli = {}
+    for n in sizes:  # (the 100 000-step one also gives the viewer's downsampling figure)
+        cli[f"particle --steps {n}"] = cli_wall(
+            ["solve", "particle", "--steps", str(n), "-o", f"/tmp/st-bench-{n}", "--quiet"]
+        )
+    for name in ("luxo-jump", "biped5-walk", "biped5-walk-ankle"):
+        cli[name] = cli_wall(["solve", name, "-o", f"/tmp/st-bench-{name}", "--quiet"])
+    for k, v in cli.items():
+        print(f"spacetime solve {k}: {v:.2f} s end to end", flush=True)
+    imp = {
+        "import spacetime": import_time("import spacetime"),
+        "import spacetime.cli.main": import_time("import spacetime.cli.main"),
+        "python -c pass": import_time("pass"),
+    }
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "spacetime.cli.main", "--help"], check=True, capture_output=True)
+    imp["spacetime --help"] = time.perf_counter() - t0
+    viewers = viewer_open(_viewer_files())
+    result = {
+        "viewer": viewers,
+        "machine": os.uname().nodename,
+        "cpus": os.cpu_count(),
+        "p1": rows,
+        "scenes": scenes,
+        "dynamics": dyn,
+        "cli_end_to_end_s": cli,
+        "import_s": imp,
+        "when": time.strftime("%Y-%m-%d %H:%M:%S"),
+    }
+    a.out.parent.mkdir(parents=True, exist_ok=True)
+    a.out.write_text(json.dumps(result, indent=2) + "\n")
+    print()
+    print(table(result, json.loads(a.compare.read_text()) if a.compare else None))
+    print(f"\nwrote {a.out}")
+
+
+def _viewer_files() -> dict:
+    files = {n: SAVED / n / "viewer.html" for n in ("luxo-jump", "biped5-walk", "humanoid-jump")}
+    files["particle --steps 100000"] = Path("/tmp/st-bench-100000/viewer.html")
+    return files
+
+
+def _viewer_table(rows: list[dict]) -> str:
+    out = ["| viewer.html of | MB | opens in (ms, headless Chromium) |", "|---|---|---|"]
+    for r in rows:
+        ms = "–" if r["open_ms"] is None else f"{r['open_ms']:.0f}"
+        out.append(f"| {r['motion']} | {r['bytes'] / 1e6:.2f} | {ms} |")
+    return "\n".join(out)
+
+
+def _row(r: dict) -> str:
+    return (
+        f"| {r['problem']} | {r['representation']} | {r['solver']} | {r['N']} | {r['status']} | {r['iterations']} | "
+        f"{r['build_s']:.3f} | {r['solve_s']:.3f} | {r['s_per_iter']:.4f} | {r.get('wall_s', 0):.2f} | "
+        f"{r.get('objective', 0):.5g} | {_share(r.get('function_share'))} |"
+    )
+
+
+def _share(x) -> str:
+    return "–" if x is None else f"{100 * x:.0f} %"
+
+
+def table(result: dict, old: dict | None = None) -> str:
+    out = [
+        "| problem | representation | solver | N | status | iterations | build s | solve s | s/iteration | wall s | objective "
+        "| functions' share of solve |" + (" solve s before |" if old else ""),
+        "|---|---|---|---|---|---|---|---|---|---|---|---|" + ("---|" if old else ""),
+    ]
+    prev = {(r["representation"], r["solver"], r["N"]): r for r in (old or {}).get("p1", [])}
+    for r in result["p1"]:
+        line = _row(r)
+        if old:
+            p = prev.get((r["representation"], r["solver"], r["N"]))
+            line += f" {p['solve_s']:.3f} |" if p else " – |"
+        out.append(line)
+    prev_s = {(r["problem"], r["solver"], r["representation"], r["N"]): r for r in (old or {}).get("scenes", [])}
+    for r in result.get("scenes", []):
+        p = prev_s.get((r["problem"], r["solver"], r["representation"], r["N"]))
+        out.append(_row(r) + ((f" {p['solve_s']:.3f} |" if p else " – |") if old else ""))
+    out.append("")
+    out.append("| character | nq | nv | inverse dynamics µs/state | its Jacobian µs/state | SX nodes |")
+    out.append("|---|---|---|---|---|---|")
+    for d in result.get("dynamics", []):
+        out.append(
+            f"| {d['character']} | {d['nq']} | {d['nv']} | {d['id_us']:.2f} | {d['jac_us']:.2f} | {d['id_nodes']} |"
+        )
+    out.append("")
+    out.append("| command | seconds |")
+    out.append("|---|---|")
+    for n, s in result["cli_end_to_end_s"].items():
+        out.append(f"| spacetime solve {n} (end to end) | {s:.2f} |")
+    for k, v in result["import_s"].items():
+        out.append(f"| {k} | {v:.3f} |")
+    if result.get("viewer"):
+        out += ["", _viewer_table(result["viewer"])]
+    return "\n".join(out)
+
+
+if __name__ == "__main__":
+    main()
