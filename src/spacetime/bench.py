@@ -32,21 +32,28 @@ SAVED = Path("/tmp/st-bench-scenes")  # each built-in scene's motion, for the vi
 
 
 def scene(
-    name: str, steps: int | None = None, solver: str = "ipopt", representation: str = "fd", save: bool = False
+    name: str,
+    steps: int | None = None,
+    solver: str = "ipopt",
+    representation: str = "fd",
+    save: bool = False,
+    label: str | None = None,
+    task=None,
+    **options,
 ) -> dict:
     import spacetime as st
 
-    task = st.load_scene(name)
+    task = task if task is not None else st.load_scene(name)
     if steps:
         task = task.with_steps(steps)
     t0 = time.perf_counter()
-    m = task.solve(solver=solver, representation=representation)
+    m = task.solve(solver=solver, representation=representation, **options)
     wall = time.perf_counter() - t0
     if save:
         m.save(SAVED / name)
     s = m.summary
     return {
-        "problem": name,
+        "problem": label or name,
         "representation": representation,
         "solver": solver,
         "N": task.steps,
@@ -113,6 +120,38 @@ def import_time(code: str, repeat: int = 5) -> float:
         subprocess.run([sys.executable, "-c", code], check=True, capture_output=True)
         best = min(best, time.perf_counter() - t0)
     return best
+
+
+def compiled_and_warm() -> list[dict]:
+    """luxo-jump with compiled stage kernels (a cold cache, then a warm one), and re-solves after
+    a small change (the landing 2 cm further) from scratch and from the previous motion."""
+    import dataclasses
+    import tempfile
+
+    import spacetime as st
+
+    rows = []
+    with tempfile.TemporaryDirectory() as cache:
+        old = os.environ.get("SPACETIME_CACHE")
+        os.environ["SPACETIME_CACHE"] = cache
+        try:
+            rows.append(scene("luxo-jump", label="luxo-jump (compiled, cold cache)", compile=True))
+            rows.append(scene("luxo-jump", label="luxo-jump (compiled, warm cache)", compile=True))
+        finally:
+            if old is None:
+                os.environ.pop("SPACETIME_CACHE")
+            else:
+                os.environ["SPACETIME_CACHE"] = old
+    task = st.load_scene("luxo-jump")
+    first = task.solve()
+    moved = task.with_steps(task.steps)
+    p = moved.poses[-1]
+    moved.poses[-1] = dataclasses.replace(p, coords={**p.coords, 0: p.coords[0] + 0.02})
+    rows.append(scene("luxo-jump", label="luxo-jump, landing +2 cm (cold)", task=moved))
+    rows.append(scene("luxo-jump", label="luxo-jump, landing +2 cm (warm start)", task=moved, guess=first))
+    for r in rows:
+        print(_row(r), flush=True)
+    return rows
 
 
 CHROMIUM_ARGS = [
@@ -215,6 +254,7 @@ def main(argv: list[str] | None = None) -> None:
     for n in (200, 400, 1000):  # P3's growth with N (contact tasks from 200 steps start coarse)
         scenes.append(scene("luxo-jump", n))
         print(_row(scenes[-1]), flush=True)
+    scenes += compiled_and_warm()
     dyn = [dynamics_eval(n) for n in ("arm3", "luxo", "biped5", "humanoid")]
     for d in dyn:
         print(d, flush=True)

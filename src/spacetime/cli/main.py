@@ -41,6 +41,9 @@ def solve(
     max_iterations: Annotated[Optional[int], typer.Option("--max-iterations", help="iteration limit")] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="no progress display")] = False,
     viewer: Annotated[bool, typer.Option("--viewer/--no-viewer", help="also write viewer.html")] = True,
+    compile: Annotated[
+        bool, typer.Option("--compile", help="compile the stage derivatives to C (cached on disk for the next solve)")
+    ] = False,
 ) -> None:
     """Solve a scene and write summary.json, motion.npz, model.xml, task.toml and viewer.html into OUT."""
     from spacetime.errors import SpacetimeError
@@ -67,6 +70,8 @@ def solve(
             opts["representation"] = representation
         if max_iterations:
             opts["max_iterations"] = max_iterations
+        if compile:
+            opts["compile"] = True
         task.solver_defaults = {**task.solver_defaults, **opts}
         out = out or Path("out") / task.name
         if not quiet:

@@ -127,6 +127,7 @@ class SolverSpec(_Strict):
     representation: Literal["fd", "fd-one-sided", "bspline"] = "fd"
     max_iterations: int = Field(1000, ge=1)
     tolerance: float = Field(1e-9, gt=0)
+    compile: bool = False  # the stage derivatives as compiled C, cached on disk
 
 
 class Scene(_Strict):
@@ -345,7 +346,7 @@ def parse_scene(data: dict, source: str = "<scene>"):
         "representation": scene.solver.representation,
         "max_iterations": scene.solver.max_iterations,
         "tolerance": scene.solver.tolerance,
-    }
+    } | ({"compile": True} if scene.solver.compile else {})
     return task
 
 
@@ -506,7 +507,7 @@ def task_to_scene(task) -> dict:
             "representation": sd.get("representation", "fd"),
             "max_iterations": sd.get("max_iterations", 1000),
             "tolerance": sd.get("tolerance", 1e-9),
-        }
+        } | ({"compile": True} if sd.get("compile") else {})
     return {k: v for k, v in scene.items() if v != []}
 
 

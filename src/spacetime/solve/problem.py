@@ -66,7 +66,7 @@ class DerivativeCheck:
 class Problem:
     """A task transcribed: the stage NLP plus what is needed to read a motion back out of it."""
 
-    def __init__(self, task: Task, representation: str = "fd", stage_local: bool = False):
+    def __init__(self, task: Task, representation: str = "fd", stage_local: bool = False, compile_kernels=None):
         """``stage_local``: write every constraint on one stage's variables where the
         representation allows (contact sticking through the chain link), the form FATROP needs.
         The same constraints; IPOPT keeps the two-stage form, on which its iterates were measured
@@ -93,7 +93,7 @@ class Problem:
         self.S = S = K + 1
         self.tau_slice = slice(nq + 2 * nv, nq + 2 * nv + nu)
         self.lam_slice = slice(nq + 2 * nv + nu, n_forces)
-        nlp = self.nlp = StageNLP(nz, S, terminal=tr.nx)
+        nlp = self.nlp = StageNLP(nz, S, terminal=tr.nx, compile_kernels=compile_kernels)
         self.sample_params = sp = tr.sample_params()
 
         z = ca.SX.sym("z", nz)

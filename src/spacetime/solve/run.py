@@ -27,6 +27,7 @@ def solve_task(
     solver_options: dict | None = None,
     refine: bool | None = None,
     residuals: bool | None = None,
+    compile: bool = False,
 ) -> Motion:
     """Solve a task; see ``Task.solve``. Never raises for a failed solve: the Motion's status
     says why, and its arrays hold the solver's last iterate.
@@ -53,6 +54,7 @@ def solve_task(
         tolerance=tolerance,
         progress=progress,
         solver_options=solver_options,
+        compile=compile,
     )
     stages = []
     floating = _floating_3d(task.character) and bool(task.contacts)
@@ -122,9 +124,16 @@ def _residual_task(task):
     return t
 
 
-def _solve_once(task, solver, representation, max_iterations, tolerance, guess, progress, solver_options) -> Motion:
+def _solve_once(
+    task, solver, representation, max_iterations, tolerance, guess, progress, solver_options, compile=False
+) -> Motion:
     t0 = time.perf_counter()
-    problem = Problem(task, representation, stage_local=solver == "fatrop")
+    compiler = None
+    if compile:
+        from spacetime.solve.compiled import Compiler
+
+        compiler = Compiler()
+    problem = Problem(task, representation, stage_local=solver == "fatrop", compile_kernels=compiler)
     lam_g0 = lam_x0 = None
     w = (guess.solution or {}).get("w") if guess is not None else None
     if guess is None:
@@ -146,6 +155,14 @@ def _solve_once(task, solver, representation, max_iterations, tolerance, guess, 
         solver_options=solver_options,
     )
     motion = make_motion(problem, res, solver, build_seconds=t1 - t0 + res.setup_seconds)
+    if compiler is not None:  # build_seconds includes the compile time
+        motion.summary["compiled_kernels"] = {
+            "compiled": compiler.compiled,
+            "reused": compiler.reused,
+            "interpreted": compiler.interpreted,
+            "seconds": compiler.seconds,
+            "cache": str(compiler.dir),
+        }
     if motion.status in ("iteration_limit", "not_converged", "diverged") and (
         motion.summary["max_constraint_violation"] > TOLERANCE or motion.summary["max_dynamics_residual"] > TOLERANCE
     ):

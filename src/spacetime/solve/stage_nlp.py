@@ -92,10 +92,18 @@ def _summed(nrow: int, ncol: int, rows: np.ndarray, cols: np.ndarray):
     return sp, a
 
 
+def _needed(j: int, env: dict) -> bool:
+    """Whether a group's derivative kernel j (1 Jacobian, 2 gradient, 3 Hessian) is evaluated."""
+    return bool(env["m"]) if j == 1 else bool(env["objs"]) if j == 2 else True
+
+
 class StageNLP:
     """An NLP made of stage blocks; see the module docstring for the layout."""
 
-    def __init__(self, nz: int, stages: int, terminal: int | None = None):
+    def __init__(self, nz: int, stages: int, terminal: int | None = None, compile_kernels=None):
+        """``compile_kernels``: None, or a callable turning a stage kernel into a compiled one
+        (``spacetime.solve.compiled.Compiler``), applied to the derivative kernels."""
+        self.compile_kernels = compile_kernels
         self.nz = nz
         self.S = stages
         self.nterm = nz if terminal is None else terminal  # variables of the last stage
@@ -225,6 +233,7 @@ class StageNLP:
         groups: dict[tuple, list[Block]] = {}
         for b in self.objs + self.cons:
             groups.setdefault((tuple(b.stages.tolist()), tuple(b.partner.tolist())), []).append(b)
+        kernels = []  # per group: its SX kernels and what assembling them needs
         for gi, blocks in enumerate(groups.values()):
             stages, partner = blocks[0].stages, blocks[0].partner
             n = stages.size
@@ -256,6 +265,17 @@ class StageNLP:
             k1 = ca.Function(f"group{gi}_jac", [zs, zn, P], [_nonzeros(jac)])
             kg = ca.Function(f"group{gi}_grad", [zs, zn, P], [_nonzeros(grad)])
             k2 = ca.Function(f"group{gi}_hess", [zs, zn, P, lam, sigma], [_nonzeros(hess)])
+            env = dict(blocks=blocks, stages=stages, partner=partner, n=n, cons=cons, objs=objs, m=m, P=P)
+            kernels.append([k0, k1, kg, k2, {**env, "jsp": jsp, "gsp": gsp, "hsp": hsp}])
+        if self.compile_kernels is not None:  # all at once: the compiler runs them in parallel
+            todo = [(i, j) for i, kk in enumerate(kernels) for j in (1, 2, 3) if _needed(j, kk[4])]
+            done = self.compile_kernels.many([kernels[i][j] for i, j in todo])
+            for (i, j), fn in zip(todo, done):
+                kernels[i][j] = fn
+        for k0, k1, kg, k2, env in kernels:
+            blocks, stages, partner, n = env["blocks"], env["stages"], env["partner"], env["n"]
+            cons, objs, m, P = env["cons"], env["objs"], env["m"], env["P"]
+            jsp, gsp, hsp = env["jsp"], env["gsp"], env["hsp"]
             zk_, zn_ = self._args(Z, stages, partner)
             Pv = ca.DM(np.vstack([b.params for b in blocks])) if P.numel() else ca.DM(0, n)
             rows = np.vstack([b.rows for b in cons]) if cons else np.zeros((0, n), dtype=np.int64)

@@ -634,7 +634,10 @@ class Task:
         grid it is resampled), refine (solve on a coarse grid first and start from that; default:
         on for contact tasks of 200 steps or more), progress (True: a line per iteration on stderr;
         or a callable that receives {"iteration", "objective", "inf_pr", "elapsed"} each
-        iteration), solver_options (passed to CasADi's nlpsol as they are).
+        iteration), solver_options (passed to CasADi's nlpsol as they are), compile (True:
+        the small stage kernels of the derivatives become C built by the system compiler and
+        cached on disk, so a second solve of the same character and task compiles nothing; off
+        by default: luxo-jump's first compile costs ~1 s for ~15 % less solve time).
         """
         from spacetime.solve import solve_task
 
