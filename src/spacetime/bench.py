@@ -294,6 +294,26 @@ def main(argv: list[str] | None = None) -> None:
     print(f"\nwrote {a.out}")
 
 
+def growth_exponents(result: dict) -> list[tuple[str, str, float]]:
+    """Least-squares slope of log(seconds per iteration) against log N for each N-series (P1 per
+    representation and solver, luxo-jump), over the rows that solved."""
+    import numpy as np
+
+    series: dict[str, list[tuple[int, float]]] = {}
+    for r in result.get("p1", []):
+        series.setdefault(f"P1 {r['representation']} {r['solver']}", []).append((r["N"], r["s_per_iter"]))
+    for r in result.get("scenes", []):
+        if r["problem"] == "luxo-jump" and r["solver"] == "ipopt" and r["representation"] == "fd":
+            series.setdefault("luxo-jump fd ipopt", []).append((r["N"], r["s_per_iter"]))
+    out = []
+    for name, pts in series.items():
+        pts = sorted({n: t for n, t in pts if t > 0}.items())
+        if len(pts) >= 3:
+            n, t = np.log([p[0] for p in pts]), np.log([p[1] for p in pts])
+            out.append((name, f"{pts[0][0]} … {pts[-1][0]}", float(np.polyfit(n, t, 1)[0])))
+    return out
+
+
 def _viewer_files() -> dict:
     files = {n: SAVED / n / "viewer.html" for n in ("luxo-jump", "biped5-walk", "humanoid-jump")}
     files["particle --steps 100000"] = Path("/tmp/st-bench-100000/viewer.html")
@@ -351,6 +371,10 @@ def table(result: dict, old: dict | None = None) -> str:
         out.append(f"| spacetime solve {n} (end to end) | {s:.2f} |")
     for k, v in result["import_s"].items():
         out.append(f"| {k} | {v:.3f} |")
+    growth = growth_exponents(result)
+    if growth:
+        out += ["", "| series | N | seconds per iteration ∝ N^k: k |", "|---|---|---|"]
+        out += [f"| {name} | {ns} | {k:.2f} |" for name, ns, k in growth]
     if result.get("viewer"):
         out += ["", _viewer_table(result["viewer"])]
     return "\n".join(out)
