@@ -286,3 +286,13 @@ def test_mesh_geoms_travel_into_model_xml_glb_and_viewer(tmp_path):
     d = np.sort(np.linalg.norm(v[:, None] - v[None], axis=2)[np.triu_indices(4, 1)])
     expected = np.sort([0.1, 0.2, 0.3, np.hypot(0.2, 0.1), np.hypot(0.2, 0.3), np.hypot(0.1, 0.3)])
     np.testing.assert_allclose(d, expected, atol=1e-6)
+
+
+def test_fps_resamples_glb_and_bvh_too(luxo, tmp_path):
+    motion = luxo[0]
+    gl = pygltflib.GLTF2().load(str(motion.export(tmp_path / "m.glb", fps=24)))
+    times = _accessor(gl, gl.binary_blob(), gl.animations[0].samplers[0].input)
+    np.testing.assert_allclose(times[:-1], np.arange(times.size - 1) / 24, atol=1e-6)
+    assert times[-1] == pytest.approx(1.0)
+    _, _, dt, data = _parse_bvh(motion.export(tmp_path / "m.bvh", fps=50).read_text())
+    assert dt == pytest.approx(1 / 50) and data.shape[0] == 51
