@@ -151,8 +151,9 @@ def mat_to_quat(R: np.ndarray) -> np.ndarray:
 
 
 # ------------------------------------------------------------------ CSV
-def _coord_units(m) -> tuple[list[str], list[str]]:
-    """Units of each qpos and qvel column from the joint types."""
+def coord_units(m) -> tuple[list[str], list[str]]:
+    """Units of each qpos and qvel column of MuJoCo model m, from its joint types ("1" for
+    quaternion components)."""
     uq, uv = [], []
     for j in range(m.njnt):
         t = int(m.jnt_type[j])
@@ -165,7 +166,7 @@ def write_csv(motion, path: Path) -> None:
     """One row per sample; the header names every column with its unit in brackets:
     t, q, qd, qdd, tau, contact points and forces (world frame), muscle rest angles."""
     m = _model(motion)
-    uq, uv = _coord_units(m)
+    uq, uv = coord_units(m)
     dd = {"m/s": "m/s²", "rad/s": "rad/s²"}
     force = {"m/s": "N", "rad/s": "N·m"}
     names = ["t [s]"]
@@ -346,17 +347,15 @@ def write_glb(motion, path: Path) -> None:
     t_acc = add(times, g.SCALAR, minmax=True)
     channels, samplers = [], []
     from spacetime.io.shapes import geom_triangles
+    from spacetime.model.load import geoms_of
 
     for b in range(B):
         prims = []
-        for gi in np.flatnonzero(m.geom_bodyid == b + 1):
-            tri = geom_triangles(m, int(gi))
-            if tri is None:
-                continue
-            v, f, nrm = tri
+        for geom in geoms_of(m, b + 1):
+            v, f, nrm = geom_triangles(geom)
             v = (v @ C.T).astype(np.float32)
             nrm = (nrm @ C.T).astype(np.float32)
-            rgba = m.mat_rgba[m.geom_matid[gi]] if m.geom_matid[gi] >= 0 else m.geom_rgba[gi]
+            rgba = geom.rgba
             materials.append(
                 g.Material(
                     pbrMetallicRoughness=g.PbrMetallicRoughness(

@@ -91,36 +91,30 @@ def vertex_normals(v: np.ndarray, f: np.ndarray) -> np.ndarray:
     return n / np.where(length > 0, length, 1.0)
 
 
-def geom_triangles(m, g: int):
-    """(vertices (V, 3), faces (F, 3), normals (V, 3)) of geom g of MuJoCo model m in its body's
-    frame, or None for geoms without a surface to show (planes, height fields, group ≥ 3)."""
-    t = int(m.geom_type[g])
-    if m.geom_group[g] >= 3:
-        return None
-    a, b, c = (float(x) for x in m.geom_size[g])
-    if t == 2:  # sphere
+def geom_triangles(g):
+    """(vertices (V, 3), faces (F, 3), normals (V, 3)) of a visual shape (``model.Geom``: MuJoCo's
+    types and sizes) in its body's frame."""
+    a, b, c = (float(x) for x in g.size)
+    if g.type == "sphere":
         u, f = _sphere()
         v, n = a * u, u
-    elif t == 4:  # ellipsoid
+    elif g.type == "ellipsoid":
         u, f = _sphere()
         v = u * [a, b, c]
         n = vertex_normals(v, f)
-    elif t == 3:
+    elif g.type == "capsule":
         v, f, n = _capsule(a, b)
-    elif t == 5:
+    elif g.type == "cylinder":
         v, f, n = _cylinder(a, b)
-    elif t == 6:
+    elif g.type == "box":
         v, f, n = _box(a, b, c)
-    elif t == 7:
-        k = int(m.geom_dataid[g])
-        v0, nv = int(m.mesh_vertadr[k]), int(m.mesh_vertnum[k])
-        f0, nf = int(m.mesh_faceadr[k]), int(m.mesh_facenum[k])
-        v = np.array(m.mesh_vert[v0 : v0 + nv], float)
-        f = np.array(m.mesh_face[f0 : f0 + nf], int)
+    elif g.type == "mesh":
+        v = np.asarray(g.vertices, float).reshape(-1, 3)
+        f = np.asarray(g.faces, int).reshape(-1, 3)
         n = vertex_normals(v, f)
     else:
-        return None
-    w, x, y, z = (float(q) for q in m.geom_quat[g])
+        raise ValueError(f"no triangles for a {g.type!r} shape")
+    w, x, y, z = (float(q) for q in g.quat)
     R = np.array(
         [
             [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
@@ -128,4 +122,4 @@ def geom_triangles(m, g: int):
             [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
         ]
     )
-    return v @ R.T + np.asarray(m.geom_pos[g], float), np.asarray(f, int), n @ R.T
+    return v @ R.T + np.asarray(g.pos, float), np.asarray(f, int), n @ R.T

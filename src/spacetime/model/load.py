@@ -90,7 +90,7 @@ def load_character(path, name: str | None = None, passive: str = "error") -> Tre
                 tuple(joints),
                 tuple(float(v) for v in m.body_quat[i]),
                 points,
-                geoms=_geoms(m, i),
+                geoms=geoms_of(m, i),
             )
         )
     g = tuple(float(v) for v in m.opt.gravity)
@@ -102,7 +102,7 @@ def load_character(path, name: str | None = None, passive: str = "error") -> Tre
     return replace(Tree.make(name or p.stem, bodies, planar=planar), gravity_vector=g, source=str(p.resolve()))
 
 
-def _geoms(m, body: int) -> tuple[Geom, ...]:
+def geoms_of(m, body: int) -> tuple[Geom, ...]:
     """The body's visual shapes: its geoms in groups 0–2 (those MuJoCo's viewer shows by
     default; group 3 and up usually hold collision proxies), planes and height fields left out."""
     out = []

@@ -66,15 +66,12 @@ def _figure(nrows: int = 1, height: float = 3.2):
 
 
 def _rotational(motion) -> np.ndarray:
-    """Per coordinate: True for angles (rad), False for lengths (m), from MuJoCo's joint types
-    in the motion's model.xml (quaternion components count as rotational)."""
+    """Per coordinate: True for angles and quaternion components, False for lengths (m)."""
     import mujoco
 
-    m = mujoco.MjModel.from_xml_string(motion.model_xml)
-    rot = []
-    for j in range(m.njnt):
-        rot += {0: [False] * 3 + [True] * 4, 1: [True] * 4, 2: [False], 3: [True]}[int(m.jnt_type[j])]
-    return np.array(rot, dtype=bool)
+    from spacetime.io.export import coord_units
+
+    return np.array([u != "m" for u in coord_units(mujoco.MjModel.from_xml_string(motion.model_xml))[0]])
 
 
 def plot_trajectories(motion):

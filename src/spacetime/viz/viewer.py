@@ -19,7 +19,6 @@ from spacetime.errors import SpacetimeError
 
 MAX_FRAMES = 2000  # the viewer downsamples longer motions for display (DESIGN.md)
 BUNDLE = Path(__file__).resolve().parent / "_viewer.js"
-_GEOM_TYPES = {2: "sphere", 3: "capsule", 4: "ellipsoid", 5: "cylinder", 6: "box", 7: "mesh"}
 
 
 def _b64(a, dtype=np.float32) -> str:
@@ -60,24 +59,15 @@ def body_poses(motion, frames=None):
 
 
 def _geoms(m, body: int) -> list[dict]:
+    """The body's visual shapes as the page wants them (mesh arrays base64-encoded)."""
+    from spacetime.model.load import geoms_of
+
     out = []
-    for g in np.flatnonzero(m.geom_bodyid == body):
-        t = _GEOM_TYPES.get(int(m.geom_type[g]))
-        if t is None or m.geom_group[g] >= 3:
-            continue
-        spec = {
-            "type": t,
-            "size": [float(x) for x in m.geom_size[g]],
-            "pos": [float(x) for x in m.geom_pos[g]],
-            "quat": [float(x) for x in m.geom_quat[g]],
-            "rgba": [float(x) for x in (m.mat_rgba[m.geom_matid[g]] if m.geom_matid[g] >= 0 else m.geom_rgba[g])],
-        }
-        if t == "mesh":
-            k = int(m.geom_dataid[g])
-            v0, nv = int(m.mesh_vertadr[k]), int(m.mesh_vertnum[k])
-            f0, nf = int(m.mesh_faceadr[k]), int(m.mesh_facenum[k])
-            spec["vertices"] = _b64(m.mesh_vert[v0 : v0 + nv])
-            spec["faces"] = _b64(m.mesh_face[f0 : f0 + nf], np.uint32)
+    for g in geoms_of(m, body):
+        spec = {"type": g.type, "size": list(g.size), "pos": list(g.pos), "quat": list(g.quat), "rgba": list(g.rgba)}
+        if g.type == "mesh":
+            spec["vertices"] = _b64(g.vertices)
+            spec["faces"] = _b64(g.faces, np.uint32)
         out.append(spec)
     if not out:  # a body without shapes: a thin rod to each child and a ball at its origin
         r = 0.01
@@ -127,7 +117,9 @@ def payload(motion, max_frames: int = MAX_FRAMES) -> dict:
     tau = motion.tau[frames]
     driven = [j for j in range(tau.shape[1]) if np.any(motion.tau[:, j] != 0)]
     if driven:
-        units = _dof_units(m)
+        from spacetime.io.export import coord_units
+
+        units = [{"m/s": "N", "rad/s": "N·m"}[u] for u in coord_units(m)[1]]
         series.append(
             {
                 "title": "actuation: generalized forces (" + ", ".join(sorted({units[j] for j in driven})) + ")",
@@ -235,14 +227,6 @@ def _reach(m) -> np.ndarray:
             ext = float(m.geom_rbound[g])
         r[b] = max(r[b], float(np.linalg.norm(m.geom_pos[g])) + ext)
     return r
-
-
-def _dof_units(m) -> list[str]:
-    units = []
-    for j in range(m.njnt):
-        t = int(m.jnt_type[j])
-        units += {0: ["N"] * 3 + ["N·m"] * 3, 1: ["N·m"] * 3, 2: ["N"], 3: ["N·m"]}[t]
-    return units
 
 
 def viewer_html(motion, max_frames: int = MAX_FRAMES) -> str:
