@@ -23,7 +23,8 @@ viewer: $(BUNDLE)
 
 # the browser tests drive Debian's chromium, headless
 browser:
-	@command -v chromium >/dev/null || (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null)
+	@command -v chromium >/dev/null || { S=$$([ "$$(id -u)" = 0 ] || echo sudo); \
+	  $$S apt-get update -qq && $$S env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null; }
 
 demo: $(STAMP) $(BUNDLE)
 	$(BIN)/spacetime solve luxo-jump -o out/luxo-jump
