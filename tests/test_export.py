@@ -64,6 +64,14 @@ def synthetic_motion(ch, K=25, T=1.0, seed=0):
     )
 
 
+def _subject(which, luxo):
+    """(motion, character): luxo's solved jump, or the 3D humanoid tumbling through a free root."""
+    if which == "luxo":
+        return luxo[0], st.characters.luxo()
+    ch = st.characters.humanoid()
+    return synthetic_motion(ch), ch
+
+
 def _accessor(gl, blob, i):
     acc = gl.accessors[i]
     view = gl.bufferViews[acc.bufferView]
@@ -86,11 +94,7 @@ def _rot_of_xyzw(q):
 
 @pytest.mark.parametrize("which", ["luxo", "humanoid"])
 def test_glb_node_animation_equals_forward_kinematics(which, luxo, tmp_path):
-    if which == "luxo":
-        motion, ch = luxo[0], st.characters.luxo()
-    else:
-        ch = st.characters.humanoid()
-        motion = synthetic_motion(ch)
+    motion, ch = _subject(which, luxo)
     path = motion.export(tmp_path / "m.glb")
     gl = pygltflib.GLTF2().load(str(path))
     blob = gl.binary_blob()
@@ -160,11 +164,7 @@ def _R(axis, deg):
 
 @pytest.mark.parametrize("which", ["luxo", "humanoid"])
 def test_bvh_parses_back_to_forward_kinematics(which, luxo, tmp_path):
-    if which == "luxo":
-        motion, ch = luxo[0], st.characters.luxo()
-    else:
-        ch = st.characters.humanoid()
-        motion = synthetic_motion(ch)
+    motion, ch = _subject(which, luxo)
     path = motion.export(tmp_path / "m.bvh")
     joints, order, dt, data = _parse_bvh(path.read_text())
     assert order == [b.name for b in ch.bodies]  # the kinematic tree, parents first

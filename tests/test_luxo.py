@@ -61,9 +61,7 @@ def test_luxo_jump_with_muscles(jump):
     assert mujoco_residuals(m.model_xml, m)["max_dynamics_residual"] < 1e-6
     # the muscle law at every sample: τ = k_s (θ̄ − θ) − k_d θ̇ (PROBLEMS.md: 50 N·m/rad, 0.5 N·m·s/rad)
     j = [3, 4, 5]
-    np.testing.assert_allclose(
-        m.tau[:, j], 50.0 * (m.muscle_rest - m.q[:, j]) - 0.5 * m.qd[:, j], rtol=1e-9, atol=1e-9
-    )
+    np.testing.assert_allclose(m.tau[:, j], 50.0 * (m.muscle_rest - m.q[:, j]) - 0.5 * m.qd[:, j], rtol=1e-9, atol=1e-9)
     # with free rest angles any torque is reachable, so the least ∫Στ² is the torque jump's own
     assert m.objective == pytest.approx(jump.objective, rel=1e-6)
     np.testing.assert_allclose(m.tau[:, j], jump.tau[:, j], atol=1e-4)

@@ -14,21 +14,10 @@ import spacetime as st
 from spacetime.dynamics import forward_kinematics
 from spacetime.io.scene import load_scene
 from spacetime.motion import Motion
-from spacetime.viz.viewer import BUNDLE, MAX_FRAMES, payload, viewer_html
+from spacetime.viz.viewer import BUNDLE, HEADLESS_CHROMIUM_ARGS, MAX_FRAMES, payload, viewer_html
 from test_export import synthetic_motion
 
 CHROMIUM = shutil.which("chromium")
-ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--use-angle=swiftshader",
-    "--enable-unsafe-swiftshader",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
 
 
 def _f32(b64):
@@ -103,7 +92,7 @@ def test_viewer_in_headless_chromium(scene, luxo, tmp_path):
         file = tmp_path / "viewer.html"
         file.write_text(viewer_html(m))
     with _browser() as p:
-        browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS, headless=True)
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=list(HEADLESS_CHROMIUM_ARGS), headless=True)
         page = browser.new_page(viewport={"width": 900, "height": 700})
         errors, requests = [], []
         page.on("console", lambda msg: errors.append(msg.text) if msg.type == "error" else None)

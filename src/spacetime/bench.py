@@ -154,19 +154,6 @@ def compiled_and_warm() -> list[dict]:
     return rows
 
 
-CHROMIUM_ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--use-angle=swiftshader",
-    "--enable-unsafe-swiftshader",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
-
-
 def viewer_open(files: dict, repeat: int = 3) -> list[dict]:
     """viewer.html: its size, and the milliseconds from navigation to the first drawn frame in
     headless Chromium (software WebGL), best of ``repeat`` fresh pages."""
@@ -178,8 +165,10 @@ def viewer_open(files: dict, repeat: int = 3) -> list[dict]:
         print("no chromium: viewer open times not measured (make test installs it)", flush=True)
     from playwright.sync_api import sync_playwright
 
+    from spacetime.viz.viewer import HEADLESS_CHROMIUM_ARGS
+
     with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=chromium, args=CHROMIUM_ARGS) if chromium else None
+        browser = p.chromium.launch(executable_path=chromium, args=list(HEADLESS_CHROMIUM_ARGS)) if chromium else None
         for name, f in files.items():
             if not f.exists():
                 continue

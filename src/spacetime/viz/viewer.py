@@ -18,6 +18,19 @@ import numpy as np
 from spacetime.errors import SpacetimeError
 
 MAX_FRAMES = 2000  # the viewer downsamples longer motions for display (DESIGN.md)
+# how the tests and the benchmarks start Debian's chromium headless: software WebGL (no GPU here),
+# and none of the background connections a closed network refuses
+HEADLESS_CHROMIUM_ARGS = (
+    "--no-sandbox",
+    "--disable-gpu",
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+)
 BUNDLE = Path(__file__).resolve().parent / "_viewer.js"
 
 
