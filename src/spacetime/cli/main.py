@@ -93,6 +93,8 @@ def solve(
         f"{s['status']}: objective {s['objective']:.8g} in {s['iterations']} iterations "
         f"(build {s['build_seconds']:.2f} s, solve {s['solve_seconds']:.2f} s); wrote {out}/"
     )
+    if (out / "viewer.html").exists() and viewer:
+        line += f"; watch it: open {out / 'viewer.html'} (or spacetime view {out})"
     if motion.solved:
         if not quiet:
             print(line, file=sys.stderr)
