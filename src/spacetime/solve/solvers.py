@@ -176,13 +176,7 @@ def run_solver(
         # iterates of P2 (arm3-reach, N = 100 … 400) as they were. Stages of 100+ variables
         # (the humanoid: 170) have dense blocks, where METIS halves MUMPS's time (measured)
         order = 5 if nlp.nz >= 100 else 0
-        opts["ipopt.mumps_pivot_order"] = order
-        if nlp.linear_constraints and nlp.constant_hessian:
-            opts.update({"ipopt.mumps_scaling": 0, "ipopt.mumps_permuting_scaling": 0})
-        # nonlinear problems keep MUMPS's scaling: factorizing a poorly scaled KKT costs more in
-        # numerical pivoting than the scaling does (measured, every built-in scene: luxo-soup's
-        # solve 17.0 → 6.5 s, luxo-long 4.6 → 2.2 s, luxo-jump 1.37 → 0.86 s; hot coals 41 → 44
-        # iterations, the one scene that got slower)
+        opts.update({"ipopt.mumps_pivot_order": order, "ipopt.mumps_scaling": 0, "ipopt.mumps_permuting_scaling": 0})
         if not (nlp.linear_constraints and nlp.constant_hessian):
             # a smaller first barrier parameter than IPOPT's 0.1 (measured on luxo-jump, N = 100:
             # 131 iterations to J = 23.30 at 0.1, 67 to a better optimum, J = 22.77, at 0.01)
