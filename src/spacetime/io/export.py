@@ -82,12 +82,13 @@ def resample(motion, fps: float):
         return out.reshape((t.size, *a.shape[1:]))
 
     q = np.array(motion.q, float)
-    for s in _quat_slices(_model(motion)):
+    quats = _quat_slices(_model(motion))  # compiling the model once
+    for s in quats:
         for k in range(1, q.shape[0]):
             if np.dot(q[k, s], q[k - 1, s]) < 0:
                 q[k, s] *= -1
     qn = interp(q)
-    for s in _quat_slices(_model(motion)):
+    for s in quats:
         qn[:, s] /= np.linalg.norm(qn[:, s], axis=1, keepdims=True)
     enforced = np.interp(t, motion.t, motion.dynamics_enforced.astype(float)) > 0.5
     summary = {**motion.summary, "resampled_fps": float(fps)}
