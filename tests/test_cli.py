@@ -116,6 +116,20 @@ def test_solve_options(tmp_path):
     assert s2["objective"] == pytest.approx(s["objective"], rel=1e-9)
 
 
+def test_solver_auto_says_which_ran_and_why(tmp_path):
+    out = tmp_path / "auto"
+    r = run("solve", "particle", "--solver", "auto", "-o", out, "-q")
+    assert r.returncode == 0, r.stderr
+    s = json.loads((out / "summary.json").read_text())
+    assert s["solver"] == "ipopt" and s["status"] == "solved"
+    assert s["solver_choice"]["requested"] == "auto" and s["solver_choice"]["chosen"] == "ipopt"
+    assert "linear" in s["solver_choice"]["reason"]
+    # the same motion as naming IPOPT
+    named = tmp_path / "named"
+    assert run("solve", "particle", "--solver", "ipopt", "-o", named, "-q").returncode == 0
+    assert json.loads((named / "summary.json").read_text())["objective"] == pytest.approx(s["objective"], rel=1e-12)
+
+
 def test_default_out_folder(tmp_path):
     r = run("solve", "particle", "-q", cwd=tmp_path)
     assert r.returncode == 0, r.stderr

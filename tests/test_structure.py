@@ -88,3 +88,21 @@ def test_problem_sizes_grow_linearly():
     b = build_problem(p1b_task(200)).nlp
     assert b.nw - a.nw == 100 * a.nz
     assert st  # the public package is importable alongside
+
+
+def test_auto_solver_classifies_tasks_by_their_structure():
+    from spacetime.io.scene import load_scene
+    from spacetime.solve.run import _kind
+
+    def kind(name):
+        t = load_scene(name)
+        return _kind(t[0] if isinstance(t, tuple) else t, "fd")
+
+    # the particle's dynamics are linear; luxo's jump is a chain of one-stage constraints;
+    # a periodic gait ties the last stage to the first, free duration ties every step together
+    assert [kind(n) for n in ("particle", "luxo-jump", "biped5-walk", "biped5-bear")] == [
+        "qp",
+        "chain",
+        "coupled",
+        "coupled",
+    ]

@@ -33,7 +33,11 @@ def solve(
     ] = None,
     steps: Annotated[Optional[int], typer.Option("--steps", help="number of time steps N")] = None,
     solver: Annotated[
-        Optional[str], typer.Option("--solver", help="ipopt | sqp | fatrop [default: the scene's, else ipopt]")
+        Optional[str],
+        typer.Option(
+            "--solver",
+            help="ipopt | sqp | fatrop | auto (the one measured fastest for the task's kind) [default: the scene's, else ipopt]",
+        ),
     ] = None,
     representation: Annotated[
         Optional[str], typer.Option("--representation", help="fd | fd-one-sided | bspline")
@@ -48,7 +52,7 @@ def solve(
     """Solve a scene and write summary.json, motion.npz, model.xml, task.toml and viewer.html into OUT."""
     from spacetime.errors import SpacetimeError
     from spacetime.io.scene import load_scene
-    from spacetime.solve import SOLVERS
+    from spacetime.solve import SOLVER_CHOICES as SOLVERS
     from spacetime.transcription import REPRESENTATIONS
 
     if solver is not None and solver not in SOLVERS:

@@ -43,10 +43,27 @@ def solve_task(
       when the direct solve fails): solve with every joint actuated, the root's "residual" forces penalized
       (RESIDUAL_WEIGHT × their effort), then from that motion without them. The humanoid's jump
       stalls from keyframes alone and converges this way."""
-    if solver not in SOLVERS:
-        raise TaskError(f"unknown solver {solver!r}; choose one of " + ", ".join(SOLVERS), "solver")
+    if solver not in SOLVER_CHOICES:
+        raise TaskError(f"unknown solver {solver!r}; choose one of " + ", ".join(SOLVER_CHOICES), "solver")
     if not task.objectives:
         raise TaskError("the task has no objective; add one, e.g. task.minimize(spacetime.effort())", "objective")
+    if solver == "auto":
+        chosen, reason = choose_solver(task, representation)
+        motion = solve_task(
+            task,
+            chosen,
+            representation,
+            max_iterations,
+            tolerance,
+            guess,
+            progress,
+            solver_options,
+            refine,
+            residuals,
+            compile,
+        )
+        motion.summary["solver_choice"] = {"requested": "auto", "chosen": chosen, "reason": reason}
+        return motion
     opts = dict(
         solver=solver,
         representation=representation,
@@ -95,6 +112,46 @@ def solve_task(
         ]
         motion.summary["iterations"] += sum(m.summary["iterations"] for _, m in stages)
     return motion
+
+
+SOLVER_CHOICES = (*SOLVERS, "auto")
+
+
+def choose_solver(task, representation: str = "fd") -> tuple[str, str]:
+    """The solver ``solver="auto"`` runs for this task, and why: the one measured fastest end to
+    end (``spacetime bench``) on tasks of its kind, to an optimum at least as good.
+
+    Measured on this project's reference problems (2 cores): IPOPT wins every kind so far.
+    * QPs (P1, the particle): one IPOPT iteration; FATROP's CasADi front end first expands and
+      differentiates the whole NLP itself (P1, N = 1 000: 1.7 s of setup against 0.04 s).
+    * Nonlinear chains FATROP can take (every constraint on one stage): luxo-jump, N = 100, IPOPT
+      67 iterations, 0.8 s, J = 22.77; FATROP 220 iterations, 1.6 s + 1.3 s setup, J = 23.30 (a
+      poorer optimum); at N = 1 000 FATROP takes minutes where IPOPT takes 6 s.
+    * Constraints that tie stages together (contact sticking in its two-stage form, periodic
+      gaits, free timing): only IPOPT and SQP take them, and IPOPT is the faster.
+    SQP (CasADi's sqpmethod with a dense-active-set QP) is slower than IPOPT from N ≈ 1 000."""
+    problem_kind = _kind(task, representation)
+    reasons = {
+        "qp": "linear dynamics (the particle): IPOPT solves the QP of an effort objective in one "
+        "iteration, and FATROP's setup alone costs more (measured on P1)",
+        "coupled": "constraints tie stages together (periodic gait or free timing): FATROP cannot "
+        "take them, and IPOPT is faster than SQP",
+        "chain": "a nonlinear chain: IPOPT was measured faster end to end than FATROP, and to a better "
+        "optimum (luxo-jump, N = 100: 0.8 s, J = 22.77 against 2.9 s, J = 23.30)",
+    }
+    return "ipopt", reasons[problem_kind]
+
+
+def _kind(task, representation: str) -> str:
+    """ "qp", "coupled" (constraints across stages) or "chain", read off the task (building the
+    problem to ask it would double the setup time)."""
+    from spacetime.model.character import Particle
+
+    if isinstance(task.character, Particle) and not task.contacts:
+        return "qp"  # m q̈ = f is linear, and the particle's objectives are quadratic
+    if task.periodic_map is not None or task.timing is not None:
+        return "coupled"
+    return "chain"
 
 
 RESIDUAL_WEIGHT = 10.0

@@ -148,8 +148,11 @@ def run_solver(
     if w0 is None:
         w0 = problem.initial_guess()
     printer = stderr_printer if progress is True else (progress if callable(progress) else None)
-    # FATROP's CasADi interface calls no iteration callback: no live progress, no log
-    cb = _Progress(nlp, printer) if solver != "fatrop" else None
+    # FATROP's CasADi interface calls no iteration callback: no live progress, no log. IPOPT
+    # records its own iterations, so it gets the callback only when something displays them
+    # (measured: a Python callback per iteration is 10–15 % of luxo-jump's solve at N = 100)
+    wants_cb = solver == "sqp" or (solver == "ipopt" and printer is not None)
+    cb = _Progress(nlp, printer) if wants_cb else None
     if solver == "fatrop" and printer is not None:
         print("(FATROP reports no per-iteration progress; the result follows when it is done)", file=sys.stderr)
     # no multipliers for parameters (there are none) and no clipping pass afterwards: each cost
@@ -174,8 +177,13 @@ def run_solver(
         # measured: MUMPS's default ordering and scaling cost 0.7 s of a 1-iteration P1 solve at
         # N = 10 000 and 8 s at 100 000; AMD without scaling takes 0.2 s and 3 s, and leaves the
         # iterates of P2 (arm3-reach, N = 100 … 400) as they were. Stages of 100+ variables
-        # (the humanoid: 170) have dense blocks, where METIS halves MUMPS's time (measured)
-        order = 5 if nlp.nz >= 100 else 0
+        # (the humanoid: 170) have dense blocks, where METIS halves MUMPS's time (measured). So does
+        # every nonlinear contact task of a few thousand unknowns: solve seconds with METIS vs AMD,
+        # same iterations — luxo-jump N = 1 000 5.3 vs 10.4, luxo-soup 7.2 vs 12.7, luxo-long 2.2
+        # vs 4.4, luxo-ski 1.0 vs 1.5, biped5-bear 0.37 vs 0.75; arm3-reach (900 unknowns) 0.13
+        # vs 0.11, and P1's QP at N = 100 000 stays fastest with AMD
+        qp = nlp.linear_constraints and nlp.constant_hessian
+        order = 5 if nlp.nz >= 100 or (not qp and nlp.nw >= 2000) else 0
         opts.update({"ipopt.mumps_pivot_order": order, "ipopt.mumps_scaling": 0, "ipopt.mumps_permuting_scaling": 0})
         if not (nlp.linear_constraints and nlp.constant_hessian):
             # a smaller first barrier parameter than IPOPT's 0.1 (measured on luxo-jump, N = 100:
