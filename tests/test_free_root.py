@@ -101,3 +101,34 @@ def test_humanoid_in_free_flight_needs_no_torque():
     assert np.abs(m.tau).max() < 1e-3
     np.testing.assert_allclose(m.q[:, 2], h.rest[2] + v[2] * m.t - 9.81 / 2 * m.t**2, atol=1e-6)
     assert mujoco_residuals(m.model_xml, m)["max_dynamics_residual"] < 1e-6
+
+
+def test_resampling_a_turning_motion_keeps_its_chain_and_dynamics():
+    # a box spinning at a constant rate about a principal axis in free flight, given as a motion
+    # on 20 steps whose quaternions are saved with alternating signs (q and −q are one rotation):
+    # resampled onto 40 steps, the guess has the analytic poses, rates and no chain gap
+    from types import SimpleNamespace
+
+    from spacetime.solve.problem import Problem
+
+    box, T, spin = _box(), 1.0, 3.0
+    task = st.Task(box, duration=T, steps=40)
+    task.at(0.0).pose([0, 0, 1, 1, 0, 0, 0])
+    task.minimize(st.acceleration())
+    tc = np.linspace(0, T, 21)
+    q = np.array([[0.4 * t, 0, 1 + t**2, *_quat((0, 0, 1), spin * t)] for t in tc])
+    q[1::2, 3:7] *= -1
+    qd = np.array([[0.4, 0, 2 * t, 0, 0, spin] for t in tc])
+    zeros = np.zeros((21, 6))
+    coarse = SimpleNamespace(q=q, qd=qd, qdd=zeros, t=tc, tau=zeros, contact_name=[], muscle_rest=np.zeros((21, 0)))
+    p = Problem(task, "fd")
+    w = p.guess_from_motion(coarse)
+    Z = np.zeros(p.nz * p.nlp.S)
+    Z[: w.size] = w
+    kin = p.kinematics(Z.reshape(p.nlp.S, p.nz).T)
+    tf = np.linspace(0, T, 41)
+    for k in (0, 7, 40):  # the cubic through (q, q̇) is exact for the parabola and the spin
+        assert abs(abs(np.dot(kin["q"][k, 3:7], _quat((0, 0, 1), spin * tf[k]))) - 1) < 1e-9
+        np.testing.assert_allclose(kin["q"][k, :3], [0.4 * tf[k], 0, 1 + tf[k] ** 2], atol=1e-12)
+    np.testing.assert_allclose(kin["qd"][1:-1, 5], spin, atol=1e-9)
+    assert p.residuals(w)["constraint_violation_by_kind"]["gap"] < 1e-12

@@ -36,3 +36,25 @@ def test_humanoid_jump_obeys_newton_and_the_ground(jump):
     assert p[~stance, :, 2].min() >= -1e-6  # in flight no corner goes below the floor …
     assert p[7, :, 2].min() > 0.0  # … and mid-flight all of them are clear of it
     assert m.q[7, 2] > m.q[0, 2]  # the pelvis rises above its standing height
+
+
+def test_ball_joints_stay_in_their_mjcf_range_and_the_grid_resolves_every_turn(jump):
+    # the ranges as MuJoCo itself reads them from the shipped MJCF (a ball joint's range is its
+    # largest rotation angle), against the angles of the solved motion's quaternions
+    import mujoco
+
+    m = jump
+    from pathlib import Path
+
+    mjcf = Path(st.__file__).parent / "model" / "assets" / "humanoid.xml"
+    model = mujoco.MjModel.from_xml_path(str(mjcf))
+    h = m.t[1] - m.t[0]
+    for j in range(model.njnt):
+        if model.jnt_type[j] != mujoco.mjtJoint.mjJNT_BALL:
+            continue
+        assert model.jnt_limited[j]
+        qa, va = model.jnt_qposadr[j], model.jnt_dofadr[j]
+        angle = 2 * np.arccos(np.clip(np.abs(m.q[:, qa]), 0, 1))
+        assert angle.max() <= model.jnt_range[j][1] + 1e-6, model.joint(j).name
+        # at most a quarter turn per step: |h ω_i| ≤ π / (2√3), so ‖h ω‖ ≤ π/2
+        assert np.abs(m.qd[:, va : va + 3]).max() * h <= np.pi / (2 * np.sqrt(3)) + 1e-6

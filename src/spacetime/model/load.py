@@ -59,7 +59,11 @@ def load_character(path, name: str | None = None, passive: str = "error") -> Tre
                         f"{p.name}: joint {jname!r} has {what} {val:g}; spacetime does not model joint "
                         f'{what} yet — remove it from the file or load with passive="ignore"'
                     )
-            limits = tuple(float(v) for v in m.jnt_range[j]) if m.jnt_limited[j] and t in (2, 3) else None
+            limits = None
+            if m.jnt_limited[j] and t in (2, 3):
+                limits = tuple(float(v) for v in m.jnt_range[j])
+            elif m.jnt_limited[j] and t == 1:  # a ball joint's range is its largest rotation angle
+                limits = (0.0, float(m.jnt_range[j][1]))
             joints.append(
                 Joint(
                     jname,

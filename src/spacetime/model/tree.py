@@ -50,7 +50,7 @@ class Joint:
     type: str
     axis: tuple[float, float, float] = (0.0, 1.0, 0.0)
     anchor: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    limits: tuple[float, float] | None = None  # rad or m
+    limits: tuple[float, float] | None = None  # rad or m; a ball joint's (0, largest rotation angle)
     actuated: bool = True
     torque_limit: float | None = None  # N·m or N
     # a muscle instead of a plain torque: the angular spring τ = k_s (θ̄ − θ) − k_d θ̇ whose rest

@@ -134,6 +134,15 @@ class Problem:
             nlp.add(
                 Block("unit_quaternion", ca.Function("unit", [z, zn, none], [unit]), [0], np.zeros((0, 1)), 0.0, 0.0)
             )
+            # and each step turns a rotation by exp(h ω): past half a turn per step the grid no longer
+            # resolves it (at |h ω| = 2π it is no turn at all, yet ω enters the dynamics). Measured:
+            # the humanoid's jump without this bound "solved" with shoulders at 210 rad/s, 4 rad a
+            # step. So |h ω_i| ≤ π / (2√3) on every component: at most a quarter turn per step
+            h_max = tr.h if task.timing is None else task.timing.max_fraction * tr.h
+            w_max = np.pi / (2 * np.sqrt(3) * h_max)
+            for _, iv in mf.quats:
+                nlp.lbx[nq + iv : nq + iv + 3, :] = -w_max
+                nlp.ubx[nq + iv : nq + iv + 3, :] = w_max
         self.dynamics_samples = ds = tr.dynamics_samples()
         # the dynamics: ID(q, q̇, q̈) − B τ = 0 at every sample
         dyn = inverse_dynamics_expr(ch, q, qd, qdd) - generalized_force_expr(ch, tau) - ext
@@ -198,6 +207,10 @@ class Problem:
             if b.kind == "coordinate":
                 fn = ca.Function("bound", [z, zn, p2], [q[b.index]])
                 nlp.add(Block(f"bound:{ch.coord_names[b.index]}", fn, allk, sp, b.lower, b.upper))
+            elif b.kind == "rotation":  # a ball joint's angle, through its quaternion's w (either sign)
+                fn = ca.Function("bound", [z, zn, p2], [q[b.index] ** 2 / ca.sumsqr(q[b.index : b.index + 4])])
+                name = ch.coord_names[b.index].rsplit("_", 1)[0]
+                nlp.add(Block(f"bound:{name}", fn, allk, sp, b.lower, b.upper))
             elif ch.muscles[b.index] is not None:  # a muscle's torque depends on the state
                 fn = ca.Function("bound", [z, zn, p2], [tau[b.index]])
                 nlp.add(Block(f"bound_force:{ch.actuated_dofs[b.index]}", fn, allk, sp, b.lower, b.upper))
@@ -499,7 +512,10 @@ class Problem:
         act = list(ch.actuated_dofs)
         iq = 0
         for j in ch.joints:
-            if j.limits is not None:  # hinge and slide joints: one coordinate
+            if j.limits is not None and j.type == "ball":  # rotation angle θ ≤ max: w² ≥ cos²(max/2)
+                w_min = np.cos(min(j.limits[1], np.pi) / 2) ** 2
+                out.append(Bound("rotation", iq, w_min, np.inf, f"joint {j.name} range"))
+            elif j.limits is not None:  # hinge and slide joints: one coordinate
                 out.append(Bound("coordinate", iq, j.limits[0], j.limits[1], f"joint {j.name} range"))
             if j.torque_limit is not None:
                 for d in dof_names(j):
@@ -628,8 +644,13 @@ class Problem:
             a = np.asarray(a, float).reshape(Kc, -1)
             return np.stack([np.interp(s, idx, a[:, j]) for j in range(a.shape[1])], axis=1)
 
-        q = self.manifold.interpolate_np(s, idx, motion.q)
         qd = res(motion.qd)
+        # a cubic through the motion's positions and velocities (index time: the coarse velocity
+        # times the coarse step is its derivative per index); not linear, whose second
+        # difference on the fine grid would be all spikes (the humanoid's 30 → 60-step refine
+        # started 479 N·m off its dynamics that way)
+        per_index = np.asarray(motion.qd, float) * np.gradient(np.asarray(motion.t, float))[:, None]
+        q = self.manifold.hermite_np(s, idx, motion.q, per_index)
         Z = np.zeros((self.nz, self.S))
         Z[: self.nq + 2 * self.nv] = self.tr.chain_from_samples(q, qd[0], qd[-1])
         u = res(np.asarray(motion.tau)[:, np.array(ch.actuated)]) if ch.nu else np.zeros((K, 0))

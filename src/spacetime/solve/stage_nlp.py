@@ -39,6 +39,22 @@ class Block:
     rows: np.ndarray | None = field(default=None, repr=False)  # (m, n) global row indices
 
 
+THREADED_FROM = 20_000  # instructions of one stage's kernel
+
+
+def _cores() -> int:
+    import os
+
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
+def _instructions(fn: ca.Function) -> int:
+    try:
+        return fn.n_instructions()
+    except RuntimeError:  # a compiled kernel (an external function) has no instruction list
+        return 0
+
+
 def _drop(vals, idx, n, other=None):
     """Keep the entries of each (MX values, indices[, other indices]) triple with index < n."""
     out_v, out_i, out_o = [], [], []
@@ -199,8 +215,16 @@ class StageNLP:
         return zk, zn
 
     @staticmethod
-    def _mapped(fn: ca.Function, n: int) -> ca.Function:
-        return fn if n == 1 else fn.map(fn.name() + "_map", "serial", n, [], [])
+    def _mapped(fn: ca.Function, n: int, split: bool = False) -> ca.Function:
+        """fn over n stages. ``split``: a kernel heavy enough (THREADED_FROM instructions a stage) is
+        evaluated by all cores, the stages shared out (measured on the humanoid's jump, 60
+        stages: Hessian 126 → 77 ms, Jacobian 29 → 24 ms on 2 cores; on luxo's small kernels
+        the threads' start-up costs more than they save: 2.5 → 3.2 ms)."""
+        if n == 1:
+            return fn
+        if split and _cores() > 1 and _instructions(fn) >= THREADED_FROM:
+            return fn.map(n, "thread", _cores())
+        return fn.map(fn.name() + "_map", "serial", n, [], [])
 
     def build(self):
         """Create the CasADi functions: f, g, grad_f, jac_g, hess_lag (upper triangle and full)."""
@@ -281,9 +305,9 @@ class StageNLP:
             rows = np.vstack([b.rows for b in cons]) if cons else np.zeros((0, n), dtype=np.int64)
             lam_b = ca.reshape(lam_g[rows.ravel(order="F").tolist()], m, n) if m else ca.MX(0, n)
             rv, tv = self._mapped(k0, n)(zk_, zn_, Pv)
-            jv = self._mapped(k1, n)(zk_, zn_, Pv) if m else None
+            jv = self._mapped(k1, n, split=True)(zk_, zn_, Pv) if m else None
             gv = self._mapped(kg, n)(zk_, zn_, Pv) if objs else None
-            hv = self._mapped(k2, n)(zk_, zn_, Pv, lam_b, ca.repmat(lam_f, 1, n))
+            hv = self._mapped(k2, n, split=True)(zk_, zn_, Pv, lam_b, ca.repmat(lam_f, 1, n))
             base = (stages * nz)[None, :]
             pbase = (partner * nz)[None, :] - nz  # a local index nz + i is entry i of the partner
 

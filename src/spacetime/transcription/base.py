@@ -207,6 +207,7 @@ class Transcription:
         """Stage variables (nq + 2 nv, K + 1) whose chain links hold exactly, with c_k = q_k and
         end velocities qd0, qdN (nv,) — the start of an initial guess."""
         h, m, nq, nv = self.h, self._m, self.nq, self.nv
+        q = m.aligned_np(q)  # the chain steps q ⊗ exp(hω): q and −q, the same rotation, are not its
         c = [m.integrate_np(q[0], -h * qd0), *q, m.integrate_np(q[-1], h * qdN)]  # c_{-1} … c_{N+1}
         v = np.array([m.difference_np(c[k + 1], c[k]) / h for k in range(len(c) - 1)]).T  # v_0 … v_{N+1}
         ab = np.diff(v, axis=1)  # ā_0 … ā_N
