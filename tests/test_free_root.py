@@ -130,5 +130,6 @@ def test_resampling_a_turning_motion_keeps_its_chain_and_dynamics():
     for k in (0, 7, 40):  # the cubic through (q, q̇) is exact for the parabola and the spin
         assert abs(abs(np.dot(kin["q"][k, 3:7], _quat((0, 0, 1), spin * tf[k]))) - 1) < 1e-9
         np.testing.assert_allclose(kin["q"][k, :3], [0.4 * tf[k], 0, 1 + tf[k] ** 2], atol=1e-12)
-    np.testing.assert_allclose(kin["qd"][1:-1, 5], spin, atol=1e-9)
+    np.testing.assert_allclose(kin["qd"][:, 5], spin, atol=1e-9)  # at the ends too (central ghosts)
+    np.testing.assert_allclose(kin["qd"][:, 0], 0.4, atol=1e-12)
     assert p.residuals(w)["constraint_violation_by_kind"]["gap"] < 1e-12

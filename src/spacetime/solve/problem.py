@@ -652,7 +652,7 @@ class Problem:
         per_index = np.asarray(motion.qd, float) * np.gradient(np.asarray(motion.t, float))[:, None]
         q = self.manifold.hermite_np(s, idx, motion.q, per_index)
         Z = np.zeros((self.nz, self.S))
-        Z[: self.nq + 2 * self.nv] = self.tr.chain_from_samples(q, qd[0], qd[-1])
+        Z[: self.nq + 2 * self.nv] = self.tr.chain_from_samples(q, qd[0], qd[-1], central=True)
         u = res(np.asarray(motion.tau)[:, np.array(ch.actuated)]) if ch.nu else np.zeros((K, 0))
         mi = 0
         for k, m in enumerate(ch.muscles):

@@ -203,12 +203,22 @@ class Transcription:
         return q, qd, qdd
 
     # ----------------------------------------------------------------- guess
-    def chain_from_samples(self, q: np.ndarray, qd0: np.ndarray, qdN: np.ndarray) -> np.ndarray:
+    def chain_from_samples(self, q: np.ndarray, qd0: np.ndarray, qdN: np.ndarray, central: bool = False) -> np.ndarray:
         """Stage variables (nq + 2 nv, K + 1) whose chain links hold exactly, with c_k = q_k and
-        end velocities qd0, qdN (nv,) — the start of an initial guess."""
+        end velocities qd0, qdN (nv,) — the start of an initial guess. The ghost points
+        c_{−1} = q_0 ⊕ (−h qd0), c_{N+1} = q_N ⊕ h qdN make the one-sided differences at the ends
+        qd0 and qdN; with ``central`` they are c_{−1} = q_1 ⊕ (−2h qd0), c_{N+1} = q_{N−1} ⊕ 2h qdN,
+        so that the central differences are (exact on plain coordinates): a solved motion rebuilt
+        on its own grid is then exactly itself. (The keyframe guess keeps the one-sided ends:
+        with the central ones, measured, luxo-hurdle lands in a 20 % poorer optimum and
+        biped5-walk takes 38 iterations instead of 24.)"""
         h, m, nq, nv = self.h, self._m, self.nq, self.nv
         q = m.aligned_np(q)  # the chain steps q ⊗ exp(hω): q and −q, the same rotation, are not its
-        c = [m.integrate_np(q[0], -h * qd0), *q, m.integrate_np(q[-1], h * qdN)]  # c_{-1} … c_{N+1}
+        if central and len(q) > 1:
+            first, last = m.integrate_np(q[1], -2 * h * qd0), m.integrate_np(q[-2], 2 * h * qdN)
+        else:
+            first, last = m.integrate_np(q[0], -h * qd0), m.integrate_np(q[-1], h * qdN)
+        c = [first, *q, last]  # c_{-1} … c_{N+1}
         v = np.array([m.difference_np(c[k + 1], c[k]) / h for k in range(len(c) - 1)]).T  # v_0 … v_{N+1}
         ab = np.diff(v, axis=1)  # ā_0 … ā_N
         out = np.zeros((nq + 2 * nv, self.K + 1))
