@@ -96,7 +96,7 @@ def test_auto_solver_classifies_tasks_by_their_structure():
 
     def kind(name):
         t = load_scene(name)
-        return _kind(t[0] if isinstance(t, tuple) else t, "fd")
+        return _kind(t[0] if isinstance(t, tuple) else t)
 
     # the particle's dynamics are linear; luxo's jump is a chain of one-stage constraints;
     # a periodic gait ties the last stage to the first, free duration ties every step together

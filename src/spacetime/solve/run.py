@@ -48,19 +48,19 @@ def solve_task(
     if not task.objectives:
         raise TaskError("the task has no objective; add one, e.g. task.minimize(spacetime.effort())", "objective")
     if solver == "auto":
-        chosen, reason = choose_solver(task, representation)
+        chosen, reason = choose_solver(task)
         motion = solve_task(
             task,
             chosen,
             representation,
-            max_iterations,
-            tolerance,
-            guess,
-            progress,
-            solver_options,
-            refine,
-            residuals,
-            compile,
+            max_iterations=max_iterations,
+            tolerance=tolerance,
+            guess=guess,
+            progress=progress,
+            solver_options=solver_options,
+            refine=refine,
+            residuals=residuals,
+            compile=compile,
         )
         motion.summary["solver_choice"] = {"requested": "auto", "chosen": chosen, "reason": reason}
         return motion
@@ -117,7 +117,7 @@ def solve_task(
 SOLVER_CHOICES = (*SOLVERS, "auto")
 
 
-def choose_solver(task, representation: str = "fd") -> tuple[str, str]:
+def choose_solver(task) -> tuple[str, str]:
     """The solver ``solver="auto"`` runs for this task, and why: the one measured fastest end to
     end (``spacetime bench``) on tasks of its kind, to an optimum at least as good.
 
@@ -130,7 +130,7 @@ def choose_solver(task, representation: str = "fd") -> tuple[str, str]:
     * Constraints that tie stages together (contact sticking in its two-stage form, periodic
       gaits, free timing): only IPOPT and SQP take them, and IPOPT is the faster.
     SQP (CasADi's sqpmethod with a dense-active-set QP) is slower than IPOPT from N ≈ 1 000."""
-    problem_kind = _kind(task, representation)
+    problem_kind = _kind(task)
     reasons = {
         "qp": "linear dynamics (the particle): IPOPT solves the QP of an effort objective in one "
         "iteration, and FATROP's setup alone costs more (measured on P1)",
@@ -142,7 +142,7 @@ def choose_solver(task, representation: str = "fd") -> tuple[str, str]:
     return "ipopt", reasons[problem_kind]
 
 
-def _kind(task, representation: str) -> str:
+def _kind(task) -> str:
     """ "qp", "coupled" (constraints across stages) or "chain", read off the task (building the
     problem to ask it would double the setup time)."""
     from spacetime.model.character import Particle

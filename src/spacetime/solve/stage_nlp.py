@@ -15,6 +15,7 @@ columns of stages k and k + 1.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -43,8 +44,6 @@ THREADED_FROM = 20_000  # instructions of one stage's kernel
 
 
 def _cores() -> int:
-    import os
-
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 
 
