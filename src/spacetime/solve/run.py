@@ -47,23 +47,10 @@ def solve_task(
         raise TaskError(f"unknown solver {solver!r}; choose one of " + ", ".join(SOLVER_CHOICES), "solver")
     if not task.objectives:
         raise TaskError("the task has no objective; add one, e.g. task.minimize(spacetime.effort())", "objective")
-    if solver == "auto":
-        chosen, reason = choose_solver(task)
-        motion = solve_task(
-            task,
-            chosen,
-            representation,
-            max_iterations=max_iterations,
-            tolerance=tolerance,
-            guess=guess,
-            progress=progress,
-            solver_options=solver_options,
-            refine=refine,
-            residuals=residuals,
-            compile=compile,
-        )
-        motion.summary["solver_choice"] = {"requested": "auto", "chosen": chosen, "reason": reason}
-        return motion
+    choice = None
+    if solver == "auto":  # the rest of the solve, continuation included, runs the chosen one
+        solver, reason = choose_solver(task)
+        choice = {"requested": "auto", "chosen": solver, "reason": reason}
     opts = dict(
         solver=solver,
         representation=representation,
@@ -111,6 +98,8 @@ def solve_task(
             for name, m in stages
         ]
         motion.summary["iterations"] += sum(m.summary["iterations"] for _, m in stages)
+    if choice is not None:
+        motion.summary["solver_choice"] = choice
     return motion
 
 

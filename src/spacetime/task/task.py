@@ -38,7 +38,7 @@ class Bound:
     """lower ≤ value ≤ upper for a coordinate (m or rad) or an actuator force (N or N·m),
     over the whole motion."""
 
-    kind: str  # "coordinate" | "force"
+    kind: str  # "coordinate" | "force" | "rotation" (a ball joint's angle: lower ≤ w² of its quaternion at index)
     index: int
     lower: float
     upper: float
