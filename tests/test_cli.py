@@ -121,13 +121,28 @@ def test_solver_auto_says_which_ran_and_why(tmp_path):
     r = run("solve", "particle", "--solver", "auto", "-o", out, "-q")
     assert r.returncode == 0, r.stderr
     s = json.loads((out / "summary.json").read_text())
-    assert s["solver"] == "ipopt" and s["status"] == "solved"
-    assert s["solver_choice"]["requested"] == "auto" and s["solver_choice"]["chosen"] == "ipopt"
-    assert "linear" in s["solver_choice"]["reason"]
+    # P1 is an equality-constrained QP: one KKT factorization
+    assert s["solver"] == "direct" and s["status"] == "solved" and s["iterations"] == 1
+    assert s["solver_choice"]["requested"] == "auto" and s["solver_choice"]["chosen"] == "direct"
+    assert "equality-constrained QP" in s["solver_choice"]["reason"]
     # the same motion as naming IPOPT
     named = tmp_path / "named"
     assert run("solve", "particle", "--solver", "ipopt", "-o", named, "-q").returncode == 0
     assert json.loads((named / "summary.json").read_text())["objective"] == pytest.approx(s["objective"], rel=1e-12)
+    a, b = np.load(out / "motion.npz"), np.load(named / "motion.npz")
+    np.testing.assert_allclose(a["tau"], b["tau"], atol=1e-7)
+    # a chain task with contacts gets IPOPT, and says why
+    chain = tmp_path / "chain"
+    assert run("solve", "arm3-reach", "--solver", "auto", "-o", chain, "-q").returncode == 0
+    c = json.loads((chain / "summary.json").read_text())
+    assert c["solver"] == "ipopt" and "nonlinear chain" in c["solver_choice"]["reason"]
+
+
+def test_direct_solver_refuses_what_it_cannot_solve(tmp_path):
+    r = run("solve", "arm3-reach", "--solver", "direct", "-o", tmp_path / "x", "-q")
+    assert r.returncode == 2
+    assert "equality-constrained QPs" in r.stderr and "nonlinear" in r.stderr and "ipopt" in r.stderr
+    assert "Traceback" not in r.stderr
 
 
 def test_default_out_folder(tmp_path):

@@ -6,7 +6,8 @@ import pytest
 import spacetime as st
 from conftest import J_STAR, p1_force, p1_position, p1_task, p1b_force, p1b_objective, p1b_task
 
-SOLVERS = ["ipopt", "sqp", "fatrop"]
+SOLVERS = ["ipopt", "sqp", "fatrop", "direct"]
+NLP_SOLVERS = ["ipopt", "sqp", "fatrop"]  # the ones that take inequalities
 REPS = ["fd", "fd-one-sided", "bspline"]
 
 
@@ -95,7 +96,7 @@ def test_3d_particle_matches_planar():
     assert np.abs(m3.tau[:, 1]).max() < 1e-8
 
 
-@pytest.mark.parametrize("solver", SOLVERS)
+@pytest.mark.parametrize("solver", NLP_SOLVERS)
 def test_force_limit_that_makes_p1_infeasible(solver):
     task = p1_task(50)
     task.limit_force(5.0)  # hovering alone needs 9.81 N
@@ -162,3 +163,26 @@ def test_off_grid_time_for_fd_names_the_field():
     task.at(0.503).position(x=0.5)
     with pytest.raises(st.TaskError, match=r"at\(0.503\).*not a sample time.*bspline"):
         task.solve()
+
+
+def test_direct_solver_is_one_exact_kkt_step_and_refuses_inequalities():
+    # the same motion and multipliers as IPOPT, in one factorization
+    a = p1b_task(60).solve(solver="direct")
+    b = p1b_task(60).solve(solver="ipopt")
+    assert a.solved and a.summary["iterations"] == 1 and a.summary["solver"] == "direct"
+    np.testing.assert_allclose(a.q, b.q, atol=1e-9)
+    np.testing.assert_allclose(a.tau, b.tau, atol=1e-7)
+    np.testing.assert_allclose(a.solution["lam_g"], b.solution["lam_g"], rtol=1e-6, atol=1e-6)
+    assert [r["iteration"] for r in a.summary["log"]] == [0, 1] and a.summary["log"][1]["inf_du"] < 1e-8
+    # inequalities are not its kind of problem: a clear error naming why, not a wrong answer
+    task = p1_task(50)
+    task.limit_force(13.0)
+    with pytest.raises(st.SolverError, match="constraints are nonlinear.*ipopt"):  # |f|² ≤ F²
+        task.solve(solver="direct")
+    task = p1_task(50)
+    task.bound("z", lower=-0.05)
+    with pytest.raises(st.SolverError, match="inequality rows.*bound:z"):
+        task.solve(solver="direct")
+    # and auto leaves such a task to IPOPT
+    m = task.solve(solver="auto")
+    assert m.solved and m.summary["solver"] == "ipopt"

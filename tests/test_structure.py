@@ -106,3 +106,38 @@ def test_auto_solver_classifies_tasks_by_their_structure():
         "coupled",
         "coupled",
     ]
+
+
+@pytest.mark.parametrize(
+    "name,rep",
+    [("luxo-jump", "fd"), ("particle", "bspline"), ("biped5-walk", "fd"), ("biped5-hot-coals", "fd")],
+)
+def test_numeric_evaluation_equals_the_nlp_graph(name, rep):
+    # NumericNLP evaluates the stage kernels over the grid without CasADi's NLP graph: every value
+    # and derivative must equal the graph's (a periodic gait's end-to-start link and free timing
+    # included), at a point off the initial guess with random multipliers
+    import scipy.sparse as sps
+
+    from spacetime.io.scene import load_scene
+    from spacetime.solve import build_problem
+
+    def csc(M):
+        sp = M.sparsity()
+        return sps.csc_matrix((np.asarray(M.nonzeros()), np.asarray(sp.row()), np.asarray(sp.colind())), M.shape)
+
+    t = load_scene(name)
+    prob = build_problem(t[0] if isinstance(t, tuple) else t, rep)
+    nlp, num = prob.nlp, prob.nlp.numeric
+    rng = np.random.default_rng(3)
+    w = prob.initial_guess() + 0.01 * rng.standard_normal(nlp.nw)
+    lam = rng.standard_normal(nlp.ng)
+    f, g, terms = num.fg(w)
+    f_ref, g_ref = nlp.fg_fn(w)
+    assert f == pytest.approx(float(f_ref), rel=1e-12)
+    assert sum(terms.values()) == pytest.approx(f, rel=1e-12) and list(terms) == list(nlp.f_by_name)
+    np.testing.assert_allclose(g, np.asarray(g_ref).ravel(), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(num.grad(w), np.asarray(nlp.grad_f_fn(w, [])[1]).ravel(), rtol=1e-12, atol=1e-12)
+    for mine, ref in ((num.jac(w), nlp.jac_g_fn(w, [])[1]), (num.hess(w, 0.7, lam), nlp.hess_triu_fn(w, [], 0.7, lam))):
+        ref = csc(ref)
+        assert mine.shape == ref.shape and mine.nnz == ref.nnz
+        assert abs(mine - ref).max() <= 1e-12 * max(1.0, abs(ref).max())

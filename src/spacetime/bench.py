@@ -21,7 +21,7 @@ DEFAULT_OUT = Path("benchmarks") / "results" / "latest.json"
 
 # solver → largest N measured (sqpmethod+qrqp and FATROP's CasADi front end grow faster than
 # linearly in setup time: 49 s and 130 s at N = 10 000 when first measured)
-SOLVER_MAX_N = {"ipopt": 100_000, "sqp": 1_000, "fatrop": 1_000}
+SOLVER_MAX_N = {"ipopt": 100_000, "sqp": 1_000, "fatrop": 1_000, "direct": 100_000}
 
 
 def p1(steps: int, representation: str, solver: str) -> dict:
@@ -222,7 +222,7 @@ def main(argv: list[str] | None = None) -> None:
 
     rows = []
     sizes = [100, 1_000, 10_000] + ([] if a.quick else [100_000])
-    for solver in ("ipopt", "sqp", "fatrop"):
+    for solver in ("ipopt", "direct", "sqp", "fatrop"):
         for rep in ("fd", "bspline"):
             for n in sizes:
                 if n <= SOLVER_MAX_N[solver]:
@@ -251,6 +251,10 @@ def main(argv: list[str] | None = None) -> None:
     for n in sizes:  # (the 100 000-step one also gives the viewer's downsampling figure)
         cli[f"particle --steps {n}"] = cli_wall(
             ["solve", "particle", "--steps", str(n), "-o", f"/tmp/st-bench-{n}", "--quiet"]
+        )
+    for n in sizes:  # what --solver auto runs on P1: the direct KKT solve
+        cli[f"particle --steps {n} --solver auto"] = cli_wall(
+            ["solve", "particle", "--steps", str(n), "--solver", "auto", "-o", f"/tmp/st-bench-auto-{n}", "--quiet"]
         )
     for name in ("luxo-jump", "biped5-walk", "biped5-walk-ankle"):
         cli[name] = cli_wall(["solve", name, "-o", f"/tmp/st-bench-{name}", "--quiet"])

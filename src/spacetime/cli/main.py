@@ -36,7 +36,7 @@ def solve(
         Optional[str],
         typer.Option(
             "--solver",
-            help="ipopt | sqp | fatrop | auto (the one measured fastest for the task's kind) [default: the scene's, else ipopt]",
+            help="ipopt | sqp | fatrop | direct (equality-constrained QPs) | auto (the one measured fastest for the task's kind) [default: the scene's, else ipopt]",
         ),
     ] = None,
     representation: Annotated[

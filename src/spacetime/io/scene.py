@@ -123,7 +123,7 @@ class LevelSpec(_Strict):
 
 
 class SolverSpec(_Strict):
-    name: Literal["ipopt", "sqp", "fatrop", "auto"] = "ipopt"
+    name: Literal["ipopt", "sqp", "fatrop", "direct", "auto"] = "ipopt"
     representation: Literal["fd", "fd-one-sided", "bspline"] = "fd"
     max_iterations: int = Field(1000, ge=1)
     tolerance: float = Field(1e-9, gt=0)

@@ -11,7 +11,7 @@ from spacetime.dynamics import actuator_force_expr, generalized_force_expr, inve
 from spacetime.dynamics.manifold import Manifold, manifold_of, quaternion_error
 from spacetime.dynamics.tree import forward_kinematics_sx, point_position_tree, points_sx
 from spacetime.errors import TaskError
-from spacetime.solve.stage_nlp import Block, StageNLP
+from spacetime.solve.stage_nlp import Block, StageNLP, _Batch
 from spacetime.task import Task
 from spacetime.transcription import make_transcription
 
@@ -119,6 +119,7 @@ class Problem:
         self.pts_fn = ca.Function("points", [z, p2], [ca.horzcat(*pts) if pts else ca.SX(3, 0)])
         times = z[self.time_index] if self.time_index is not None else ca.SX(0)
         self.kin_fn = ca.Function("kinematics", [z, p2], [q, qd, qdd, tau, u_ctl, times])
+        self._kin_batch = None
         allk = np.arange(K)
 
         # the chain
@@ -705,8 +706,10 @@ class Problem:
     def kinematics(self, Z: np.ndarray) -> dict:
         """q, q̇, q̈ (K, nq) at the samples from a stage matrix (nz, S)."""
         K = self.K
-        out = self.kin_fn.map(K)(Z[:, :K], self.sample_params)
-        kin = {k: np.asarray(v).T.reshape(K, -1) for k, v in zip(("q", "qd", "qdd", "tau", "u", "t"), out)}
+        if self._kin_batch is None:
+            self._kin_batch = _Batch(self.kin_fn, K)
+        out = self._kin_batch(np.ascontiguousarray(Z[:, :K].T), np.ascontiguousarray(self.sample_params.T))
+        kin = dict(zip(("q", "qd", "qdd", "tau", "u", "t"), out))
         kin["t"] = kin["t"].ravel() if self.time_index is not None else self.tr.times
         kin["q"] = self.character.normalized(kin["q"]) if self.manifold.quats else kin["q"]
         kin["qdd"] = self.tr.reported_accelerations(kin["qdd"])
@@ -716,8 +719,7 @@ class Problem:
     def residuals(self, w) -> dict:
         """Unscaled residuals: dynamics (N or N·m), every other constraint and bound."""
         nlp = self.nlp
-        f, g = nlp.fg_fn(w)
-        g = np.asarray(g).ravel()
+        f, g, terms = nlp.numeric.fg(w)
         viol = np.maximum(nlp.lbg - g, 0) + np.maximum(g - nlp.ubg, 0)
         by_kind = {}
         for b in nlp.cons:
@@ -728,10 +730,9 @@ class Problem:
         xv = np.maximum(nlp.flat(nlp.lbx) - wv, 0) + np.maximum(wv - nlp.flat(nlp.ubx), 0)
         by_kind["variable_bounds"] = float(xv.max()) if xv.size else 0.0
         dyn = by_kind.pop("dynamics", 0.0)
-        terms = np.asarray(nlp.terms_fn(w)).ravel()
         return {
-            "objective": float(f),
-            "objective_terms": {n: float(v) for n, v in zip(nlp.f_by_name, terms)},
+            "objective": f,
+            "objective_terms": terms,
             "max_dynamics_residual": dyn,
             "max_constraint_violation": max(by_kind.values()) if by_kind else 0.0,
             "constraint_violation_by_kind": by_kind,

@@ -110,9 +110,12 @@ def choose_solver(task) -> tuple[str, str]:
     """The solver ``solver="auto"`` runs for this task, and why: the one measured fastest end to
     end (``spacetime bench``) on tasks of its kind, to an optimum at least as good.
 
-    Measured on this project's reference problems (2 cores): IPOPT wins every kind so far.
-    * QPs (P1, the particle): one IPOPT iteration; FATROP's CasADi front end first expands and
-      differentiates the whole NLP itself (P1, N = 1 000: 1.7 s of setup against 0.04 s).
+    Measured on this project's reference problems (2 cores):
+    * Equality-constrained QPs (P1, the particle with poses, points and prescribed velocities):
+      "direct", one factorization of the KKT system on the stage-ordered NLP, which never builds
+      the NLP's CasADi graph (P1, N = 100 000: 2.3 s end to end against IPOPT's 8.8 s, the same
+      motion). QPs with inequalities: one IPOPT iteration; FATROP's CasADi front end first
+      expands and differentiates the whole NLP itself (P1, N = 1 000: 1.7 s of setup against 0.04 s).
     * Nonlinear chains FATROP can take (every constraint on one stage): luxo-jump, N = 100, IPOPT
       67 iterations, 0.8 s, J = 22.77; FATROP 220 iterations, 1.6 s + 1.3 s setup, J = 23.30 (a
       poorer optimum); at N = 1 000 FATROP takes minutes where IPOPT takes 6 s.
@@ -120,6 +123,12 @@ def choose_solver(task) -> tuple[str, str]:
       gaits, free timing): only IPOPT and SQP take them, and IPOPT is the faster.
     SQP (CasADi's sqpmethod with a dense-active-set QP) is slower than IPOPT from N ≈ 1 000."""
     problem_kind = _kind(task)
+    if problem_kind == "qp" and _equality_qp(task):
+        return "direct", (
+            "an equality-constrained QP (the particle with quadratic objectives and no inequalities): "
+            "one factorization of its KKT system, without building the NLP's graph (P1, N = 100 000: "
+            "2.3 s end to end against 8.8 s with IPOPT)"
+        )
     reasons = {
         "qp": "linear dynamics (the particle): IPOPT solves the QP of an effort objective in one "
         "iteration, and FATROP's setup alone costs more (measured on P1)",
@@ -141,6 +150,21 @@ def _kind(task) -> str:
     if task.periodic_map is not None or task.timing is not None:
         return "coupled"
     return "chain"
+
+
+def _equality_qp(task) -> bool:
+    """A particle task whose NLP has only equality constraints and a quadratic objective (what the
+    "direct" solver takes; it checks the NLP itself again)."""
+    return (
+        not task.bounds
+        and not task.force_limits
+        and not task.levels
+        and task.timing is None
+        and task.periodic_map is None
+        and not any(c.above for c in task.points)
+        and all(lo == hi for c in task.point_velocities for lo, hi in zip(c.lower, c.upper))
+        and all(o.term.kind in ("effort", "acceleration") for o in task.objectives)
+    )
 
 
 RESIDUAL_WEIGHT = 10.0
@@ -182,7 +206,9 @@ def _solve_once(
     problem = Problem(task, representation, stage_local=solver == "fatrop", compile_kernels=compiler)
     lam_g0 = lam_x0 = None
     w = (guess.solution or {}).get("w") if guess is not None else None
-    if guess is None:
+    if guess is None and solver == "direct":  # one exact step of a QP: the start is immaterial
+        w0 = np.zeros(problem.nlp.nw)
+    elif guess is None:
         w0 = problem.initial_guess()
     elif guess.q.shape[0] == problem.K and w is not None and w.size == problem.nlp.nw:
         w0, lam_g0, lam_x0 = _warm(problem, guess)

@@ -1,4 +1,5 @@
-"""The solvers, by name: IPOPT, SQP (CasADi's sqpmethod) and FATROP, with one interface."""
+"""The solvers, by name: IPOPT, SQP (CasADi's sqpmethod), FATROP, and "direct" (an equality-
+constrained convex QP solved by one factorization of its KKT system), with one interface."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import numpy as np
 
 from spacetime.errors import SolverError
 
-SOLVERS = ("ipopt", "sqp", "fatrop")
+SOLVERS = ("ipopt", "sqp", "fatrop", "direct")
 
 
 @dataclass
@@ -147,6 +148,8 @@ def run_solver(
         )
     if w0 is None:
         w0 = problem.initial_guess()
+    if solver == "direct":
+        return solve_direct(problem, w0)
     printer = stderr_printer if progress is True else (progress if callable(progress) else None)
     # FATROP's CasADi interface calls no iteration callback: no live progress, no log. IPOPT
     # records its own iterations, so it gets the callback only when something displays them
@@ -328,3 +331,146 @@ def least_violation(
         return None
     e_opt = np.abs(np.asarray(r["x"]).ravel()[nw:])
     return float(e_opt.max(initial=0.0)), e_opt
+
+
+def direct_refusal(nlp) -> str | None:
+    """Why the "direct" solver cannot take this NLP (None: it can): it needs linear constraints,
+    all of them equalities, a constant Hessian, and variable bounds that are absent or fix the
+    variable."""
+    if not nlp.linear_constraints:
+        return "its constraints are nonlinear"
+    if not nlp.constant_hessian:
+        return "its objective is not quadratic"
+    ineq = np.flatnonzero(nlp.lbg != nlp.ubg)
+    if ineq.size:
+        row = int(ineq[0])
+        name = next((b.name for b in nlp.cons if np.isin(row, b.rows)), "?")
+        return f"it has {ineq.size} inequality rows (the first in {name})"
+    lo, hi = nlp.flat(nlp.lbx), nlp.flat(nlp.ubx)
+    if np.any((lo != hi) & (np.isfinite(lo) | np.isfinite(hi))):
+        return "some variables have bounds"
+    return None
+
+
+def solve_direct(problem, w0) -> SolverResult:
+    """An equality-constrained QP, min ½ wᵀHw + cᵀw s.t. Jw = b, in one step: the KKT system
+    [H Jᵀ; J 0] [Δw; λ] = [−∇f(w0); b − g(w0)] with rows and columns ordered stage by stage (each
+    stage's variables, then its constraint rows: a banded matrix whose LU keeps to the band),
+    factorized once by SuperLU, plus one step of iterative refinement. The objective's Hessian must
+    be positive semidefinite (checked on each stage block), so the solution is the global minimum."""
+    import scipy.sparse as sps
+    import scipy.sparse.linalg as spl
+
+    nlp = problem.nlp
+    why = direct_refusal(nlp)
+    if why is not None:
+        raise SolverError(
+            f'solver "direct" solves equality-constrained QPs; this task\'s NLP is not one ({why}): use "ipopt"'
+        )
+    t0 = time.perf_counter()
+    num = nlp.numeric
+    t1 = time.perf_counter()
+    lo = nlp.flat(nlp.lbx)
+    fixed = np.isfinite(lo)
+    w0 = np.asarray(w0, dtype=float).copy()
+    w0[fixed] = lo[fixed]
+    f0, g0, _ = num.fg(w0)
+    grad0 = num.grad(w0)
+    J = num.jac(w0)
+    Hu = num.hess(w0, 1.0, np.zeros(nlp.ng))
+    t_fn = time.perf_counter() - t1
+    _require_convex(num)
+    free = np.flatnonzero(~fixed)
+    nf = free.size
+    # stage by stage: variable j of stage j // nz, then the rows that stage owns
+    row_stage = np.zeros(nlp.ng, dtype=np.int64)
+    for b in nlp.cons:
+        row_stage[b.rows] = b.stages[None, :]
+    key = np.concatenate([2 * (free // nlp.nz), 2 * row_stage + 1])
+    order = np.argsort(key, kind="stable")
+    where = np.empty_like(order)  # the KKT position of each free variable, then of each row
+    where[order] = np.arange(order.size)
+    col_at = np.full(nlp.nw, -1)
+    col_at[free] = where[:nf]
+    Hc, Jc = Hu.tocoo(), J.tocoo()
+    hk = (col_at[Hc.row] >= 0) & (col_at[Hc.col] >= 0)
+    off = hk & (Hc.row != Hc.col)
+    jk = col_at[Jc.col] >= 0
+    jr, jc = where[nf + Jc.row[jk]], col_at[Jc.col[jk]]
+    rows = np.concatenate([col_at[Hc.row[hk]], col_at[Hc.col[off]], jr, jc])
+    cols = np.concatenate([col_at[Hc.col[hk]], col_at[Hc.row[off]], jc, jr])
+    data = np.concatenate([Hc.data[hk], Hc.data[off], Jc.data[jk], Jc.data[jk]])
+    n_kkt = order.size
+    K = sps.csc_matrix((data, (rows, cols)), shape=(n_kkt, n_kkt))
+    rhs = np.concatenate([-grad0[free], nlp.lbg - g0])[order]
+    try:
+        lu = spl.splu(K, permc_spec="NATURAL", relax=1, panel_size=1)  # fastest measured on the band
+    except RuntimeError as e:  # singular: redundant constraints, or no unique minimum
+        w = w0
+        lam_g = np.zeros(nlp.ng)
+        ok, message = False, f"singular KKT system ({e}): redundant or contradictory constraints"
+    else:
+        x = lu.solve(rhs)
+        x += lu.solve(rhs - K @ x)
+        residual = float(np.abs(K @ x - rhs).max()) if x.size else 0.0
+        sol = np.empty_like(x)
+        sol[order] = x
+        w = w0.copy()
+        w[free] += sol[:nf]
+        lam_g = sol[nf:]
+        scale = 1.0 + float(np.abs(rhs).max()) if rhs.size else 1.0
+        ok = bool(np.all(np.isfinite(x))) and residual <= 1e-9 * scale
+        message = "Solve_Succeeded" if ok else f"KKT residual {residual:.1e} after refinement"
+    t2 = time.perf_counter()
+    grad = num.grad(w)
+    lam_x = np.zeros(nlp.nw)
+    lam_x[fixed] = -(grad + J.T @ lam_g)[fixed]
+    f1, g1, _ = num.fg(w)
+    inf0 = float(np.abs(g0 - nlp.lbg).max()) if nlp.ng else 0.0
+    inf1 = float(np.abs(g1 - nlp.lbg).max()) if nlp.ng else 0.0
+    du = grad + J.T @ lam_g + lam_x
+    log = [
+        {"iteration": 0, "objective": f0, "inf_pr": inf0, "inf_du": float(np.abs(grad0[free]).max(initial=0.0))},
+        {"iteration": 1, "objective": f1, "inf_pr": inf1, "inf_du": float(np.abs(du).max(initial=0.0))},
+    ]
+    return SolverResult(
+        w=w,
+        lam_g=lam_g,
+        lam_x=lam_x,
+        success=ok,
+        outcome="solved" if ok else "not_converged",
+        message=message,
+        iterations=1,
+        log=log,
+        setup_seconds=t1 - t0,
+        solve_seconds=t2 - t1,
+        function_seconds=t_fn,
+    )
+
+
+def _require_convex(num) -> None:
+    """Raise unless every stage block of the objective's Hessian is positive semidefinite (their
+    sum, the Hessian, then is too). A QP's blocks depend only on the stage's parameters (its
+    quadrature weight …): one block per distinct parameter vector is checked."""
+    nz = num.nlp.nz
+    for grp, kernels in zip(num.groups, num.nlp._kernels):
+        if grp["hess"] is None or not grp["env"]["objs"]:
+            continue
+        env = grp["env"]
+        params = grp["params"]
+        reps = np.unique(params, axis=0) if params.shape[1] else np.zeros((1, 0))
+        n = reps.shape[0]
+        vals = kernels[3](np.zeros((nz, n)), np.zeros((nz, n)), reps.T, np.zeros((grp["m"], n)), np.ones((1, n)))
+        r, c = env["places"]["h_local"]
+        for v in np.asarray(vals).reshape(-1, n).T:
+            n2 = 2 * num.nlp.nz
+            M = np.zeros((n2, n2))
+            M[r, c] = v
+            M = M + M.T - np.diag(np.diag(M))
+            ev = np.linalg.eigvalsh(M)
+            if ev.size and ev[0] < -1e-9 * max(1.0, float(np.abs(ev).max())):
+                name = ", ".join(b.name for b in env["objs"])
+                raise SolverError(
+                    f'solver "direct" needs a convex objective; the Hessian of {name} has a negative '
+                    f'eigenvalue ({ev[0]:.3g}): use "ipopt"'
+                )

@@ -226,27 +226,14 @@ class StageNLP:
         return fn.map(fn.name() + "_map", "serial", n, [], [])
 
     def build(self):
-        """Create the CasADi functions: f, g, grad_f, jac_g, hess_lag (upper triangle and full)."""
+        """Create the stage kernels and the index arithmetic that places their values in the global
+        vectors and matrices. The CasADi graph of the whole NLP (``fg_fn``, ``jac_g_fn``, … for
+        IPOPT, FATROP and sqpmethod) is made on first use; ``numeric`` evaluates without it."""
         self._layout()
-        nz, S = self.nz, self.S
-        w = ca.MX.sym("w", self.nw)
-        body = ca.reshape(w[: nz * (S - 1)], nz, S - 1)
-        last = w[nz * (S - 1) :]
-        if self.nterm < nz:
-            last = ca.vertcat(last, ca.MX.zeros(nz - self.nterm, 1))
-        Z = ca.horzcat(body, last)
-        lam_f = ca.MX.sym("lam_f")
-        lam_g = ca.MX.sym("lam_g", self.ng)
-        p = ca.MX.sym("p", 0)
+        nz = self.nz
         zs = ca.SX.sym("zk", nz)
         zn = ca.SX.sym("zn", nz)
         zz = ca.vertcat(zs, zn)
-
-        f_terms, f_by_name = [], {}
-        grad_vals, grad_idx = [], []
-        g_vals, g_rows = [], []
-        j_vals, j_rows, j_cols = [], [], []
-        h_vals, h_rows, h_cols = [], [], []
 
         self.linear_constraints = True
         self.constant_hessian = True
@@ -276,7 +263,6 @@ class StageNLP:
             sigma = ca.SX.sym("sigma")
             lagr = (sigma * ca.sum1(terms) if objs else 0) + (ca.dot(lam, r) if m else 0)
             hess = ca.triu(ca.hessian(lagr, zz)[0]) if (m or objs) else ca.SX(2 * nz, 2 * nz)
-            jsp, gsp, hsp = jac.sparsity(), grad.sparsity(), hess.sparsity()
             if hess.nnz() and ca.depends_on(hess, zz):
                 self.constant_hessian = False
             if jac.nnz() and ca.depends_on(jac, zz):
@@ -288,54 +274,102 @@ class StageNLP:
             k1 = ca.Function(f"group{gi}_jac", [zs, zn, P], [_nonzeros(jac)])
             kg = ca.Function(f"group{gi}_grad", [zs, zn, P], [_nonzeros(grad)])
             k2 = ca.Function(f"group{gi}_hess", [zs, zn, P, lam, sigma], [_nonzeros(hess)])
-            env = dict(blocks=blocks, stages=stages, partner=partner, n=n, cons=cons, objs=objs, m=m, P=P)
-            kernels.append([k0, k1, kg, k2, {**env, "jsp": jsp, "gsp": gsp, "hsp": hsp}])
+            rows = np.vstack([b.rows for b in cons]) if cons else np.zeros((0, n), dtype=np.int64)
+            env = dict(blocks=blocks, stages=stages, partner=partner, n=n, cons=cons, objs=objs, m=m, rows=rows)
+            env["params"] = np.vstack([b.params for b in blocks]) if P.numel() else np.zeros((0, n))
+            env["places"] = self._places(stages, partner, jac.sparsity(), grad.sparsity(), hess.sparsity(), rows)
+            kernels.append([k0, k1, kg, k2, env])
         if self.compile_kernels is not None:  # all at once: the compiler runs them in parallel
             todo = [(i, j) for i, kk in enumerate(kernels) for j in (1, 2, 3) if _needed(j, kk[4])]
             done = self.compile_kernels.many([kernels[i][j] for i, j in todo])
             for (i, j), fn in zip(todo, done):
                 kernels[i][j] = fn
-        for k0, k1, kg, k2, env in kernels:
-            blocks, stages, partner, n = env["blocks"], env["stages"], env["partner"], env["n"]
-            cons, objs, m, P = env["cons"], env["objs"], env["m"], env["P"]
-            jsp, gsp, hsp = env["jsp"], env["gsp"], env["hsp"]
+        self._kernels = kernels
+        self._numeric = None
+        self._mx = None
+        self._built = True
+        return self
+
+    def _places(self, stages, partner, jsp, gsp, hsp, rows) -> dict:
+        """Global positions of a group's kernel outputs, stage-major (the order of a mapped
+        output's nonzeros): Jacobian (row, col), gradient index, Hessian (row ≤ col); entries on
+        the last stage's padding (derivatives with respect to constants) are marked ``keep`` False."""
+        nz, nw = self.nz, self.nw
+        base = (stages * nz)[None, :]
+        pbase = (partner * nz)[None, :] - nz  # a local index nz + i is entry i of the partner
+
+        def place(local):
+            local = np.asarray(local, np.int64)
+            return np.where(local[:, None] < nz, local[:, None] + base, local[:, None] + pbase)
+
+        out = {}
+        jr, jc = (np.asarray(a, np.int64) for a in jsp.get_triplet())
+        out["j_rows"] = rows[jr, :].ravel(order="F")
+        out["j_cols"] = place(jc).ravel(order="F")
+        _, gc = (np.asarray(a, np.int64) for a in gsp.get_triplet())
+        out["g_idx"] = place(gc).ravel(order="F")
+        hr, hc = (np.asarray(a, np.int64) for a in hsp.get_triplet())
+        gr_, gc_ = place(hr), place(hc)  # a partner before its stage lands below the diagonal
+        out["h_local"] = (hr, hc)  # in the (z_k, z_partner) block of one stage
+        out["h_rows"] = np.minimum(gr_, gc_).ravel(order="F")
+        out["h_cols"] = np.maximum(gr_, gc_).ravel(order="F")
+        out["j_keep"] = out["j_cols"] < nw
+        out["g_keep"] = out["g_idx"] < nw
+        out["h_keep"] = out["h_cols"] < nw  # triu: row ≤ col
+        return out
+
+    # ------------------------------------------------------------------ the CasADi graph
+    def __getattr__(self, name):
+        # fg_fn, jac_g_fn, …: the graph of the whole NLP, made once, when a solver first needs it
+        if name in _MX_NAMES and self.__dict__.get("_built"):
+            self._build_mx()
+            return self.__dict__[name]
+        raise AttributeError(name)
+
+    def _build_mx(self):
+        nz, S = self.nz, self.S
+        w = ca.MX.sym("w", self.nw)
+        body = ca.reshape(w[: nz * (S - 1)], nz, S - 1)
+        last = w[nz * (S - 1) :]
+        if self.nterm < nz:
+            last = ca.vertcat(last, ca.MX.zeros(nz - self.nterm, 1))
+        Z = ca.horzcat(body, last)
+        lam_f = ca.MX.sym("lam_f")
+        lam_g = ca.MX.sym("lam_g", self.ng)
+        p = ca.MX.sym("p", 0)
+
+        f_terms, f_by_name = [], {}
+        grad_vals, grad_idx = [], []
+        g_vals, g_rows = [], []
+        j_vals, j_rows, j_cols = [], [], []
+        h_vals, h_rows, h_cols = [], [], []
+        for k0, k1, kg, k2, env in self._kernels:
+            stages, partner, n = env["stages"], env["partner"], env["n"]
+            objs, m, rows, pl = env["objs"], env["m"], env["rows"], env["places"]
             zk_, zn_ = self._args(Z, stages, partner)
-            Pv = ca.DM(np.vstack([b.params for b in blocks])) if P.numel() else ca.DM(0, n)
-            rows = np.vstack([b.rows for b in cons]) if cons else np.zeros((0, n), dtype=np.int64)
+            Pv = ca.DM(env["params"]) if env["params"].size else ca.DM(0, n)
             lam_b = ca.reshape(lam_g[rows.ravel(order="F").tolist()], m, n) if m else ca.MX(0, n)
             rv, tv = self._mapped(k0, n)(zk_, zn_, Pv)
-            jv = self._mapped(k1, n, split=True)(zk_, zn_, Pv) if m else None
-            gv = self._mapped(kg, n)(zk_, zn_, Pv) if objs else None
-            hv = self._mapped(k2, n, split=True)(zk_, zn_, Pv, lam_b, ca.repmat(lam_f, 1, n))
-            base = (stages * nz)[None, :]
-            pbase = (partner * nz)[None, :] - nz  # a local index nz + i is entry i of the partner
-
-            def place(local, base=base, pbase=pbase):
-                return np.where(local[:, None] < nz, local[:, None] + base, local[:, None] + pbase)
-
             if objs:
                 sums = ca.sum2(tv)
                 f_terms.append(ca.sum1(sums))
                 for j, b in enumerate(objs):
                     f_by_name[b.name] = f_by_name.get(b.name, 0) + sums[j]
-                gr, gc = (np.asarray(a, np.int64) for a in gsp.get_triplet())
-                if gc.size:
-                    grad_vals.append(ca.vec(gv))
-                    grad_idx.append(place(gc).ravel(order="F"))
+                if pl["g_idx"].size:
+                    grad_vals.append(ca.vec(self._mapped(kg, n)(zk_, zn_, Pv)))
+                    grad_idx.append(pl["g_idx"])
             if m:
                 g_vals.append(ca.vec(rv))
                 g_rows.append(rows.ravel(order="F"))
-                jr, jc = (np.asarray(a, np.int64) for a in jsp.get_triplet())
-                if jr.size:
-                    j_vals.append(ca.vec(jv))
-                    j_rows.append(rows[jr, :].ravel(order="F"))
-                    j_cols.append(place(jc).ravel(order="F"))
-            hr, hc = (np.asarray(a, np.int64) for a in hsp.get_triplet())
-            if hr.size:
+                if pl["j_rows"].size:
+                    j_vals.append(ca.vec(self._mapped(k1, n, split=True)(zk_, zn_, Pv)))
+                    j_rows.append(pl["j_rows"])
+                    j_cols.append(pl["j_cols"])
+            if pl["h_rows"].size:
+                hv = self._mapped(k2, n, split=True)(zk_, zn_, Pv, lam_b, ca.repmat(lam_f, 1, n))
                 h_vals.append(ca.vec(hv))
-                gr_, gc_ = place(hr), place(hc)  # a partner before its stage lands below the diagonal
-                h_rows.append(np.minimum(gr_, gc_).ravel(order="F"))
-                h_cols.append(np.maximum(gr_, gc_).ravel(order="F"))
+                h_rows.append(pl["h_rows"])
+                h_cols.append(pl["h_cols"])
 
         nw, ng = self.nw, self.ng
         # entries on the last stage's padding are derivatives with respect to constants: drop them
@@ -372,22 +406,188 @@ class StageNLP:
         else:
             hess = ca.MX(nw, nw)
 
-        self.w, self.f, self.g = w, f, g
-        self.f_by_name = f_by_name
-        self.fg_fn = ca.Function("nlp_fg", [w], [f, g])
-        self.terms_fn = ca.Function("nlp_terms", [w], [ca.vertcat(*f_by_name.values()) if f_by_name else ca.MX(0, 1)])
-        self.grad_f_fn = ca.Function("nlp_grad_f", [w, p], [f, grad], ["x", "p"], ["f", "grad_f_x"])
-        self.jac_g_fn = ca.Function("nlp_jac_g", [w, p], [g, jac_g], ["x", "p"], ["g", "jac_g_x"])
-        self.jac_fg_fn = ca.Function(
+        d = self.__dict__
+        d["w"], d["f"], d["g"] = w, f, g
+        d["f_by_name"] = f_by_name
+        d["fg_fn"] = ca.Function("nlp_fg", [w], [f, g])
+        d["terms_fn"] = ca.Function("nlp_terms", [w], [ca.vertcat(*f_by_name.values()) if f_by_name else ca.MX(0, 1)])
+        d["grad_f_fn"] = ca.Function("nlp_grad_f", [w, p], [f, grad], ["x", "p"], ["f", "grad_f_x"])
+        d["jac_g_fn"] = ca.Function("nlp_jac_g", [w, p], [g, jac_g], ["x", "p"], ["g", "jac_g_x"])
+        d["jac_fg_fn"] = ca.Function(
             "nlp_jac_fg", [w, p], [f, grad, g, jac_g], ["x", "p"], ["f", "grad_f_x", "g", "jac_g_x"]
         )
-        self.hess_triu_fn = ca.Function(
+        d["hess_triu_fn"] = ca.Function(
             "nlp_hess_l", [w, p, lam_f, lam_g], [hess], ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"]
         )
         full = hess + ca.tril(hess.T, False)
-        self.hess_full_fn = ca.Function(
+        d["hess_full_fn"] = ca.Function(
             "nlp_hess_l", [w, p, lam_f, lam_g], [full], ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"]
         )
-        self.jacobian_sparsity = jac_g.sparsity()
-        self._built = True
-        return self
+        d["jacobian_sparsity"] = jac_g.sparsity()
+
+    @property
+    def numeric(self) -> NumericNLP:
+        """The NLP evaluated with numpy arrays and scipy matrices, without the CasADi graph."""
+        if self._numeric is None:
+            self._numeric = NumericNLP(self)
+        return self._numeric
+
+
+_MX_NAMES = frozenset(
+    ("w", "f", "g", "f_by_name", "fg_fn", "terms_fn", "grad_f_fn", "jac_g_fn", "jac_fg_fn", "hess_triu_fn")
+    + ("hess_full_fn", "jacobian_sparsity")
+)
+
+
+CHUNK = 1024  # stages per mapped call of a numeric evaluation (a map's set-up grows with its size)
+
+
+class _Batch:
+    """A stage kernel evaluated over n stages with numpy arrays, in chunks of CHUNK stages, through
+    CasADi's zero-copy buffers: inputs (n, d) and outputs (n, d) C-ordered, i.e. column-major (d, n)."""
+
+    def __init__(self, fn: ca.Function, n: int, split: bool = False):
+        self.n = n
+        self.sizes = [fn.nnz_out(i) for i in range(fn.n_out())]
+        c = min(n, CHUNK)
+        self.parts = []
+        for start, size in [(s, c) for s in range(0, n - n % c, c)] + ([(n - n % c, n % c)] if n % c else []):
+            if not self.parts or self.parts[-1][2] != size:
+                buf, trig = StageNLP._mapped(fn, size, split).buffer()
+            self.parts.append((start, start + size, size, buf, trig))
+
+    def __call__(self, *args: np.ndarray) -> list[np.ndarray]:
+        outs = [np.empty((self.n, d)) for d in self.sizes]
+        for a, b, _, buf, trig in self.parts:
+            views = [np.ascontiguousarray(x[a:b]) for x in args]  # kept alive until trig() returns
+            res = [o[a:b] for o in outs]
+            for i, v in enumerate(views):
+                buf.set_arg(i, memoryview(v.reshape(-1)))
+            for i, o in enumerate(res):
+                buf.set_res(i, memoryview(o.reshape(-1)))
+            trig()
+        return outs
+
+
+class NumericNLP:
+    """A StageNLP's values and exact derivatives as numpy vectors and scipy CSC matrices, evaluated
+    by its stage kernels without building the NLP's CasADi graph (at N = 100 000 that graph takes
+    seconds to build; these evaluations take milliseconds)."""
+
+    def __init__(self, nlp: StageNLP):
+        import scipy.sparse as sps
+
+        self._sps = sps
+        self.nlp = nlp
+        nw, ng = nlp.nw, nlp.ng
+        self.groups = []
+        j_rows, j_cols, h_rows, h_cols, names = [], [], [], [], []
+        for k0, k1, kg, k2, env in nlp._kernels:
+            n, m, pl = env["n"], env["m"], env["places"]
+            contiguous = np.array_equal(env["partner"], env["stages"] + 1) and (
+                n == 1 or bool(np.all(np.diff(env["stages"]) == 1))
+            )
+            grp = dict(
+                env=env,
+                n=n,
+                m=m,
+                first=int(env["stages"][0]),
+                contiguous=contiguous,
+                params=np.ascontiguousarray(env["params"].T),
+                lam_index=np.ascontiguousarray(env["rows"].T),
+                values=_Batch(k0, n),
+                jac=_Batch(k1, n, split=True) if m and pl["j_rows"].size else None,
+                grad=_Batch(kg, n) if env["objs"] and pl["g_idx"].size else None,
+                hess=_Batch(k2, n, split=True) if pl["h_rows"].size else None,
+                names=[b.name for b in env["objs"]],
+            )
+            self.groups.append(grp)
+            names += grp["names"]
+            if grp["jac"] is not None:
+                j_rows.append(pl["j_rows"][pl["j_keep"]])
+                j_cols.append(pl["j_cols"][pl["j_keep"]])
+            if grp["hess"] is not None:
+                h_rows.append(pl["h_rows"][pl["h_keep"]])
+                h_cols.append(pl["h_cols"][pl["h_keep"]])
+        self.names = list(dict.fromkeys(names))
+        # the Jacobian's CSC structure: its entries are unique (a row belongs to one block at one stage)
+        rows = np.concatenate(j_rows) if j_rows else np.zeros(0, np.int64)
+        cols = np.concatenate(j_cols) if j_cols else np.zeros(0, np.int64)
+        self._j_order = np.lexsort((rows, cols))
+        self._j_indices = rows[self._j_order].astype(np.int32)
+        self._j_indptr = np.concatenate([[0], np.cumsum(np.bincount(cols, minlength=nw))]).astype(np.int32)
+        # the Hessian's upper triangle: entries at the same place are summed
+        rows = np.concatenate(h_rows) if h_rows else np.zeros(0, np.int64)
+        cols = np.concatenate(h_cols) if h_cols else np.zeros(0, np.int64)
+        uniq, self._h_inverse = np.unique(cols * nw + rows, return_inverse=True)
+        self._h_nnz = uniq.size
+        self._h_indices = (uniq % nw).astype(np.int32)
+        self._h_indptr = np.concatenate([[0], np.cumsum(np.bincount(uniq // nw, minlength=nw))]).astype(np.int32)
+        self.nw, self.ng = nw, ng
+
+    def _stages(self, w) -> np.ndarray:
+        nlp = self.nlp
+        W = np.zeros(nlp.S * nlp.nz)
+        W[: nlp.nw] = np.asarray(w, dtype=float).ravel()
+        return W.reshape(nlp.S, nlp.nz)
+
+    def _args(self, W, grp):
+        env = grp["env"]
+        if grp["contiguous"]:
+            a = grp["first"]
+            return W[a : a + grp["n"]], W[a + 1 : a + 1 + grp["n"]]
+        return W[env["stages"]], W[env["partner"]]
+
+    def fg(self, w) -> tuple[float, np.ndarray, dict]:
+        """Objective, constraint vector (ng,) and the objective by term name."""
+        W = self._stages(w)
+        g = np.zeros(self.ng)
+        by_name = dict.fromkeys(self.names, 0.0)
+        for grp in self.groups:
+            zk, zn = self._args(W, grp)
+            r, terms = grp["values"](zk, zn, grp["params"])
+            if grp["m"]:
+                g[grp["lam_index"]] = r
+            for j, name in enumerate(grp["names"]):
+                by_name[name] += float(terms[:, j].sum())
+        return float(sum(by_name.values())), g, by_name
+
+    def grad(self, w) -> np.ndarray:
+        W = self._stages(w)
+        vals, idx = [], []
+        for grp in self.groups:
+            if grp["grad"] is not None:
+                zk, zn = self._args(W, grp)
+                pl = grp["env"]["places"]
+                vals.append(grp["grad"](zk, zn, grp["params"])[0].ravel()[pl["g_keep"]])
+                idx.append(pl["g_idx"][pl["g_keep"]])
+        if not vals:
+            return np.zeros(self.nw)
+        return np.bincount(np.concatenate(idx), weights=np.concatenate(vals), minlength=self.nw)
+
+    def jac(self, w):
+        """The constraint Jacobian (ng, nw) as a scipy CSC matrix."""
+        W = self._stages(w)
+        vals = []
+        for grp in self.groups:
+            if grp["jac"] is not None:
+                zk, zn = self._args(W, grp)
+                vals.append(grp["jac"](zk, zn, grp["params"])[0].ravel()[grp["env"]["places"]["j_keep"]])
+        data = np.concatenate(vals)[self._j_order] if vals else np.zeros(0)
+        return self._sps.csc_matrix((data, self._j_indices, self._j_indptr), shape=(self.ng, self.nw))
+
+    def hess(self, w, sigma: float, lam) -> object:
+        """The upper triangle of the Lagrangian's Hessian σ ∇²f + Σ λ_i ∇²g_i, scipy CSC (nw, nw)."""
+        W = self._stages(w)
+        lam = np.asarray(lam, dtype=float).ravel()
+        vals = []
+        for grp in self.groups:
+            if grp["hess"] is not None:
+                zk, zn = self._args(W, grp)
+                lb = lam[grp["lam_index"]] if grp["m"] else np.zeros((grp["n"], 0))
+                sg = np.full((grp["n"], 1), float(sigma))
+                vals.append(grp["hess"](zk, zn, grp["params"], lb, sg)[0].ravel()[grp["env"]["places"]["h_keep"]])
+        data = (
+            np.bincount(self._h_inverse, weights=np.concatenate(vals), minlength=self._h_nnz) if vals else np.zeros(0)
+        )
+        return self._sps.csc_matrix((data, self._h_indices, self._h_indptr), shape=(self.nw, self.nw))

@@ -628,8 +628,9 @@ class Task:
     def solve(self, solver: str | None = None, representation: str | None = None, **options):
         """Solve the task; returns a ``Motion`` (check ``motion.status``: "solved" or why not).
 
-        solver: "ipopt" (default), "sqp", "fatrop" or "auto" (the one measured fastest for the
-        task's kind; summary["solver"] says which ran, summary["solver_choice"] why). representation: "fd" (default),
+        solver: "ipopt" (default), "sqp", "fatrop", "direct" (an equality-constrained QP in one
+        KKT solve) or "auto" (the one measured fastest for the task's kind; summary["solver"] says
+        which ran, summary["solver_choice"] why). representation: "fd" (default),
         "fd-one-sided" or "bspline". options: max_iterations, tolerance, guess (a Motion of the same
         task to start from: on the same grid it is a warm start with its multipliers, on another
         grid it is resampled), refine (solve on a coarse grid first and start from that; default:
