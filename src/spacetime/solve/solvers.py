@@ -388,18 +388,22 @@ def solve_direct(problem, w0) -> SolverResult:
         row_stage[b.rows] = b.stages[None, :]
     key = np.concatenate([2 * (free // nlp.nz), 2 * row_stage + 1])
     order = np.argsort(key, kind="stable")
-    where = np.empty_like(order)  # the KKT position of each free variable, then of each row
-    where[order] = np.arange(order.size)
-    col_at = np.full(nlp.nw, -1)
+    where = np.empty(order.size, dtype=np.int32)  # the KKT position of each free variable, then of each row
+    where[order] = np.arange(order.size, dtype=np.int32)
+    col_at = np.full(nlp.nw, -1, dtype=np.int32)
     col_at[free] = where[:nf]
     Hc, Jc = Hu.tocoo(), J.tocoo()
-    hk = (col_at[Hc.row] >= 0) & (col_at[Hc.col] >= 0)
-    off = hk & (Hc.row != Hc.col)
-    jk = col_at[Jc.col] >= 0
-    jr, jc = where[nf + Jc.row[jk]], col_at[Jc.col[jk]]
-    rows = np.concatenate([col_at[Hc.row[hk]], col_at[Hc.col[off]], jr, jc])
-    cols = np.concatenate([col_at[Hc.col[hk]], col_at[Hc.row[off]], jc, jr])
-    data = np.concatenate([Hc.data[hk], Hc.data[off], Jc.data[jk], Jc.data[jk]])
+    if fixed.any():  # their columns leave the system (their values are in g0 and grad0)
+        hk = (col_at[Hc.row] >= 0) & (col_at[Hc.col] >= 0)
+        jk = col_at[Jc.col] >= 0
+        Hc = sps.coo_matrix((Hc.data[hk], (Hc.row[hk], Hc.col[hk])), shape=Hc.shape)
+        Jc = sps.coo_matrix((Jc.data[jk], (Jc.row[jk], Jc.col[jk])), shape=Jc.shape)
+    off = Hc.row != Hc.col
+    jr, jc = where[nf + Jc.row], col_at[Jc.col]
+    hr, hc = col_at[Hc.row], col_at[Hc.col]
+    rows = np.concatenate([hr, hc[off], jr, jc])
+    cols = np.concatenate([hc, hr[off], jc, jr])
+    data = np.concatenate([Hc.data, Hc.data[off], Jc.data, Jc.data])
     n_kkt = order.size
     K = sps.csc_matrix((data, (rows, cols)), shape=(n_kkt, n_kkt))
     rhs = np.concatenate([-grad0[free], nlp.lbg - g0])[order]
@@ -458,7 +462,7 @@ def _require_convex(num) -> None:
             continue
         env = grp["env"]
         params = grp["params"]
-        reps = np.unique(params, axis=0) if params.shape[1] else np.zeros((1, 0))
+        reps = _distinct_rows(params) if params.shape[1] else np.zeros((1, 0))
         n = reps.shape[0]
         vals = kernels[3](np.zeros((nz, n)), np.zeros((nz, n)), reps.T, np.zeros((grp["m"], n)), np.ones((1, n)))
         r, c = env["places"]["h_local"]
@@ -474,3 +478,13 @@ def _require_convex(num) -> None:
                     f'solver "direct" needs a convex objective; the Hessian of {name} has a negative '
                     f'eigenvalue ({ev[0]:.3g}): use "ipopt"'
                 )
+
+
+def _distinct_rows(a: np.ndarray) -> np.ndarray:
+    """The distinct rows of a (n, k) array (np.unique(a, axis=0) is 30× slower at n = 100 000):
+    rows grouped by a random projection, each group's first row, checked to stand for all of it."""
+    key = a @ np.random.default_rng(0).standard_normal(a.shape[1])
+    _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
+    if np.array_equal(a, a[first][inverse.ravel()]):
+        return a[first]
+    return np.unique(a, axis=0)
