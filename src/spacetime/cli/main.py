@@ -6,11 +6,16 @@ written), 2 bad input. Heavy modules load inside the commands, so ``--help`` sta
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 from typing import Annotated, Optional
 
 import typer
+
+# this process never renders with MuJoCo (it is the referee, and the viewer is our own page): its
+# import then skips loading an OpenGL window library (50 ms of every command that touches MuJoCo)
+os.environ.setdefault("MUJOCO_GL", "disable")
 
 app = typer.Typer(
     add_completion=False,

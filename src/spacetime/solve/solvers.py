@@ -356,11 +356,9 @@ def solve_direct(problem, w0) -> SolverResult:
     """An equality-constrained QP, min ½ wᵀHw + cᵀw s.t. Jw = b, in one step: the KKT system
     [H Jᵀ; J 0] [Δw; λ] = [−∇f(w0); b − g(w0)] with rows and columns ordered stage by stage (each
     stage's variables, then its constraint rows: a banded matrix whose LU keeps to the band),
-    factorized once by SuperLU, plus one step of iterative refinement. The objective's Hessian must
-    be positive semidefinite (checked on each stage block), so the solution is the global minimum."""
-    import scipy.sparse as sps
-    import scipy.sparse.linalg as spl
-
+    factorized once by SuperLU, plus one step of iterative refinement; the step's KKT residual is
+    checked. The objective's Hessian must be positive semidefinite (checked on each stage block),
+    so the solution is the global minimum."""
     nlp = problem.nlp
     why = direct_refusal(nlp)
     if why is not None:
@@ -380,6 +378,49 @@ def solve_direct(problem, w0) -> SolverResult:
     Hu = num.hess(w0, 1.0, np.zeros(nlp.ng))
     t_fn = time.perf_counter() - t1
     _require_convex(num)
+    resid = g0 - nlp.lbg
+    dw, lam_g, lam_x = _superlu_step(nlp, Hu, J, grad0, resid, fixed)
+    # the KKT residual of the step, unscaled: H Δw + ∇f + Jᵀλ + λ_x and J Δw + g − b
+    Hdw = Hu @ dw + Hu.T @ dw - Hu.diagonal() * dw
+    r1 = Hdw + grad0 + J.T @ lam_g + lam_x
+    r2 = J @ dw + resid
+    residual = max(float(np.abs(r1).max(initial=0.0)), float(np.abs(r2).max(initial=0.0)))
+    scale = 1.0 + max(float(np.abs(grad0).max(initial=0.0)), float(np.abs(resid).max(initial=0.0)))
+    ok = bool(np.all(np.isfinite(dw))) and residual <= 1e-8 * scale
+    w = w0 + dw if ok else w0
+    message = "Solve_Succeeded" if ok else f"KKT residual {residual:.1e} after refinement"
+    if not ok and not np.all(np.isfinite(dw)):
+        message = "singular KKT system: redundant or contradictory constraints"
+    t2 = time.perf_counter()
+    grad = num.grad(w)
+    f1, g1, _ = num.fg(w)
+    inf0 = float(np.abs(g0 - nlp.lbg).max()) if nlp.ng else 0.0
+    inf1 = float(np.abs(g1 - nlp.lbg).max()) if nlp.ng else 0.0
+    du = grad + J.T @ lam_g + lam_x
+    log = [
+        {"iteration": 0, "objective": f0, "inf_pr": inf0, "inf_du": float(np.abs(grad0[~fixed]).max(initial=0.0))},
+        {"iteration": 1, "objective": f1, "inf_pr": inf1, "inf_du": float(np.abs(du).max(initial=0.0))},
+    ]
+    return SolverResult(
+        w=w,
+        lam_g=lam_g,
+        lam_x=lam_x,
+        success=ok,
+        outcome="solved" if ok else "not_converged",
+        message=message,
+        iterations=1,
+        log=log,
+        setup_seconds=t1 - t0,
+        solve_seconds=t2 - t1,
+        function_seconds=t_fn,
+    )
+
+
+def _superlu_step(nlp, Hu, J, grad0, resid, fixed):
+    """(Δw, λ_g, λ_x) from SuperLU on the KKT system ordered stage by stage; NaNs when singular."""
+    import scipy.sparse as sps
+    import scipy.sparse.linalg as spl
+
     free = np.flatnonzero(~fixed)
     nf = free.size
     # stage by stage: variable j of stage j // nz, then the rows that stage owns
@@ -406,50 +447,24 @@ def solve_direct(problem, w0) -> SolverResult:
     data = np.concatenate([Hc.data, Hc.data[off], Jc.data, Jc.data])
     n_kkt = order.size
     K = sps.csc_matrix((data, (rows, cols)), shape=(n_kkt, n_kkt))
-    rhs = np.concatenate([-grad0[free], nlp.lbg - g0])[order]
+    rhs = np.concatenate([-grad0[free], -resid])[order]
+    dw = np.zeros(nlp.nw)
+    lam_x = np.zeros(nlp.nw)
     try:
         lu = spl.splu(K, permc_spec="NATURAL", relax=1, panel_size=1)  # fastest measured on the band
-    except RuntimeError as e:  # singular: redundant constraints, or no unique minimum
-        w = w0
-        lam_g = np.zeros(nlp.ng)
-        ok, message = False, f"singular KKT system ({e}): redundant or contradictory constraints"
-    else:
-        x = lu.solve(rhs)
-        x += lu.solve(rhs - K @ x)
-        residual = float(np.abs(K @ x - rhs).max()) if x.size else 0.0
-        sol = np.empty_like(x)
-        sol[order] = x
-        w = w0.copy()
-        w[free] += sol[:nf]
-        lam_g = sol[nf:]
-        scale = 1.0 + float(np.abs(rhs).max()) if rhs.size else 1.0
-        ok = bool(np.all(np.isfinite(x))) and residual <= 1e-9 * scale
-        message = "Solve_Succeeded" if ok else f"KKT residual {residual:.1e} after refinement"
-    t2 = time.perf_counter()
-    grad = num.grad(w)
-    lam_x = np.zeros(nlp.nw)
-    lam_x[fixed] = -(grad + J.T @ lam_g)[fixed]
-    f1, g1, _ = num.fg(w)
-    inf0 = float(np.abs(g0 - nlp.lbg).max()) if nlp.ng else 0.0
-    inf1 = float(np.abs(g1 - nlp.lbg).max()) if nlp.ng else 0.0
-    du = grad + J.T @ lam_g + lam_x
-    log = [
-        {"iteration": 0, "objective": f0, "inf_pr": inf0, "inf_du": float(np.abs(grad0[free]).max(initial=0.0))},
-        {"iteration": 1, "objective": f1, "inf_pr": inf1, "inf_du": float(np.abs(du).max(initial=0.0))},
-    ]
-    return SolverResult(
-        w=w,
-        lam_g=lam_g,
-        lam_x=lam_x,
-        success=ok,
-        outcome="solved" if ok else "not_converged",
-        message=message,
-        iterations=1,
-        log=log,
-        setup_seconds=t1 - t0,
-        solve_seconds=t2 - t1,
-        function_seconds=t_fn,
-    )
+    except RuntimeError:  # singular: redundant constraints, or no unique minimum
+        dw[:] = np.nan
+        return dw, np.zeros(nlp.ng), lam_x
+    x = lu.solve(rhs)
+    x += lu.solve(rhs - K @ x)
+    sol = np.empty_like(x)
+    sol[order] = x
+    dw[free] = sol[:nf]
+    lam_g = sol[nf:]
+    if fixed.any():  # a fixed variable's multiplier closes its row of ∇f + Jᵀλ + λ_x = 0
+        g = grad0 + Hu @ dw + Hu.T @ dw - Hu.diagonal() * dw + J.T @ lam_g
+        lam_x[fixed] = -g[fixed]
+    return dw, lam_g, lam_x
 
 
 def _require_convex(num) -> None:
