@@ -473,7 +473,7 @@ def _require_convex(num) -> None:
     quadrature weight …): one block per distinct parameter vector is checked."""
     nz = num.nlp.nz
     for grp, kernels in zip(num.groups, num.nlp._kernels):
-        if grp["hess"] is None or not grp["env"]["objs"]:
+        if not grp["has"]["hess"] or not grp["env"]["objs"]:
             continue
         env = grp["env"]
         params = grp["params"]

@@ -475,13 +475,10 @@ class NumericNLP:
     seconds to build; these evaluations take milliseconds)."""
 
     def __init__(self, nlp: StageNLP):
-        import scipy.sparse as sps
-
-        self._sps = sps
         self.nlp = nlp
-        nw, ng = nlp.nw, nlp.ng
+        self.nw, self.ng = nlp.nw, nlp.ng
         self.groups = []
-        j_rows, j_cols, h_rows, h_cols, names = [], [], [], [], []
+        names = []
         for k0, k1, kg, k2, env in nlp._kernels:
             n, m, pl = env["n"], env["m"], env["places"]
             contiguous = np.array_equal(env["partner"], env["stages"] + 1) and (
@@ -495,35 +492,49 @@ class NumericNLP:
                 contiguous=contiguous,
                 params=np.ascontiguousarray(env["params"].T),
                 lam_index=np.ascontiguousarray(env["rows"].T),
-                values=_Batch(k0, n),
-                jac=_Batch(k1, n, split=True) if m and pl["j_rows"].size else None,
-                grad=_Batch(kg, n) if env["objs"] and pl["g_idx"].size else None,
-                hess=_Batch(k2, n, split=True) if pl["h_rows"].size else None,
+                kernels={"values": k0, "jac": k1, "grad": kg, "hess": k2},
+                has={
+                    "values": True,
+                    "jac": bool(m and pl["j_rows"].size),
+                    "grad": bool(env["objs"] and pl["g_idx"].size),
+                    "hess": bool(pl["h_rows"].size),
+                },
                 names=[b.name for b in env["objs"]],
             )
             self.groups.append(grp)
             names += grp["names"]
-            if grp["jac"] is not None:
-                j_rows.append(pl["j_rows"][pl["j_keep"]])
-                j_cols.append(pl["j_cols"][pl["j_keep"]])
-            if grp["hess"] is not None:
-                h_rows.append(pl["h_rows"][pl["h_keep"]])
-                h_cols.append(pl["h_cols"][pl["h_keep"]])
         self.names = list(dict.fromkeys(names))
+        self._jac_sp = self._hess_sp = None
+
+    def _eval(self, grp, which: str, *args):
+        """A group's kernel over its stages; the batch (its maps) is made on first use."""
+        key = "_batch_" + which
+        if key not in grp:
+            grp[key] = _Batch(grp["kernels"][which], grp["n"], split=which in ("jac", "hess"))
+        return grp[key](*args)
+
+    def _jac_structure(self):
         # the Jacobian's CSC structure: its entries are unique (a row belongs to one block at one stage)
-        rows = np.concatenate(j_rows) if j_rows else np.zeros(0, np.int64)
-        cols = np.concatenate(j_cols) if j_cols else np.zeros(0, np.int64)
-        self._j_order = np.lexsort((rows, cols))
-        self._j_indices = rows[self._j_order].astype(np.int32)
-        self._j_indptr = np.concatenate([[0], np.cumsum(np.bincount(cols, minlength=nw))]).astype(np.int32)
+        if self._jac_sp is None:
+            pls = [g["env"]["places"] for g in self.groups if g["has"]["jac"]]
+            rows = np.concatenate([p["j_rows"][p["j_keep"]] for p in pls]) if pls else np.zeros(0, np.int64)
+            cols = np.concatenate([p["j_cols"][p["j_keep"]] for p in pls]) if pls else np.zeros(0, np.int64)
+            order = np.lexsort((rows, cols))
+            indptr = np.concatenate([[0], np.cumsum(np.bincount(cols, minlength=self.nw))]).astype(np.int32)
+            self._jac_sp = (order, rows[order].astype(np.int32), indptr)
+        return self._jac_sp
+
+    def _hess_structure(self):
         # the Hessian's upper triangle: entries at the same place are summed
-        rows = np.concatenate(h_rows) if h_rows else np.zeros(0, np.int64)
-        cols = np.concatenate(h_cols) if h_cols else np.zeros(0, np.int64)
-        uniq, self._h_inverse = np.unique(cols * nw + rows, return_inverse=True)
-        self._h_nnz = uniq.size
-        self._h_indices = (uniq % nw).astype(np.int32)
-        self._h_indptr = np.concatenate([[0], np.cumsum(np.bincount(uniq // nw, minlength=nw))]).astype(np.int32)
-        self.nw, self.ng = nw, ng
+        if self._hess_sp is None:
+            nw = self.nw
+            pls = [g["env"]["places"] for g in self.groups if g["has"]["hess"]]
+            rows = np.concatenate([p["h_rows"][p["h_keep"]] for p in pls]) if pls else np.zeros(0, np.int64)
+            cols = np.concatenate([p["h_cols"][p["h_keep"]] for p in pls]) if pls else np.zeros(0, np.int64)
+            uniq, inverse = np.unique(cols * nw + rows, return_inverse=True)
+            indptr = np.concatenate([[0], np.cumsum(np.bincount(uniq // nw, minlength=nw))]).astype(np.int32)
+            self._hess_sp = (inverse.ravel(), uniq.size, (uniq % nw).astype(np.int32), indptr)
+        return self._hess_sp
 
     def _stages(self, w) -> np.ndarray:
         nlp = self.nlp
@@ -545,7 +556,7 @@ class NumericNLP:
         by_name = dict.fromkeys(self.names, 0.0)
         for grp in self.groups:
             zk, zn = self._args(W, grp)
-            r, terms = grp["values"](zk, zn, grp["params"])
+            r, terms = self._eval(grp, "values", zk, zn, grp["params"])
             if grp["m"]:
                 g[grp["lam_index"]] = r
             for j, name in enumerate(grp["names"]):
@@ -556,10 +567,10 @@ class NumericNLP:
         W = self._stages(w)
         vals, idx = [], []
         for grp in self.groups:
-            if grp["grad"] is not None:
+            if grp["has"]["grad"]:
                 zk, zn = self._args(W, grp)
                 pl = grp["env"]["places"]
-                vals.append(grp["grad"](zk, zn, grp["params"])[0].ravel()[pl["g_keep"]])
+                vals.append(self._eval(grp, "grad", zk, zn, grp["params"])[0].ravel()[pl["g_keep"]])
                 idx.append(pl["g_idx"][pl["g_keep"]])
         if not vals:
             return np.zeros(self.nw)
@@ -568,26 +579,34 @@ class NumericNLP:
     def jac(self, w):
         """The constraint Jacobian (ng, nw) as a scipy CSC matrix."""
         W = self._stages(w)
+        order, indices, indptr = self._jac_structure()
         vals = []
         for grp in self.groups:
-            if grp["jac"] is not None:
+            if grp["has"]["jac"]:
                 zk, zn = self._args(W, grp)
-                vals.append(grp["jac"](zk, zn, grp["params"])[0].ravel()[grp["env"]["places"]["j_keep"]])
-        data = np.concatenate(vals)[self._j_order] if vals else np.zeros(0)
-        return self._sps.csc_matrix((data, self._j_indices, self._j_indptr), shape=(self.ng, self.nw))
+                keep = grp["env"]["places"]["j_keep"]
+                vals.append(self._eval(grp, "jac", zk, zn, grp["params"])[0].ravel()[keep])
+        data = np.concatenate(vals)[order] if vals else np.zeros(0)
+        return _csc(data, indices, indptr, (self.ng, self.nw))
 
     def hess(self, w, sigma: float, lam) -> object:
         """The upper triangle of the Lagrangian's Hessian σ ∇²f + Σ λ_i ∇²g_i, scipy CSC (nw, nw)."""
         W = self._stages(w)
         lam = np.asarray(lam, dtype=float).ravel()
+        inverse, nnz, indices, indptr = self._hess_structure()
         vals = []
         for grp in self.groups:
-            if grp["hess"] is not None:
+            if grp["has"]["hess"]:
                 zk, zn = self._args(W, grp)
                 lb = lam[grp["lam_index"]] if grp["m"] else np.zeros((grp["n"], 0))
                 sg = np.full((grp["n"], 1), float(sigma))
-                vals.append(grp["hess"](zk, zn, grp["params"], lb, sg)[0].ravel()[grp["env"]["places"]["h_keep"]])
-        data = (
-            np.bincount(self._h_inverse, weights=np.concatenate(vals), minlength=self._h_nnz) if vals else np.zeros(0)
-        )
-        return self._sps.csc_matrix((data, self._h_indices, self._h_indptr), shape=(self.nw, self.nw))
+                keep = grp["env"]["places"]["h_keep"]
+                vals.append(self._eval(grp, "hess", zk, zn, grp["params"], lb, sg)[0].ravel()[keep])
+        data = np.bincount(inverse, weights=np.concatenate(vals), minlength=nnz) if vals else np.zeros(0)
+        return _csc(data, indices, indptr, (self.nw, self.nw))
+
+
+def _csc(data, indices, indptr, shape):
+    import scipy.sparse as sps  # here: values alone (residuals, every solve's summary) need no scipy
+
+    return sps.csc_matrix((data, indices, indptr), shape=shape)
