@@ -222,6 +222,8 @@ def main(argv: list[str] | None = None) -> None:
 
     rows = []
     sizes = [100, 1_000, 10_000] + ([] if a.quick else [100_000])
+    import scipy.sparse.linalg  # noqa: F401 (the direct solver's; its import is not a solve's time)
+
     for solver in ("ipopt", "direct", "sqp", "fatrop"):
         for rep in ("fd", "bspline"):
             for n in sizes:
