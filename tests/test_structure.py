@@ -137,6 +137,7 @@ def test_numeric_evaluation_equals_the_nlp_graph(name, rep):
     assert sum(terms.values()) == pytest.approx(f, rel=1e-12) and list(terms) == list(nlp.f_by_name)
     np.testing.assert_allclose(g, np.asarray(g_ref).ravel(), rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(num.grad(w), np.asarray(nlp.grad_f_fn(w, [])[1]).ravel(), rtol=1e-12, atol=1e-12)
+    assert abs(num.jac_coo(w).tocsc() - num.jac(w)).max() == 0.0
     for mine, ref in ((num.jac(w), nlp.jac_g_fn(w, [])[1]), (num.hess(w, 0.7, lam), nlp.hess_triu_fn(w, [], 0.7, lam))):
         ref = csc(ref)
         assert mine.shape == ref.shape and mine.nnz == ref.nnz

@@ -374,7 +374,7 @@ def solve_direct(problem, w0) -> SolverResult:
     w0[fixed] = lo[fixed]
     f0, g0, _ = num.fg(w0)
     grad0 = num.grad(w0)
-    J = num.jac(w0)
+    J = num.jac_coo(w0)
     Hu = num.hess(w0, 1.0, np.zeros(nlp.ng))
     t_fn = time.perf_counter() - t1
     _require_convex(num)

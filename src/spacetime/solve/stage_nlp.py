@@ -589,6 +589,26 @@ class NumericNLP:
         data = np.concatenate(vals)[order] if vals else np.zeros(0)
         return _csc(data, indices, indptr, (self.ng, self.nw))
 
+    def jac_coo(self, w):
+        """The constraint Jacobian as a scipy COO matrix, entries in the kernels' order (no sorting:
+        for products and for assembling larger matrices; at N = 100 000 sorting costs 0.25 s)."""
+        import scipy.sparse as sps
+
+        if not hasattr(self, "_jac_coo"):
+            pls = [g["env"]["places"] for g in self.groups if g["has"]["jac"]]
+            rows = np.concatenate([p["j_rows"][p["j_keep"]] for p in pls]) if pls else np.zeros(0, np.int64)
+            cols = np.concatenate([p["j_cols"][p["j_keep"]] for p in pls]) if pls else np.zeros(0, np.int64)
+            self._jac_coo = (rows.astype(np.int32), cols.astype(np.int32))
+        W = self._stages(w)
+        vals = []
+        for grp in self.groups:
+            if grp["has"]["jac"]:
+                zk, zn = self._args(W, grp)
+                keep = grp["env"]["places"]["j_keep"]
+                vals.append(self._eval(grp, "jac", zk, zn, grp["params"])[0].ravel()[keep])
+        data = np.concatenate(vals) if vals else np.zeros(0)
+        return sps.coo_matrix((data, self._jac_coo), shape=(self.ng, self.nw))
+
     def hess(self, w, sigma: float, lam) -> object:
         """The upper triangle of the Lagrangian's Hessian σ ∇²f + Σ λ_i ∇²g_i, scipy CSC (nw, nw)."""
         W = self._stages(w)
