@@ -17,6 +17,22 @@ def jump():
     return m
 
 
+def test_the_root_residual_stage_really_actuates_the_root():
+    # the continuation's first task: every joint actuated, the root's six new actuators penalized
+    from spacetime.solve.run import RESIDUAL_WEIGHT, _residual_task
+
+    task = st.load_scene(SCENE).with_steps(15)
+    helped = _residual_task(task)
+    ch, full = task.character, helped.character
+    assert ch.nu == ch.nv - 6 and full.nu == full.nv == 30
+    assert full.actuated_dofs == full.dof_names  # the per-dof flags agree with the joints'
+    root = tuple(d for d in full.dof_names if d not in ch.actuated_dofs)
+    assert root == ("root_vx", "root_vy", "root_vz", "root_wx", "root_wy", "root_wz")
+    terms = {o.name: o for o in helped.objectives}
+    assert terms["root_residuals"].term.dofs == root and terms["root_residuals"].weight == RESIDUAL_WEIGHT
+    assert terms["effort"].term.dofs == ch.actuated_dofs  # the task's own effort stays on its own joints
+
+
 def test_humanoid_jump_obeys_newton_and_the_ground(jump):
     m = jump
     assert mujoco_residuals(m.model_xml, m)["max_dynamics_residual"] < 1e-6

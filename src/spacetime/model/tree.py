@@ -193,7 +193,8 @@ class Tree(Character):
         from dataclasses import replace
 
         bodies = tuple(replace(b, joints=tuple(replace(j, actuated=True) for j in b.joints)) for b in self.bodies)
-        return replace(self, bodies=bodies)
+        # the per-dof flags are a field of their own: replacing the joints alone left the root unactuated
+        return replace(self, bodies=bodies, actuated=(True,) * self.nv)
 
     @property
     def rest(self) -> np.ndarray:
