@@ -36,7 +36,7 @@ def solve_task(
 
     * ``refine`` (default: on for tasks with contacts and at least REFINE_FROM steps, and for
       free-floating 3D characters with contacts from 2·MIN_COARSE steps): solve the task on a
-      coarse grid first (about 100 steps, or half the steps for a 3D character, where every
+      coarse grid first (about 100 steps, or a quarter of the steps for a 3D character, where every
       constraint time is still a sample) and start from that motion, resampled. On fine grids a start from keyframes alone
       takes several times the iterations and can settle in a poorer optimum (luxo-jump, N = 400).
     * ``residuals`` (default: first for free-floating 3D characters with contacts, else only
@@ -64,9 +64,10 @@ def solve_task(
     floating = _floating_3d(task.character) and bool(task.contacts)
     auto = (task.steps >= REFINE_FROM and bool(task.contacts)) or (floating and task.steps >= 2 * MIN_COARSE)
     if guess is None and (refine if refine is not None else auto):
-        # a free-floating 3D character halves its grid, down to MIN_COARSE steps (the humanoid's
-        # jump: 15 → 30 → 60 steps, 2.3 min, where 60 steps from keyframes did not converge in 25)
-        target = task.steps // 2 if floating else COARSE_STEPS
+        # a free-floating 3D character goes to a quarter of its grid, down to MIN_COARSE steps.
+        # Measured on the humanoid's jump (60 steps; from keyframes alone it did not converge in
+        # 25 min): 15 → 60 steps 101 s and 555 iterations, J = 1 227; 15 → 30 → 60 130 s, 691, J = 1 217
+        target = max(MIN_COARSE, task.steps // 4) if floating else COARSE_STEPS
         coarse_steps = _coarse_steps(task, representation, target)
         if coarse_steps is not None:  # solve on a coarse grid first; its motion is the start here
             coarse = solve_task(
