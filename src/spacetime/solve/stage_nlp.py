@@ -504,7 +504,7 @@ class NumericNLP:
             self.groups.append(grp)
             names += grp["names"]
         self.names = list(dict.fromkeys(names))
-        self._jac_sp = self._hess_sp = None
+        self._jac_sp = self._hess_sp = self._jac_rc = None
 
     def _eval(self, grp, which: str, *args):
         """A group's kernel over its stages; the batch (its maps) is made on first use."""
@@ -513,16 +513,33 @@ class NumericNLP:
             grp[key] = _Batch(grp["kernels"][which], grp["n"], split=which in ("jac", "hess"))
         return grp[key](*args)
 
-    def _jac_structure(self):
-        # the Jacobian's CSC structure: its entries are unique (a row belongs to one block at one stage)
-        if self._jac_sp is None:
+    def _jac_triplets(self):
+        """(rows, cols) of the Jacobian's entries in the kernels' order (int32)."""
+        if self._jac_rc is None:
             pls = [g["env"]["places"] for g in self.groups if g["has"]["jac"]]
             rows = np.concatenate([p["j_rows"][p["j_keep"]] for p in pls]) if pls else np.zeros(0, np.int64)
             cols = np.concatenate([p["j_cols"][p["j_keep"]] for p in pls]) if pls else np.zeros(0, np.int64)
+            self._jac_rc = (rows.astype(np.int32), cols.astype(np.int32))
+        return self._jac_rc
+
+    def _jac_structure(self):
+        # the Jacobian's CSC structure: its entries are unique (a row belongs to one block at one stage)
+        if self._jac_sp is None:
+            rows, cols = self._jac_triplets()
             order = np.lexsort((rows, cols))
             indptr = np.concatenate([[0], np.cumsum(np.bincount(cols, minlength=self.nw))]).astype(np.int32)
-            self._jac_sp = (order, rows[order].astype(np.int32), indptr)
+            self._jac_sp = (order, rows[order], indptr)
         return self._jac_sp
+
+    def _jac_values(self, w) -> np.ndarray:
+        W = self._stages(w)
+        vals = []
+        for grp in self.groups:
+            if grp["has"]["jac"]:
+                zk, zn = self._args(W, grp)
+                keep = grp["env"]["places"]["j_keep"]
+                vals.append(self._eval(grp, "jac", zk, zn, grp["params"])[0].ravel()[keep])
+        return np.concatenate(vals) if vals else np.zeros(0)
 
     def _hess_structure(self):
         # the Hessian's upper triangle: entries at the same place are summed
@@ -578,36 +595,15 @@ class NumericNLP:
 
     def jac(self, w):
         """The constraint Jacobian (ng, nw) as a scipy CSC matrix."""
-        W = self._stages(w)
         order, indices, indptr = self._jac_structure()
-        vals = []
-        for grp in self.groups:
-            if grp["has"]["jac"]:
-                zk, zn = self._args(W, grp)
-                keep = grp["env"]["places"]["j_keep"]
-                vals.append(self._eval(grp, "jac", zk, zn, grp["params"])[0].ravel()[keep])
-        data = np.concatenate(vals)[order] if vals else np.zeros(0)
-        return _csc(data, indices, indptr, (self.ng, self.nw))
+        return _csc(self._jac_values(w)[order], indices, indptr, (self.ng, self.nw))
 
     def jac_coo(self, w):
         """The constraint Jacobian as a scipy COO matrix, entries in the kernels' order (no sorting:
         for products and for assembling larger matrices; at N = 100 000 sorting costs 0.25 s)."""
         import scipy.sparse as sps
 
-        if not hasattr(self, "_jac_coo"):
-            pls = [g["env"]["places"] for g in self.groups if g["has"]["jac"]]
-            rows = np.concatenate([p["j_rows"][p["j_keep"]] for p in pls]) if pls else np.zeros(0, np.int64)
-            cols = np.concatenate([p["j_cols"][p["j_keep"]] for p in pls]) if pls else np.zeros(0, np.int64)
-            self._jac_coo = (rows.astype(np.int32), cols.astype(np.int32))
-        W = self._stages(w)
-        vals = []
-        for grp in self.groups:
-            if grp["has"]["jac"]:
-                zk, zn = self._args(W, grp)
-                keep = grp["env"]["places"]["j_keep"]
-                vals.append(self._eval(grp, "jac", zk, zn, grp["params"])[0].ravel()[keep])
-        data = np.concatenate(vals) if vals else np.zeros(0)
-        return sps.coo_matrix((data, self._jac_coo), shape=(self.ng, self.nw))
+        return sps.coo_matrix((self._jac_values(w), self._jac_triplets()), shape=(self.ng, self.nw))
 
     def hess(self, w, sigma: float, lam) -> object:
         """The upper triangle of the Lagrangian's Hessian σ ∇²f + Σ λ_i ∇²g_i, scipy CSC (nw, nw)."""
