@@ -742,10 +742,9 @@ class Problem:
     def jacobian_pattern(self) -> JacobianPattern:
         sp = self.nlp.jacobian_sparsity
         r, c = sp.get_triplet()
-        stage_of_row = np.zeros(self.nlp.ng, dtype=np.int64)
+        stage_of_row = self.nlp.row_stage()
         kind = np.empty(self.nlp.ng, dtype=object)
         for b in self.nlp.cons:
-            stage_of_row[b.rows] = b.stages[None, :]
             kind[b.rows] = b.name
         return JacobianPattern(
             np.asarray(r, np.int64),

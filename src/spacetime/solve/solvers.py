@@ -380,9 +380,9 @@ def solve_direct(problem, w0) -> SolverResult:
     _require_convex(num)
     resid = g0 - nlp.lbg
     dw, lam_g, lam_x = _superlu_step(nlp, Hu, J, grad0, resid, fixed)
-    # the KKT residual of the step, unscaled: H Δw + ∇f + Jᵀλ + λ_x and J Δw + g − b
-    Hdw = Hu @ dw + Hu.T @ dw - Hu.diagonal() * dw
-    r1 = Hdw + grad0 + J.T @ lam_g + lam_x
+    # the KKT residual of the step, unscaled: H Δw + ∇f + Jᵀλ + λ_x (a QP's ∇f(w0 + Δw) + Jᵀλ + λ_x)
+    # and J Δw + g − b
+    r1 = _sym_times(Hu, dw) + grad0 + J.T @ lam_g + lam_x
     r2 = J @ dw + resid
     residual = max(float(np.abs(r1).max(initial=0.0)), float(np.abs(r2).max(initial=0.0)))
     scale = 1.0 + max(float(np.abs(grad0).max(initial=0.0)), float(np.abs(resid).max(initial=0.0)))
@@ -392,14 +392,14 @@ def solve_direct(problem, w0) -> SolverResult:
     if not ok and not np.all(np.isfinite(dw)):
         message = "singular KKT system: redundant or contradictory constraints"
     t2 = time.perf_counter()
-    grad = num.grad(w)
     f1, g1, _ = num.fg(w)
     inf0 = float(np.abs(g0 - nlp.lbg).max()) if nlp.ng else 0.0
     inf1 = float(np.abs(g1 - nlp.lbg).max()) if nlp.ng else 0.0
-    du = grad + J.T @ lam_g + lam_x
+    du0 = float(np.abs(grad0[~fixed]).max(initial=0.0))
+    du1 = float(np.abs(r1).max(initial=0.0)) if ok else du0  # r1 is ∇f + Jᵀλ + λ_x at w
     log = [
-        {"iteration": 0, "objective": f0, "inf_pr": inf0, "inf_du": float(np.abs(grad0[~fixed]).max(initial=0.0))},
-        {"iteration": 1, "objective": f1, "inf_pr": inf1, "inf_du": float(np.abs(du).max(initial=0.0))},
+        {"iteration": 0, "objective": f0, "inf_pr": inf0, "inf_du": du0},
+        {"iteration": 1, "objective": f1, "inf_pr": inf1, "inf_du": du1},
     ]
     return SolverResult(
         w=w,
@@ -424,10 +424,7 @@ def _superlu_step(nlp, Hu, J, grad0, resid, fixed):
     free = np.flatnonzero(~fixed)
     nf = free.size
     # stage by stage: variable j of stage j // nz, then the rows that stage owns
-    row_stage = np.zeros(nlp.ng, dtype=np.int64)
-    for b in nlp.cons:
-        row_stage[b.rows] = b.stages[None, :]
-    key = np.concatenate([2 * (free // nlp.nz), 2 * row_stage + 1])
+    key = np.concatenate([2 * (free // nlp.nz), 2 * nlp.row_stage() + 1])
     order = np.argsort(key, kind="stable")
     where = np.empty(order.size, dtype=np.int32)  # the KKT position of each free variable, then of each row
     where[order] = np.arange(order.size, dtype=np.int32)
@@ -462,9 +459,14 @@ def _superlu_step(nlp, Hu, J, grad0, resid, fixed):
     dw[free] = sol[:nf]
     lam_g = sol[nf:]
     if fixed.any():  # a fixed variable's multiplier closes its row of ∇f + Jᵀλ + λ_x = 0
-        g = grad0 + Hu @ dw + Hu.T @ dw - Hu.diagonal() * dw + J.T @ lam_g
+        g = grad0 + _sym_times(Hu, dw) + J.T @ lam_g
         lam_x[fixed] = -g[fixed]
     return dw, lam_g, lam_x
+
+
+def _sym_times(Hu, x: np.ndarray) -> np.ndarray:
+    """H x for the symmetric H whose upper triangle is Hu."""
+    return Hu @ x + Hu.T @ x - Hu.diagonal() * x
 
 
 def _require_convex(num) -> None:
@@ -482,8 +484,7 @@ def _require_convex(num) -> None:
         vals = kernels[3](np.zeros((nz, n)), np.zeros((nz, n)), reps.T, np.zeros((grp["m"], n)), np.ones((1, n)))
         r, c = env["places"]["h_local"]
         for v in np.asarray(vals).reshape(-1, n).T:
-            n2 = 2 * num.nlp.nz
-            M = np.zeros((n2, n2))
+            M = np.zeros((2 * nz, 2 * nz))
             M[r, c] = v
             M = M + M.T - np.diag(np.diag(M))
             ev = np.linalg.eigvalsh(M)

@@ -191,6 +191,13 @@ class StageNLP:
             self.lbg[b.rows.ravel(order="F")] = b.lower.ravel(order="F")
             self.ubg[b.rows.ravel(order="F")] = b.upper.ravel(order="F")
 
+    def row_stage(self) -> np.ndarray:
+        """(ng,) the stage that owns each constraint row."""
+        out = np.zeros(self.ng, dtype=np.int64)
+        for b in self.cons:
+            out[b.rows] = b.stages[None, :]
+        return out
+
     def stage_path_rows(self, skip: str = "gap") -> list[int]:
         """Number of constraint rows of each stage that are not chain links (for FATROP)."""
         counts = np.zeros(self.S, dtype=np.int64)
@@ -286,7 +293,6 @@ class StageNLP:
                 kernels[i][j] = fn
         self._kernels = kernels
         self._numeric = None
-        self._mx = None
         self._built = True
         return self
 
