@@ -436,12 +436,20 @@ def _superlu_step(nlp, Hu, J, grad0, resid, fixed):
         jk = col_at[Jc.col] >= 0
         Hc = sps.coo_matrix((Hc.data[hk], (Hc.row[hk], Hc.col[hk])), shape=Hc.shape)
         Jc = sps.coo_matrix((Jc.data[jk], (Jc.row[jk], Jc.col[jk])), shape=Jc.shape)
-    off = Hc.row != Hc.col
     jr, jc = where[nf + Jc.row], col_at[Jc.col]
     hr, hc = col_at[Hc.row], col_at[Hc.col]
-    rows = np.concatenate([hr, hc[off], jr, jc])
-    cols = np.concatenate([hc, hr[off], jc, jr])
-    data = np.concatenate([Hc.data, Hc.data[off], Jc.data, Jc.data])
+    off = np.flatnonzero(hr != hc)
+    # the symmetric matrix's triplets written once into int32 arrays (P1 at N = 100 000: 3.8
+    # million; concatenating int64 pieces took as long as the factorization's first half)
+    nh, no, nj = hr.size, off.size, jr.size
+    rows = np.empty(nh + no + 2 * nj, dtype=np.int32)
+    cols = np.empty_like(rows)
+    data = np.empty(rows.size)
+    for a, (r, c, v) in zip(
+        np.cumsum([0, nh, no, nj]),
+        ((hr, hc, Hc.data), (hc[off], hr[off], Hc.data[off]), (jr, jc, Jc.data), (jc, jr, Jc.data)),
+    ):
+        rows[a : a + r.size], cols[a : a + r.size], data[a : a + r.size] = r, c, v
     n_kkt = order.size
     K = sps.csc_matrix((data, (rows, cols)), shape=(n_kkt, n_kkt))
     rhs = np.concatenate([-grad0[free], -resid])[order]
