@@ -16,14 +16,31 @@ import numpy as np
 from spacetime.model.tree import Tree, quat_matrix
 
 
-def _axis_rotation(u, angle):
-    """Rodrigues: rotation by ``angle`` about the unit vector u (SX 3-vector)."""
-    K = ca.vertcat(
-        ca.horzcat(0, -u[2], u[1]),
-        ca.horzcat(u[2], 0, -u[0]),
-        ca.horzcat(-u[1], u[0], 0),
-    )
-    return ca.SX.eye(3) + ca.sin(angle) * K + (1 - ca.cos(angle)) * (K @ K)
+def _const(a) -> ca.DM:
+    """A constant matrix with its zeros structural, so that SX products skip them."""
+    a = np.asarray(a, dtype=float)
+    return ca.sparsify(ca.DM(a.reshape(a.shape[0], -1)))
+
+
+def _local_rotation(axis: np.ndarray, angle) -> ca.SX:
+    """Rodrigues about a constant unit axis a of the joint's own frame, cos θ I + sin θ K +
+    (1 − cos θ) a aᵀ, written entry by entry with its zeros structural (an axis along x, y or z:
+    one entry 1 and four of sin or cos), so that the world rotation P.R @ this costs a fraction of
+    a product of two symbolic rotations."""
+    a = np.asarray(axis, dtype=float)
+    K = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+    A = np.outer(a, a)
+    cs, sn = ca.cos(angle), ca.sin(angle)
+    R = ca.SX(3, 3)
+    for i in range(3):
+        for j in range(3):
+            c_cos, c_sin, c_one = (1.0 if i == j else 0.0) - A[i, j], K[i, j], A[i, j]
+            terms = [c for c in (c_one,) if abs(c) > 1e-15]
+            terms += [c_cos * cs] if abs(c_cos) > 1e-15 else []
+            terms += [c_sin * sn] if abs(c_sin) > 1e-15 else []
+            if terms:
+                R[i, j] = sum(terms[1:], terms[0])
+    return R
 
 
 @dataclass
@@ -49,8 +66,9 @@ def forward_kinematics_sx(tree: Tree, q, qd=None, qdd=None):
             P = BodyState(ca.SX.eye(3), zero, zero, zero, zero, zero)
         else:
             P = states[b.parent]
-        R = P.R @ ca.DM(quat_matrix(b.quat))
-        r = P.R @ ca.DM(b.pos)
+        fixed = np.asarray(quat_matrix(b.quat), dtype=float)
+        R = P.R if np.allclose(fixed, np.eye(3)) else P.R @ _const(fixed)
+        r = P.R @ _const(b.pos)
         s = BodyState(
             R, P.p + r, P.w, P.v + ca.cross(P.w, r), P.dw, P.a + ca.cross(P.dw, r) + ca.cross(P.w, ca.cross(P.w, r))
         )
@@ -62,57 +80,51 @@ def forward_kinematics_sx(tree: Tree, q, qd=None, qdd=None):
                 joints.append(("free", s.R, s.p))
                 iq, iv = iq + 7, iv + 6
                 continue
-            c = s.p + s.R @ ca.DM(j.anchor)
-            rc = c - s.p
+            anchor = np.asarray(j.anchor, dtype=float)
+            rc = s.R @ _const(anchor)  # from the body's origin to the joint's anchor c
+            c = s.p + rc
             vc = s.v + ca.cross(s.w, rc)
             ac = s.a + ca.cross(s.dw, rc) + ca.cross(s.w, ca.cross(s.w, rc))
-            if j.type == "ball":
-                Rn = s.R @ quat_rotation(q[iq : iq + 4])
-                w_loc, dw_loc = qd[iv : iv + 3], qdd[iv : iv + 3]
-                w_new = s.w + Rn @ w_loc
-                dw_new = s.dw + Rn @ dw_loc + ca.cross(s.w, Rn @ w_loc)
-                p_new = c + Rn @ s.R.T @ (s.p - c)
-                d = p_new - c
+            if j.type in ("ball", "hinge"):
+                if j.type == "ball":
+                    Rn = s.R @ quat_rotation(q[iq : iq + 4])
+                    w_loc, dw_loc = qd[iv : iv + 3], qdd[iv : iv + 3]
+                    w_new = s.w + Rn @ w_loc
+                    dw_new = s.dw + Rn @ dw_loc + ca.cross(s.w, Rn @ w_loc)
+                    joints.append(("ball", Rn, c))
+                    iq, iv = iq + 4, iv + 3
+                else:
+                    axis = np.asarray(j.axis, float) / np.linalg.norm(j.axis)
+                    u = s.R @ _const(axis)
+                    Rn = s.R @ _local_rotation(axis, q[iq])
+                    w_new = s.w + u * qd[iv]
+                    dw_new = s.dw + u * qdd[iv] + ca.cross(s.w, u) * qd[iv]
+                    joints.append(("hinge", u, c))
+                    iq, iv = iq + 1, iv + 1
+                # the body turns about c: its origin, −anchor from c in the joint's frame, follows
+                d = -(Rn @ _const(anchor))
                 s = BodyState(
                     Rn,
-                    p_new,
+                    c + d,
                     w_new,
                     vc + ca.cross(w_new, d),
                     dw_new,
                     ac + ca.cross(dw_new, d) + ca.cross(w_new, ca.cross(w_new, d)),
                 )
-                joints.append(("ball", s.R, c))
-                iq, iv = iq + 4, iv + 3
                 continue
             axis = np.asarray(j.axis, float) / np.linalg.norm(j.axis)
-            u = s.R @ ca.DM(axis)
+            u = s.R @ _const(axis)
             x, xd, xdd = q[iq], qd[iv], qdd[iv]
-            if j.type == "hinge":
-                Rot = _axis_rotation(u, x)
-                p_new = c + Rot @ (s.p - c)
-                w_new = s.w + u * xd
-                dw_new = s.dw + u * xdd + ca.cross(s.w, u) * xd
-                d = p_new - c
-                s = BodyState(
-                    Rot @ s.R,
-                    p_new,
-                    w_new,
-                    vc + ca.cross(w_new, d),
-                    dw_new,
-                    ac + ca.cross(dw_new, d) + ca.cross(w_new, ca.cross(w_new, d)),
-                )
-                joints.append(("hinge", u, c))
-            else:
-                d = u * x
-                s = BodyState(
-                    s.R,
-                    s.p + d,
-                    s.w,
-                    s.v + ca.cross(s.w, d) + u * xd,
-                    s.dw,
-                    s.a + ca.cross(s.dw, d) + ca.cross(s.w, ca.cross(s.w, d)) + 2 * ca.cross(s.w, u) * xd + u * xdd,
-                )
-                joints.append(("slide", u, s.p))
+            d = u * x
+            s = BodyState(
+                s.R,
+                s.p + d,
+                s.w,
+                s.v + ca.cross(s.w, d) + u * xd,
+                s.dw,
+                s.a + ca.cross(s.dw, d) + ca.cross(s.w, ca.cross(s.w, d)) + 2 * ca.cross(s.w, u) * xd + u * xdd,
+            )
+            joints.append(("slide", u, s.p))
             iq, iv = iq + 1, iv + 1
         states.append(s)
     return states, joints
@@ -137,12 +149,19 @@ def inverse_dynamics_tree(tree: Tree, q, qd, qdd):
     F = [None] * len(tree.bodies)
     M = [None] * len(tree.bodies)
     for i, (b, s) in enumerate(zip(tree.bodies, states)):
-        rc = s.R @ ca.DM(b.com)
+        rc = s.R @ _const(b.com)
         c = s.p + rc
         acom = s.a + ca.cross(s.dw, rc) + ca.cross(s.w, ca.cross(s.w, rc))
-        Iw = s.R @ ca.DM(np.asarray(b.inertia, float)) @ s.R.T
         f = b.mass * (acom - g)
-        n = Iw @ s.dw + ca.cross(s.w, Iw @ s.w)
+        # the rate of angular momentum about the centre of mass, in the body's frame (I constant
+        # there) and turned to the world: R (I ω̇_b + ω_b × I ω_b), ω_b = Rᵀ ω
+        inertia = _const(np.asarray(b.inertia, float))
+        if s.R.nnz() > 5:
+            wb, dwb = s.R.T @ s.w, s.R.T @ s.dw
+            n = s.R @ (inertia @ dwb + ca.cross(wb, inertia @ wb))
+        else:  # a rotation about one fixed axis (a planar chain): its world inertia is cheaper
+            Iw = s.R @ inertia @ s.R.T
+            n = Iw @ s.dw + ca.cross(s.w, Iw @ s.w)
         F[i], M[i] = f, n + ca.cross(c, f)
     for i in range(len(tree.bodies) - 1, -1, -1):  # subtree sums, children first
         p = tree.bodies[i].parent
@@ -177,7 +196,7 @@ def points_sx(tree: Tree, q, names) -> list[tuple[ca.SX, ca.SX]]:
     for name in names:
         bi, local = tree.point(name)
         s = states[bi]
-        r = s.R @ ca.DM(np.asarray(local, float))
+        r = s.R @ _const(np.asarray(local, float))
         out.append((s.p + r, ca.jacobian(s.v + ca.cross(s.w, r), v)))
     return out
 
@@ -186,4 +205,4 @@ def point_position_tree(tree: Tree, q, body: int, local) -> ca.SX:
     """World position (m) of a point fixed in a body, (3,) SX."""
     states, _ = forward_kinematics_sx(tree, q)
     s = states[body]
-    return s.p + s.R @ ca.DM(np.asarray(local, float))
+    return s.p + s.R @ _const(np.asarray(local, float))
