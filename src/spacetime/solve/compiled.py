@@ -37,8 +37,9 @@ def compiler() -> str | None:
 
 
 # kernels larger than this stay interpreted: gcc's time grows faster than linearly in the code
-# size (the humanoid's 465 000-instruction Hessian kernel: minutes at -O1, and barely faster
-# than CasADi's virtual machine), while luxo's kernels compile in 2 s together and run 4× faster
+# size (the humanoid's 320 000-instruction Hessian kernel: 50 s at -O1 for 1.8× the speed of
+# CasADi's virtual machine; at -O0, 20 s, and tcc, 0.3 s, it runs no faster than the machine),
+# while luxo's kernels compile in 2 s together and run 4× faster
 MAX_INSTRUCTIONS = 50_000
 
 
