@@ -34,10 +34,8 @@ def _local_rotation(axis: np.ndarray, angle) -> ca.SX:
     R = ca.SX(3, 3)
     for i in range(3):
         for j in range(3):
-            c_cos, c_sin, c_one = (1.0 if i == j else 0.0) - A[i, j], K[i, j], A[i, j]
-            terms = [c for c in (c_one,) if abs(c) > 1e-15]
-            terms += [c_cos * cs] if abs(c_cos) > 1e-15 else []
-            terms += [c_sin * sn] if abs(c_sin) > 1e-15 else []
+            parts = ((A[i, j], 1.0), ((1.0 if i == j else 0.0) - A[i, j], cs), (K[i, j], sn))
+            terms = [c * x for c, x in parts if abs(c) > 1e-15]
             if terms:
                 R[i, j] = sum(terms[1:], terms[0])
     return R
@@ -85,6 +83,9 @@ def forward_kinematics_sx(tree: Tree, q, qd=None, qdd=None):
             c = s.p + rc
             vc = s.v + ca.cross(s.w, rc)
             ac = s.a + ca.cross(s.dw, rc) + ca.cross(s.w, ca.cross(s.w, rc))
+            if j.type != "ball":  # hinge or slide: its axis, in the body's frame and in the world
+                axis = np.asarray(j.axis, float) / np.linalg.norm(j.axis)
+                u = s.R @ _const(axis)
             if j.type in ("ball", "hinge"):
                 if j.type == "ball":
                     Rn = s.R @ quat_rotation(q[iq : iq + 4])
@@ -94,8 +95,6 @@ def forward_kinematics_sx(tree: Tree, q, qd=None, qdd=None):
                     joints.append(("ball", Rn, c))
                     iq, iv = iq + 4, iv + 3
                 else:
-                    axis = np.asarray(j.axis, float) / np.linalg.norm(j.axis)
-                    u = s.R @ _const(axis)
                     Rn = s.R @ _local_rotation(axis, q[iq])
                     w_new = s.w + u * qd[iv]
                     dw_new = s.dw + u * qdd[iv] + ca.cross(s.w, u) * qd[iv]
@@ -112,8 +111,6 @@ def forward_kinematics_sx(tree: Tree, q, qd=None, qdd=None):
                     ac + ca.cross(dw_new, d) + ca.cross(w_new, ca.cross(w_new, d)),
                 )
                 continue
-            axis = np.asarray(j.axis, float) / np.linalg.norm(j.axis)
-            u = s.R @ _const(axis)
             x, xd, xdd = q[iq], qd[iv], qdd[iv]
             d = u * x
             s = BodyState(
