@@ -65,7 +65,7 @@ def forward_kinematics_sx(tree: Tree, q, qd=None, qdd=None):
         else:
             P = states[b.parent]
         fixed = np.asarray(quat_matrix(b.quat), dtype=float)
-        R = P.R if np.allclose(fixed, np.eye(3)) else P.R @ _const(fixed)
+        R = P.R if np.array_equal(fixed, np.eye(3)) else P.R @ _const(fixed)
         r = P.R @ _const(b.pos)
         s = BodyState(
             R, P.p + r, P.w, P.v + ca.cross(P.w, r), P.dw, P.a + ca.cross(P.dw, r) + ca.cross(P.w, ca.cross(P.w, r))
