@@ -114,7 +114,7 @@ def choose_solver(task) -> tuple[str, str]:
     Measured on this project's reference problems (2 cores):
     * Equality-constrained QPs (P1, the particle with poses, points and prescribed velocities):
       "direct", one factorization of the KKT system on the stage-ordered NLP, which never builds
-      the NLP's CasADi graph (P1, N = 100 000: 2.4–2.6 s end to end against IPOPT's 6–7 s, the same
+      the NLP's CasADi graph (P1, N = 100 000: 1.6–2.1 s end to end against IPOPT's 5–7 s, the same
       motion). QPs with inequalities: one IPOPT iteration; FATROP's CasADi front end first
       expands and differentiates the whole NLP itself (P1, N = 1 000: 1.7 s of setup against 0.04 s).
     * Nonlinear chains FATROP can take (every constraint on one stage): luxo-jump, N = 100, IPOPT
@@ -128,7 +128,7 @@ def choose_solver(task) -> tuple[str, str]:
         return "direct", (
             "an equality-constrained QP (the particle with quadratic objectives and no inequalities): "
             "one factorization of its KKT system, without building the NLP's graph (P1, N = 100 000: "
-            "2.4–2.6 s end to end against 6–7 s with IPOPT)"
+            "1.6–2.1 s end to end against 5–7 s with IPOPT)"
         )
     reasons = {
         "qp": "linear dynamics (the particle): IPOPT solves the QP of an effort objective in one "
