@@ -440,7 +440,7 @@ def _superlu_step(nlp, Hu, J, grad0, resid, fixed):
     hr, hc = col_at[Hc.row], col_at[Hc.col]
     off = np.flatnonzero(hr != hc)
     # the symmetric matrix's triplets written once into int32 arrays (P1 at N = 100 000: 3.8
-    # million; concatenating int64 pieces took as long as the factorization's first half)
+    # million; with int64 concatenations this step, factorization included, took 0.78 s, now 0.50)
     nh, no, nj = hr.size, off.size, jr.size
     rows = np.empty(nh + no + 2 * nj, dtype=np.int32)
     cols = np.empty_like(rows)

@@ -264,7 +264,7 @@ class StageNLP:
             r = ca.vertcat(*[out[id(b)] for b in cons]) if cons else ca.SX(0, 1)
             terms = ca.vertcat(*[out[id(b)] for b in objs]) if objs else ca.SX(0, 1)
             # one node per distinct subexpression before differentiating (the kinematics of a
-            # tree repeat; measured on the humanoid: its Hessian kernel 25 % fewer instructions)
+            # tree repeat; measured on the humanoid: its Hessian kernels 11 % fewer instructions)
             r, terms = ca.cse(r), ca.cse(terms)
             m = r.shape[0]
             jac = ca.jacobian(r, zz)
