@@ -64,9 +64,11 @@ def solve_task(
     floating = _floating_3d(task.character) and bool(task.contacts)
     auto = (task.steps >= REFINE_FROM and bool(task.contacts)) or (floating and task.steps >= 2 * MIN_COARSE)
     if guess is None and (refine if refine is not None else auto):
-        # a free-floating 3D character goes to a quarter of its grid, down to MIN_COARSE steps.
-        # Measured on the humanoid's jump (60 steps; from keyframes alone it did not converge in
-        # 25 min): 15 → 60 steps 101 s and 555 iterations, J = 1 227; 15 → 30 → 60 130 s, 691, J = 1 217
+        # a free-floating 3D character goes to a quarter of its grid, down to MIN_COARSE steps, and
+        # the refinement runs IPOPT's adaptive barrier (see _solve_once). Measured on the humanoid's
+        # jump (60 steps; from keyframes alone it did not converge in 25 min): 15 → 60 steps 427-454
+        # iterations, 45-51 s, J = 1 138-1 147 (with the monotone barrier 602 iterations, 82 s,
+        # J = 1 143); 15 → 30 → 60, both refinements adaptive, 590-600 iterations, 60-69 s
         target = max(MIN_COARSE, task.steps // 4) if floating else COARSE_STEPS
         coarse_steps = _coarse_steps(task, representation, target)
         if coarse_steps is not None:  # solve on a coarse grid first; its motion is the start here
@@ -94,7 +96,10 @@ def solve_task(
                 "steps": m.summary["steps"],
                 "status": m.status,
                 "iterations": m.summary["iterations"],
-                "seconds": m.summary["build_seconds"] + m.summary["solve_seconds"],
+                # its own continuation included (a coarse grid's root-residual stage)
+                "seconds": m.summary["build_seconds"]
+                + m.summary["solve_seconds"]
+                + sum(c["seconds"] for c in m.summary.get("continuation", [])),
             }
             for name, m in stages
         ]
@@ -215,6 +220,17 @@ def _solve_once(
         w0, lam_g0, lam_x0 = _warm(problem, guess)
     else:
         w0 = problem.guess_from_motion(guess)
+        if solver == "ipopt" and _floating_3d(task.character) and bool(task.contacts):
+            # a refinement of a 3D character: the resampled start is off its dynamics where contact
+            # begins and ends (the humanoid's jump: 1 700 N at take-off and landing). The monotone
+            # barrier regains feasibility at 7× the objective and then descends at μ = 0.01 for
+            # most of the solve; the adaptive one (measured, 60 steps from a 15-step optimum:
+            # 153-179 iterations against 327) takes the same path down faster — from another
+            # 15-step optimum 293 against 397: the iteration path stays that sensitive.
+            # On luxo's and the bipeds' refinements it gained nothing (luxo-jump, N = 400: 42
+            # fine iterations against 29) or found poorer optima (luxo-hurdle, N = 400: J = 70
+            # against 42), so it is kept to 3D characters
+            solver_options = {"ipopt.mu_strategy": "adaptive", **(solver_options or {})}
     t1 = time.perf_counter()
     res = run_solver(
         problem,
