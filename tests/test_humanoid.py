@@ -1,5 +1,6 @@
-"""P5: the 3D humanoid's jump (on a coarse grid to keep the suite quick), through the root-residual
-continuation, checked with MuJoCo and on the task's own numbers."""
+"""P5: the 3D humanoid's jump, on a coarse grid (15 steps: the root-residual continuation) and as
+the scene ships it (60 steps: refined from the 15-step solve), checked with MuJoCo and on the
+task's own numbers."""
 
 import numpy as np
 import pytest
@@ -10,9 +11,10 @@ from spacetime.motion.check import mujoco_residuals
 SCENE = "humanoid-jump"
 
 
-@pytest.fixture(scope="module")
-def jump():
-    m = st.load_scene(SCENE).with_steps(15).solve()
+@pytest.fixture(scope="module", params=[15, 60], ids=["15 steps", "the scene, 60 steps"])
+def jump(request):
+    task = st.load_scene(SCENE)
+    m = (task if request.param == task.steps else task.with_steps(request.param)).solve()
     assert m.solved, m.summary.get("reason")
     return m
 
@@ -36,22 +38,25 @@ def test_the_root_residual_stage_really_actuates_the_root():
 def test_humanoid_jump_obeys_newton_and_the_ground(jump):
     m = jump
     assert mujoco_residuals(m.model_xml, m)["max_dynamics_residual"] < 1e-6
-    assert [s["stage"] for s in m.summary["continuation"]] == ["root residuals"]
-    assert np.all(m.tau[:, :6] == 0.0)  # the root is unactuated in the answer
     K = m.t.size
-    stance = (np.arange(K) <= 5) | (np.arange(K) >= 10)  # t ≤ 0.4 and t ≥ 0.8 at h = 0.08
+    stages = [s["stage"] for s in m.summary["continuation"]]
+    assert stages == (["root residuals"] if K == 16 else ["coarse grid, 15 steps"])
+    assert np.all(m.tau[:, :6] == 0.0)  # the root is unactuated in the answer
+    stance = (m.t <= 0.4 + 1e-9) | (m.t >= 0.8 - 1e-9)  # the contact phases
+    first, last = np.flatnonzero(~stance)[[0, -1]]
+    mid = int(np.argmin(np.abs(m.t - 0.6)))
     f, p = m.contact_force, m.contact_point
     assert f[~stance].max() == 0.0 and f[~stance].min() == 0.0
     assert f[stance, :, 2].min() >= -1e-9 and f[stance, :, 2].max() <= 1373.4 + 1e-6
     horizontal = np.linalg.norm(f[..., :2], axis=-1)
     assert (horizontal <= np.sqrt(2) * f[..., 2] + 1e-6).all()  # inside the friction pyramid, μ = 1
     np.testing.assert_allclose(p[stance, :, 2], 0.0, atol=1e-6)  # the contract's tolerance
-    np.testing.assert_allclose(p[:6, :, :2] - p[0, :, :2], 0.0, atol=1e-6)  # no sliding at take-off
-    np.testing.assert_allclose(p[10:, :, :2] - p[-1, :, :2], 0.0, atol=1e-6)  # nor after landing
+    np.testing.assert_allclose(p[:first, :, :2] - p[0, :, :2], 0.0, atol=1e-6)  # no sliding at take-off
+    np.testing.assert_allclose(p[last + 1 :, :, :2] - p[-1, :, :2], 0.0, atol=1e-6)  # nor after landing
     np.testing.assert_allclose(p[-1, :, 0] - p[0, :, 0], 0.5, atol=1e-6)  # both feet land 0.5 m ahead
     assert p[~stance, :, 2].min() >= -1e-6  # in flight no corner goes below the floor …
-    assert p[7, :, 2].min() > 0.0  # … and mid-flight all of them are clear of it
-    assert m.q[7, 2] > m.q[0, 2]  # the pelvis rises above its standing height
+    assert p[mid, :, 2].min() > 0.0  # … and mid-flight all of them are clear of it
+    assert m.q[mid, 2] > m.q[0, 2]  # the pelvis rises above its standing height
 
 
 def test_ball_joints_stay_in_their_mjcf_range_and_the_grid_resolves_every_turn(jump):
