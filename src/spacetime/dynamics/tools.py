@@ -101,6 +101,29 @@ class IKResult:
         return self.reached
 
 
+@lru_cache(maxsize=64)
+def _ik_functions(robot: Tree, names: tuple) -> tuple:
+    """IPOPT on Σ |p(q) − target|² + pull |q − q0|² for these points, and the residual p(q) − target,
+    both with the targets, q0 and the pull as parameters: made once per character and point set
+    (an initial guess solves IK at every keyframe; building the solver each time cost more than
+    solving)."""
+    q = ca.SX.sym("q", robot.nq)
+    targets = ca.SX.sym("targets", 3 * len(names))
+    q0 = ca.SX.sym("q0", robot.nq)
+    pull = ca.SX.sym("pull")
+    states, _ = forward_kinematics_sx(robot, q)
+    resid = []
+    for i, name in enumerate(names):
+        bi, local = robot.point(name)
+        s = states[bi]
+        resid.append(s.p + s.R @ ca.DM(local) - targets[3 * i : 3 * i + 3])
+    r = ca.vertcat(*resid)
+    opts = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-14, "ipopt.max_iter": 500}
+    p = ca.vertcat(targets, q0, pull)
+    solver = ca.nlpsol("ik", "ipopt", {"x": q, "p": p, "f": ca.sumsqr(r) + pull * ca.sumsqr(q - q0)}, opts)
+    return solver, ca.Function("ik_residual", [q, targets], [r])
+
+
 def inverse_kinematics(robot: Character, targets: dict, q0=None, tolerance: float = 1e-6, fixed=None) -> IKResult:
     """A configuration that puts named points at world positions: ``targets`` {point: (3,) m}.
 
@@ -109,17 +132,16 @@ def inverse_kinematics(robot: Character, targets: dict, q0=None, tolerance: floa
     held. An unreachable target is reported (``reached`` False, ``errors`` how far), not raised."""
     t = _tree(robot)
     q0 = t.rest if q0 is None else np.asarray(q0, dtype=float)
-    q = ca.SX.sym("q", t.nq)
-    states, _ = forward_kinematics_sx(t, q)
-    resid = []
+    names = tuple(targets)
+    for name in names:
+        t.point(name)  # an unknown point is named here
+    goal = []
     for name, target in targets.items():
-        bi, local = t.point(name)
-        s = states[bi]
         target = np.asarray(target, dtype=float)
         if target.shape != (3,):
             raise ModelError(f"target of {name!r} must be a world position (3,), got {target.tolist()}")
-        resid.append(s.p + s.R @ ca.DM(local) - ca.DM(target))
-    r = ca.vertcat(*resid)
+        goal.append(target)
+    goal = np.concatenate(goal) if goal else np.zeros(0)
     lbx = np.full(t.nq, -np.inf)
     ubx = np.full(t.nq, np.inf)
     from spacetime.model.tree import coordinate_names
@@ -134,16 +156,16 @@ def inverse_kinematics(robot: Character, targets: dict, q0=None, tolerance: floa
     for name, v in (fixed or {}).items():
         i = t.coordinate_index(name)
         lbx[i] = ubx[i] = float(v)
-    opts = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-14, "ipopt.max_iter": 500}
+    solver, residual = _ik_functions(t, names)
     # first near q0 (the small pull picks among many solutions), then polished without the pull
     qs = np.clip(q0, lbx, ubx)
     for pull in (1e-6, 0.0):
-        S = ca.nlpsol("ik", "ipopt", {"x": q, "f": ca.sumsqr(r) + pull * ca.sumsqr(q - ca.DM(q0))}, opts)
-        qs = np.asarray(S(x0=qs, lbx=lbx, ubx=ubx)["x"]).ravel()
+        p = np.concatenate([goal, q0, [pull]])
+        qs = np.asarray(solver(x0=qs, p=p, lbx=lbx, ubx=ubx)["x"]).ravel()
     # an unlimited hinge's angle is taken within π of q0 (the same pose, no spurious turns)
     qs[hinges] = q0[hinges] + (qs[hinges] - q0[hinges] + np.pi) % (2 * np.pi) - np.pi
     qs = t.normalized(qs)  # rotations are read off normalized quaternions anyway
-    rv = np.asarray(ca.Function("r", [q], [r])(qs)).ravel().reshape(-1, 3)
+    rv = np.asarray(residual(qs, goal)).ravel().reshape(-1, 3)
     errors = {n: float(np.linalg.norm(e)) for n, e in zip(targets, rv)}
     return IKResult(qs, max(errors.values(), default=0.0) <= tolerance, errors, tolerance)
 
