@@ -68,7 +68,7 @@ def solve_task(
         # the refinement runs IPOPT's adaptive barrier (see _solve_once). Measured on the humanoid's
         # jump (60 steps; from keyframes alone it did not converge in 25 min): 15 → 60 steps 427-454
         # iterations, 45-51 s, J = 1 138-1 147 (with the monotone barrier 602 iterations, 82 s,
-        # J = 1 143); 15 → 30 → 60, both refinements adaptive, 590-600 iterations, 60-69 s
+        # J = 1 143); 15 → 30 → 60, both refinements adaptive, 545-600 iterations, 60-69 s
         target = max(MIN_COARSE, task.steps // 4) if floating else COARSE_STEPS
         coarse_steps = _coarse_steps(task, representation, target)
         if coarse_steps is not None:  # solve on a coarse grid first; its motion is the start here
@@ -227,9 +227,9 @@ def _solve_once(
             # most of the solve; the adaptive one (measured, 60 steps from a 15-step optimum:
             # 153-179 iterations against 327) takes the same path down faster — from another
             # 15-step optimum 293 against 397: the iteration path stays that sensitive.
-            # On luxo's and the bipeds' refinements it gained nothing (luxo-jump, N = 400: 42
-            # fine iterations against 29) or found poorer optima (luxo-hurdle, N = 400: J = 70
-            # against 42), so it is kept to 3D characters
+            # On luxo's refinements it gained nothing (luxo-jump, N = 400: 42 fine iterations
+            # against 29) or found poorer optima (luxo-hurdle, N = 400: J = 70 against 42), so it
+            # is kept to 3D characters
             solver_options = {"ipopt.mu_strategy": "adaptive", **(solver_options or {})}
     t1 = time.perf_counter()
     res = run_solver(
