@@ -132,11 +132,9 @@ def inverse_kinematics(robot: Character, targets: dict, q0=None, tolerance: floa
     held. An unreachable target is reported (``reached`` False, ``errors`` how far), not raised."""
     t = _tree(robot)
     q0 = t.rest if q0 is None else np.asarray(q0, dtype=float)
-    names = tuple(targets)
-    for name in names:
-        t.point(name)  # an unknown point is named here
     goal = []
     for name, target in targets.items():
+        t.point(name)  # an unknown point is named here
         target = np.asarray(target, dtype=float)
         if target.shape != (3,):
             raise ModelError(f"target of {name!r} must be a world position (3,), got {target.tolist()}")
@@ -156,7 +154,7 @@ def inverse_kinematics(robot: Character, targets: dict, q0=None, tolerance: floa
     for name, v in (fixed or {}).items():
         i = t.coordinate_index(name)
         lbx[i] = ubx[i] = float(v)
-    solver, residual = _ik_functions(t, names)
+    solver, residual = _ik_functions(t, tuple(targets))
     # first near q0 (the small pull picks among many solutions), then polished without the pull
     qs = np.clip(q0, lbx, ubx)
     for pull in (1e-6, 0.0):
