@@ -61,7 +61,7 @@ def solve_task(
         compile=compile,
     )
     stages = []
-    floating = _floating_3d(task.character) and bool(task.contacts)
+    floating = _floating_on_contacts(task)
     auto = (task.steps >= REFINE_FROM and bool(task.contacts)) or (floating and task.steps >= 2 * MIN_COARSE)
     if guess is None and (refine if refine is not None else auto):
         # a free-floating 3D character goes to a quarter of its grid, down to MIN_COARSE steps, and
@@ -176,8 +176,10 @@ def _equality_qp(task) -> bool:
 RESIDUAL_WEIGHT = 10.0
 
 
-def _floating_3d(ch) -> bool:
-    return any(j.type == "free" for j in getattr(ch, "joints", ()))
+def _floating_on_contacts(task) -> bool:
+    """A free-floating 3D character (a free root joint) with contact phases: the tasks whose
+    continuation starts with root residuals and whose refinement runs the adaptive barrier."""
+    return any(j.type == "free" for j in getattr(task.character, "joints", ())) and bool(task.contacts)
 
 
 def _residual_task(task):
@@ -220,7 +222,7 @@ def _solve_once(
         w0, lam_g0, lam_x0 = _warm(problem, guess)
     else:
         w0 = problem.guess_from_motion(guess)
-        if solver == "ipopt" and _floating_3d(task.character) and bool(task.contacts):
+        if solver == "ipopt" and _floating_on_contacts(task):
             # a refinement of a 3D character: the resampled start is off its dynamics where contact
             # begins and ends (the humanoid's jump: 1 700 N at take-off and landing). The monotone
             # barrier regains feasibility at 7× the objective and then descends at μ = 0.01 for
