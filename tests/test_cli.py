@@ -39,7 +39,9 @@ def test_solve_particle_writes_contract(tmp_path):
     assert r.returncode == 0, r.stderr
     s = json.loads((out / "summary.json").read_text())
     assert SUMMARY_KEYS <= set(s)
-    assert s["status"] == "solved" and s["solver"] == "ipopt"
+    # the command's default is auto: P1 is an equality-constrained QP, solved by one KKT step
+    assert s["status"] == "solved" and s["solver"] == "direct" and s["solver_choice"]["requested"] == "auto"
+    assert "direct (auto)" in r.stderr
     assert s["steps"] == 100 and s["nq"] == 2 and s["nv"] == 2 and s["duration"] == 1.0
     assert s["objective_terms"]["fuel"] == pytest.approx(s["objective"])
     assert s["log"] and {"objective", "inf_pr", "inf_du"} <= set(s["log"][-1])

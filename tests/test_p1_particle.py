@@ -186,3 +186,25 @@ def test_direct_solver_is_one_exact_kkt_step_and_refuses_inequalities():
     # and auto leaves such a task to IPOPT
     m = task.solve(solver="auto")
     assert m.solved and m.summary["solver"] == "ipopt"
+
+
+def test_auto_falls_back_to_ipopt_when_the_direct_step_fails():
+    # a constraint stated twice makes the KKT matrix singular: one exact step cannot be taken, IPOPT
+    # (which regularizes) solves the task, and the summary says so and counts the failed attempt
+    task = p1_task(50)
+    task.at(0.5).position(x=0.5)
+    task.at(0.5).position(x=0.5)
+    direct = task.solve(solver="direct")
+    assert direct.status == "not_converged" and "singular KKT" in direct.summary["reason"]
+    m = task.solve(solver="auto")
+    assert m.solved and m.summary["solver"] == "ipopt"
+    choice = m.summary["solver_choice"]
+    assert choice["chosen"] == "direct" and choice["fallback"]["solver"] == "ipopt"
+    assert "singular KKT" in choice["fallback"]["because"]
+    first = m.summary["continuation"][0]
+    assert first["stage"].startswith("direct") and first["status"] == "not_converged"
+    ipopt = task.solve(solver="ipopt")
+    assert m.summary["iterations"] == ipopt.summary["iterations"] + 1
+    # x(0.5) = 0.5 holds at P1's optimum by symmetry: the analytic fuel still (fd at N = 50)
+    assert m.objective == pytest.approx(ipopt.objective, rel=1e-9)
+    assert abs(m.objective - J_STAR) < 5e-2

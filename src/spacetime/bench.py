@@ -250,13 +250,14 @@ def main(argv: list[str] | None = None) -> None:
     for d in dyn:
         print(d, flush=True)
     cli = {}
-    for n in sizes:  # (the 100 000-step one also gives the viewer's downsampling figure)
+    for n in sizes:  # the default, auto: the direct KKT solve on P1 (the 100 000-step one also
+        # gives the viewer's downsampling figure)
         cli[f"particle --steps {n}"] = cli_wall(
             ["solve", "particle", "--steps", str(n), "-o", f"/tmp/st-bench-{n}", "--quiet"]
         )
-    for n in sizes:  # what --solver auto runs on P1: the direct KKT solve
-        cli[f"particle --steps {n} --solver auto"] = cli_wall(
-            ["solve", "particle", "--steps", str(n), "--solver", "auto", "-o", f"/tmp/st-bench-auto-{n}", "--quiet"]
+    for n in sizes:  # the same with IPOPT named
+        cli[f"particle --steps {n} --solver ipopt"] = cli_wall(
+            ["solve", "particle", "--steps", str(n), "--solver", "ipopt", "-o", f"/tmp/st-bench-ipopt-{n}", "--quiet"]
         )
     for name in ("luxo-jump", "biped5-walk", "biped5-walk-ankle"):
         cli[name] = cli_wall(["solve", name, "-o", f"/tmp/st-bench-{name}", "--quiet"])

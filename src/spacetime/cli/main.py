@@ -41,7 +41,7 @@ def solve(
         Optional[str],
         typer.Option(
             "--solver",
-            help="ipopt | sqp | fatrop | direct (equality-constrained QPs) | auto (the one measured fastest for the task's kind) [default: the scene's, else ipopt]",
+            help="auto (the one measured fastest for the task's kind: direct for equality-constrained QPs, else ipopt) | ipopt | sqp | fatrop | direct [default: the scene's, else auto]",
         ),
     ] = None,
     representation: Annotated[
@@ -81,17 +81,25 @@ def solve(
             opts["max_iterations"] = max_iterations
         if compile:
             opts["compile"] = True
+        # the command's default is "auto": the solver measured fastest for the task's kind (the same
+        # motion; P1 at N = 100 000 in a quarter of IPOPT's time); the Python API's stays IPOPT
+        opts.setdefault("solver", "auto")
         task.solver_defaults = {**task.solver_defaults, **opts}
         out = out or Path("out") / task.name
+        name = opts["solver"]
+        if name == "auto":
+            from spacetime.solve import choose_solver
+
+            name = f"{choose_solver(task)[0]} (auto)"
         if not quiet:
             print(
                 f"solving {task.name}: {task.character.name}, N = {task.steps}, T = {task.duration} s, "
-                f"{opts.get('solver', 'ipopt')} on {opts.get('representation', 'fd')}",
+                f"{name} on {opts.get('representation', 'fd')}",
                 file=sys.stderr,
             )
         from spacetime.cli.progress import progress_printer
 
-        display, printer = progress_printer(f"{task.name} ({opts.get('solver', 'ipopt')})", quiet)
+        display, printer = progress_printer(f"{task.name} ({name})", quiet)
         with display:
             motion = task.solve(progress=printer if printer is not None else False)
     except SpacetimeError as e:

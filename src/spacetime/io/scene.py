@@ -123,7 +123,8 @@ class LevelSpec(_Strict):
 
 
 class SolverSpec(_Strict):
-    name: Literal["ipopt", "sqp", "fatrop", "direct", "auto"] = "ipopt"
+    # unset: the Python API runs IPOPT, `spacetime solve` runs "auto"
+    name: Literal["ipopt", "sqp", "fatrop", "direct", "auto"] | None = None
     representation: Literal["fd", "fd-one-sided", "bspline"] = "fd"
     max_iterations: int = Field(1000, ge=1)
     tolerance: float = Field(1e-9, gt=0)
@@ -341,12 +342,15 @@ def parse_scene(data: dict, source: str = "<scene>"):
             raise SceneError("a hint's point needs a position and a position a point", f"hint[{i}]")
         if h.point is not None:
             call(f"hint[{i}].point", at.point, h.point, _axes(h.position, f"hint[{i}].position"))
-    task.solver_defaults = {
-        "solver": scene.solver.name,
-        "representation": scene.solver.representation,
-        "max_iterations": scene.solver.max_iterations,
-        "tolerance": scene.solver.tolerance,
-    } | ({"compile": True} if scene.solver.compile else {})
+    task.solver_defaults = (
+        ({} if scene.solver.name is None else {"solver": scene.solver.name})
+        | {
+            "representation": scene.solver.representation,
+            "max_iterations": scene.solver.max_iterations,
+            "tolerance": scene.solver.tolerance,
+        }
+        | ({"compile": True} if scene.solver.compile else {})
+    )
     return task
 
 
@@ -502,12 +506,15 @@ def task_to_scene(task) -> dict:
         } | ({} if per.impact is None else {"impact": per.impact})
     sd = task.solver_defaults
     if sd:
-        scene["solver"] = {
-            "name": sd.get("solver", "ipopt"),
-            "representation": sd.get("representation", "fd"),
-            "max_iterations": sd.get("max_iterations", 1000),
-            "tolerance": sd.get("tolerance", 1e-9),
-        } | ({"compile": True} if sd.get("compile") else {})
+        scene["solver"] = (
+            ({"name": sd["solver"]} if "solver" in sd else {})
+            | {
+                "representation": sd.get("representation", "fd"),
+                "max_iterations": sd.get("max_iterations", 1000),
+                "tolerance": sd.get("tolerance", 1e-9),
+            }
+            | ({"compile": True} if sd.get("compile") else {})
+        )
     return {k: v for k, v in scene.items() if v != []}
 
 

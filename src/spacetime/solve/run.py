@@ -7,7 +7,7 @@ import time
 import numpy as np
 
 from spacetime.dynamics import inverse_dynamics
-from spacetime.errors import TaskError
+from spacetime.errors import SolverError, TaskError
 from spacetime.model import to_mjcf
 from spacetime.motion import Motion
 from spacetime.solve.problem import Problem
@@ -47,10 +47,41 @@ def solve_task(
         raise TaskError(f"unknown solver {solver!r}; choose one of " + ", ".join(SOLVER_CHOICES), "solver")
     if not task.objectives:
         raise TaskError("the task has no objective; add one, e.g. task.minimize(spacetime.effort())", "objective")
-    choice = None
     if solver == "auto":  # the rest of the solve, continuation included, runs the chosen one
-        solver, reason = choose_solver(task)
-        choice = {"requested": "auto", "chosen": solver, "reason": reason}
+        chosen, reason = choose_solver(task)
+        kw = dict(
+            representation=representation,
+            max_iterations=max_iterations,
+            tolerance=tolerance,
+            progress=progress,
+            solver_options=solver_options,
+            guess=guess,
+            refine=refine,
+            residuals=residuals,
+            compile=compile,
+        )
+        choice = {"requested": "auto", "chosen": chosen, "reason": reason}
+        try:
+            motion = solve_task(task, solver=chosen, **kw)
+        except SolverError as e:  # the NLP is not what its task's kind promised: IPOPT takes it
+            if chosen == "ipopt":
+                raise
+            motion, why = None, str(e)
+        if motion is not None and (motion.solved or chosen == "ipopt"):
+            motion.summary["solver_choice"] = choice
+            return motion
+        # "direct" is one exact step of a QP: when it fails (a singular KKT system, redundant
+        # constraints) IPOPT, which regularizes, solves the task
+        why = why if motion is None else motion.summary.get("reason", motion.status)
+        fallback = solve_task(task, solver="ipopt", **kw)
+        choice["fallback"] = {"solver": "ipopt", "because": f"{chosen} did not solve the task: {why}"}
+        fallback.summary["solver_choice"] = choice
+        if motion is not None:  # the contract counts every iteration, the failed attempt's too
+            fallback.summary.setdefault("continuation", []).insert(
+                0, _stage_entry(f"{chosen} (auto's first choice)", motion)
+            )
+            fallback.summary["iterations"] += motion.summary["iterations"]
+        return fallback
     opts = dict(
         solver=solver,
         representation=representation,
@@ -90,23 +121,23 @@ def solve_task(
         stages.append(("root residuals", start))
         motion = _solve_once(task, guess=start, **opts)
     if stages:  # the contract counts every iteration, continuation included
-        motion.summary["continuation"] = [
-            {
-                "stage": name,
-                "steps": m.summary["steps"],
-                "status": m.status,
-                "iterations": m.summary["iterations"],
-                # its own continuation included (a coarse grid's root-residual stage)
-                "seconds": m.summary["build_seconds"]
-                + m.summary["solve_seconds"]
-                + sum(c["seconds"] for c in m.summary.get("continuation", [])),
-            }
-            for name, m in stages
-        ]
+        motion.summary["continuation"] = [_stage_entry(name, m) for name, m in stages]
         motion.summary["iterations"] += sum(m.summary["iterations"] for _, m in stages)
-    if choice is not None:
-        motion.summary["solver_choice"] = choice
     return motion
+
+
+def _stage_entry(name: str, m: Motion) -> dict:
+    """A continuation stage as ``summary.json`` lists it."""
+    return {
+        "stage": name,
+        "steps": m.summary["steps"],
+        "status": m.status,
+        "iterations": m.summary["iterations"],
+        # its own continuation included (a coarse grid's root-residual stage)
+        "seconds": m.summary["build_seconds"]
+        + m.summary["solve_seconds"]
+        + sum(c["seconds"] for c in m.summary.get("continuation", [])),
+    }
 
 
 SOLVER_CHOICES = (*SOLVERS, "auto")

@@ -148,9 +148,13 @@ def run_solver(
         )
     if w0 is None:
         w0 = problem.initial_guess()
-    if solver == "direct":
-        return solve_direct(problem, w0)
     printer = stderr_printer if progress is True else (progress if callable(progress) else None)
+    if solver == "direct":
+        res = solve_direct(problem, w0)
+        if printer is not None:  # its one step, shown as the iterative solvers show theirs
+            for row in res.log:
+                printer({**row, "elapsed": res.solve_seconds * row["iteration"]})
+        return res
     # FATROP's CasADi interface calls no iteration callback: no live progress, no log. IPOPT
     # records its own iterations, so it gets the callback only when something displays them
     # (measured: a Python callback per iteration is 10–15 % of luxo-jump's solve at N = 100)

@@ -632,8 +632,11 @@ class Task:
         KKT solve) or "auto" (the one measured fastest for the task's kind; summary["solver"] says
         which ran, summary["solver_choice"] why). representation: "fd" (default),
         "fd-one-sided" or "bspline". options: max_iterations, tolerance, guess (a Motion of the same
-        task to start from: on the same grid it is a warm start with its multipliers, on another
-        grid it is resampled), refine (solve on a coarse grid first and start from that; default:
+        task to start from: on the same grid its decision vector is the start — and its
+        multipliers for SQP; IPOPT's own multiplier warm start was measured worse (luxo-jump, the
+        landing 2 cm further: 39–1 000 iterations for the pushes and first barriers tried, against
+        30 from the motion alone and 128 cold), so IPOPT starts its multipliers afresh; on another
+        grid the motion is resampled), refine (solve on a coarse grid first and start from that; default:
         on for contact tasks of 200 steps or more), progress (True: a line per iteration on stderr;
         or a callable that receives {"iteration", "objective", "inf_pr", "elapsed"} each
         iteration), solver_options (passed to CasADi's nlpsol as they are), compile (True:
