@@ -8,6 +8,7 @@ quaternion stays one and no angle set ever meets gimbal lock.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import casadi as ca
@@ -169,8 +170,20 @@ def _quat_exp(w):
     return ca.vertcat(cos, sinc * w / 2)
 
 
+# the numeric twins of _quat_mul and _quat_exp in plain floats, the same operations in the same
+# order (CasADi's DM arithmetic cost 0.6 ms a product: the humanoid's initial guess spent 0.25 s
+# in them)
 def _np_mul(a, b):
-    return np.asarray(_quat_mul(ca.DM(a), ca.DM(b))).ravel()
+    w1, x1, y1, z1 = (float(v) for v in a[:4])
+    w2, x2, y2, z2 = (float(v) for v in b[:4])
+    return np.array(
+        [
+            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+        ]
+    )
 
 
 def _np_conj(q):
@@ -178,7 +191,14 @@ def _np_conj(q):
 
 
 def _np_exp(w):
-    return np.asarray(_quat_exp(ca.DM(w))).ravel()
+    w0, w1, w2 = (float(v) for v in w[:3])
+    a2 = (w0 * w0 + w1 * w1 + w2 * w2) / 4
+    a = math.sqrt(a2 + 1e-300)
+    if a2 < 1e-12:
+        sinc, cos = 1 - a2 / 6 + a2 * a2 / 120, 1 - a2 / 2 + a2 * a2 / 24
+    else:
+        sinc, cos = math.sin(a) / a, math.cos(a)
+    return np.array([cos, sinc * w0 / 2, sinc * w1 / 2, sinc * w2 / 2])
 
 
 def _np_log(q):

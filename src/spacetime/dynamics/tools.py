@@ -192,14 +192,22 @@ def inverse_dynamics(robot: Character, q, qd, qdd, forces: dict | None = None) -
     reactions); what they supply, Σ Jᵀ f, is not needed from the actuators."""
     q, qd, qdd = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (q, qd, qdd))
     K = q.shape[0]
-    sq, sv, sa = ca.SX.sym("q", robot.nq), ca.SX.sym("qd", robot.nv), ca.SX.sym("qdd", robot.nv)
-    expr = inverse_dynamics_expr(robot, sq, sv, sa)
-    ext, syms = _point_forces_expr(robot, sq, forces) if forces else (0, [])
-    fn = ca.Function("id", [sq, sv, sa, *syms], [expr - ext])
+    fn = _id_function(robot, tuple(forces or ()))
     args = [q.T, qd.T, qdd.T] + [f.T for f in _stack_forces(forces or {}, K)]
     return np.asarray(fn.map(K)(*args)).T.reshape(K, robot.nv)
 
 
+@lru_cache(maxsize=64)
+def _id_function(robot: Character, names: tuple) -> ca.Function:
+    """τ(q, q̇, q̈, forces at the named points), made once per character and point set (every solve
+    asks for it twice: the initial guess's holding forces and the motion's end samples)."""
+    sq, sv, sa = ca.SX.sym("q", robot.nq), ca.SX.sym("qd", robot.nv), ca.SX.sym("qdd", robot.nv)
+    expr = inverse_dynamics_expr(robot, sq, sv, sa)
+    ext, syms = _point_forces_expr(robot, sq, dict.fromkeys(names)) if names else (0, [])
+    return ca.Function("id", [sq, sv, sa, *syms], [expr - ext])
+
+
+@lru_cache(maxsize=64)
 def _fd_function(robot: Character, n_forces: int = 0, names=()) -> ca.Function:
     sq, sv = ca.SX.sym("q", robot.nq), ca.SX.sym("qd", robot.nv)
     tau = ca.SX.sym("tau", robot.nu)

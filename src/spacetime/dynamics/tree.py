@@ -9,6 +9,7 @@ origin M); a hinge's generalized force is u · (M − c × F), a slide's is u ·
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import casadi as ca
 import numpy as np
@@ -139,8 +140,34 @@ def quat_rotation(qv):
     )
 
 
+# The expressions below are built once per character as CasADi functions and called on the
+# caller's SX (which inlines the same operations): a problem's blocks, its continuation stages
+# and every later problem of the character reuse them instead of rebuilding the kinematics in
+# Python (measured, the problem and its initial guess: biped5-walk 1.0 → 0.46 s the first time,
+# 0.85 → 0.32 s for each later problem of the character; luxo-jump 0.15 → 0.06 s; the same values
+# and derivatives to the bit)
+
+
+def _symbols(tree: Tree):
+    return ca.SX.sym("q", tree.nq), ca.SX.sym("qd", tree.nv), ca.SX.sym("qdd", tree.nv)
+
+
+def _sx_args(*args):
+    return [a if isinstance(a, (ca.SX, ca.MX)) else ca.SX(ca.DM(a)) for a in args]
+
+
+@lru_cache(maxsize=64)
+def _id_function(tree: Tree) -> ca.Function:
+    q, qd, qdd = _symbols(tree)
+    return ca.Function("inverse_dynamics", [q, qd, qdd], [_inverse_dynamics_tree(tree, q, qd, qdd)])
+
+
 def inverse_dynamics_tree(tree: Tree, q, qd, qdd):
     """ID(q, q̇, q̈) = M(q) q̈ + C(q, q̇) − G(q), (nv,) SX, N·m or N."""
+    return _id_function(tree)(*_sx_args(q, qd, qdd))
+
+
+def _inverse_dynamics_tree(tree: Tree, q, qd, qdd):
     states, joints = forward_kinematics_sx(tree, q, qd, qdd)
     g = ca.DM(tree.gravity_vector)
     F = [None] * len(tree.bodies)
@@ -187,6 +214,18 @@ def points_sx(tree: Tree, q, names) -> list[tuple[ca.SX, ca.SX]]:
     """(world position (3,), velocity Jacobian J (3, nv)) of named points at q, as SX. J maps the
     velocity v (MuJoCo's qvel) to the point's world velocity — not ∂p/∂q, which differs where q
     holds quaternions — so Jᵀ f is the generalized force of a world force f at the point."""
+    out = _points_function(tree, tuple(names))(*_sx_args(q))
+    return [(out[2 * i], out[2 * i + 1]) for i in range(len(names))]
+
+
+@lru_cache(maxsize=128)
+def _points_function(tree: Tree, names: tuple) -> ca.Function:
+    q = ca.SX.sym("q", tree.nq)
+    outs = [e for pair in _points_sx(tree, q, names) for e in pair]
+    return ca.Function("points", [q], outs)
+
+
+def _points_sx(tree: Tree, q, names):
     v = ca.SX.sym("v", tree.nv)
     states, _ = forward_kinematics_sx(tree, q, v)
     out = []
@@ -200,6 +239,16 @@ def points_sx(tree: Tree, q, names) -> list[tuple[ca.SX, ca.SX]]:
 
 def point_position_tree(tree: Tree, q, body: int, local) -> ca.SX:
     """World position (m) of a point fixed in a body, (3,) SX."""
+    return _point_position_function(tree, body, tuple(float(x) for x in local))(*_sx_args(q))
+
+
+@lru_cache(maxsize=128)
+def _point_position_function(tree: Tree, body: int, local: tuple) -> ca.Function:
+    q = ca.SX.sym("q", tree.nq)
+    return ca.Function("point_position", [q], [_point_position_tree(tree, q, body, local)])
+
+
+def _point_position_tree(tree: Tree, q, body: int, local) -> ca.SX:
     states, _ = forward_kinematics_sx(tree, q)
     s = states[body]
     return s.p + s.R @ _const(np.asarray(local, float))

@@ -81,6 +81,12 @@ def _bounds(value, m: int, n: int) -> np.ndarray:
     return np.broadcast_to(a, (m, n)).copy()
 
 
+def _uses(expr: ca.SX, names: set) -> bool:
+    """Whether the expression involves any of the named symbols (its free symbols, read off the
+    graph: ca.depends_on builds a Jacobian's sparsity, 0.23 s of the humanoid's build)."""
+    return any(v.name() in names for v in ca.symvar(expr))
+
+
 def _nonzeros(x: ca.SX) -> ca.SX:
     return ca.vertcat(*x.nonzeros()) if x.nnz() else ca.SX(0, 1)
 
@@ -241,6 +247,8 @@ class StageNLP:
         zs = ca.SX.sym("zk", nz)
         zn = ca.SX.sym("zn", nz)
         zz = ca.vertcat(zs, zn)
+        zn_names = {zn[i].name() for i in range(nz)}
+        zz_names = zn_names | {zs[i].name() for i in range(nz)}
 
         self.linear_constraints = True
         self.constant_hessian = True
@@ -259,7 +267,7 @@ class StageNLP:
             pks = [ca.SX.sym(f"p{j}", b.params.shape[0]) for j, b in enumerate(blocks)]
             out = {id(b): b.fn(zs, zn, pk) for b, pk in zip(blocks, pks)}
             for b in cons:  # constraints other than the chain's links that tie two stages together
-                if b.name != "gap" and (not np.array_equal(b.partner, b.stages + 1) or ca.depends_on(out[id(b)], zn)):
+                if b.name != "gap" and (not np.array_equal(b.partner, b.stages + 1) or _uses(out[id(b)], zn_names)):
                     self.coupling.add(b.name.split("@")[0])
             r = ca.vertcat(*[out[id(b)] for b in cons]) if cons else ca.SX(0, 1)
             terms = ca.vertcat(*[out[id(b)] for b in objs]) if objs else ca.SX(0, 1)
@@ -273,9 +281,9 @@ class StageNLP:
             sigma = ca.SX.sym("sigma")
             lagr = (sigma * ca.sum1(terms) if objs else 0) + (ca.dot(lam, r) if m else 0)
             hess = ca.triu(ca.hessian(lagr, zz)[0]) if (m or objs) else ca.SX(2 * nz, 2 * nz)
-            if hess.nnz() and ca.depends_on(hess, zz):
+            if hess.nnz() and _uses(hess, zz_names):
                 self.constant_hessian = False
-            if jac.nnz() and ca.depends_on(jac, zz):
+            if jac.nnz() and _uses(jac, zz_names):
                 self.linear_constraints = False
             P = ca.vertcat(*pks)
             # values, Jacobian and gradient in separate kernels: a mapped call evaluates all of its
