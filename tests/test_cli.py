@@ -39,9 +39,9 @@ def test_solve_particle_writes_contract(tmp_path):
     assert r.returncode == 0, r.stderr
     s = json.loads((out / "summary.json").read_text())
     assert SUMMARY_KEYS <= set(s)
-    # the command's default is auto: P1 is an equality-constrained QP, solved by one KKT step
-    assert s["status"] == "solved" and s["solver"] == "direct" and s["solver_choice"]["requested"] == "auto"
-    assert "direct (auto)" in r.stderr
+    # the command's default is auto: P1 at 100 steps is a QP IPOPT solves in one iteration
+    assert s["status"] == "solved" and s["solver"] == "ipopt" and s["solver_choice"]["requested"] == "auto"
+    assert "fewer than 5000 steps" in s["solver_choice"]["reason"] and "ipopt (auto)" in r.stderr
     assert s["steps"] == 100 and s["nq"] == 2 and s["nv"] == 2 and s["duration"] == 1.0
     assert s["objective_terms"]["fuel"] == pytest.approx(s["objective"])
     assert s["log"] and {"objective", "inf_pr", "inf_du"} <= set(s["log"][-1])
@@ -120,16 +120,16 @@ def test_solve_options(tmp_path):
 
 def test_solver_auto_says_which_ran_and_why(tmp_path):
     out = tmp_path / "auto"
-    r = run("solve", "particle", "--solver", "auto", "-o", out, "-q")
+    r = run("solve", "particle", "--steps", 5000, "-o", out, "-q")
     assert r.returncode == 0, r.stderr
     s = json.loads((out / "summary.json").read_text())
-    # P1 is an equality-constrained QP: one KKT factorization
+    # P1 from 5 000 steps, an equality-constrained QP: one KKT factorization
     assert s["solver"] == "direct" and s["status"] == "solved" and s["iterations"] == 1
     assert s["solver_choice"]["requested"] == "auto" and s["solver_choice"]["chosen"] == "direct"
     assert "equality-constrained QP" in s["solver_choice"]["reason"]
     # the same motion as naming IPOPT
     named = tmp_path / "named"
-    assert run("solve", "particle", "--solver", "ipopt", "-o", named, "-q").returncode == 0
+    assert run("solve", "particle", "--steps", 5000, "--solver", "ipopt", "-o", named, "-q").returncode == 0
     assert json.loads((named / "summary.json").read_text())["objective"] == pytest.approx(s["objective"], rel=1e-12)
     a, b = np.load(out / "motion.npz"), np.load(named / "motion.npz")
     np.testing.assert_allclose(a["tau"], b["tau"], atol=1e-7)

@@ -191,7 +191,7 @@ def test_direct_solver_is_one_exact_kkt_step_and_refuses_inequalities():
 def test_auto_falls_back_to_ipopt_when_the_direct_step_fails():
     # a constraint stated twice makes the KKT matrix singular: one exact step cannot be taken, IPOPT
     # (which regularizes) solves the task, and the summary says so and counts the failed attempt
-    task = p1_task(50)
+    task = p1_task(5000)  # auto takes QPs from 5 000 steps to the direct step
     task.at(0.5).position(x=0.5)
     task.at(0.5).position(x=0.5)
     direct = task.solve(solver="direct")
@@ -205,6 +205,9 @@ def test_auto_falls_back_to_ipopt_when_the_direct_step_fails():
     assert first["stage"].startswith("direct") and first["status"] == "not_converged"
     ipopt = task.solve(solver="ipopt")
     assert m.summary["iterations"] == ipopt.summary["iterations"] + 1
-    # x(0.5) = 0.5 holds at P1's optimum by symmetry: the analytic fuel still (fd at N = 50)
+    # x(0.5) = 0.5 holds at P1's optimum by symmetry: the analytic fuel still
     assert m.objective == pytest.approx(ipopt.objective, rel=1e-9)
-    assert abs(m.objective - J_STAR) < 5e-2
+    assert abs(m.objective - J_STAR) < 1e-3
+    # below 5 000 steps auto runs IPOPT from the start
+    small = p1_task(100).solve(solver="auto")
+    assert small.summary["solver"] == "ipopt" and "fallback" not in small.summary["solver_choice"]

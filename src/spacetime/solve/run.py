@@ -141,6 +141,10 @@ def _stage_entry(name: str, m: Motion) -> dict:
 
 
 SOLVER_CHOICES = (*SOLVERS, "auto")
+# from this many steps "auto" takes an equality-constrained QP to the direct KKT step (measured end
+# to end on P1, best of six interleaved runs: direct 1.45 / 1.43 / 1.47 s at N = 3 000 / 5 000 /
+# 10 000, IPOPT 1.13 / 1.34 / 1.89 s; below, SciPy's import is most of the direct step's time)
+DIRECT_FROM = 5000
 
 
 def choose_solver(task) -> tuple[str, str]:
@@ -151,7 +155,8 @@ def choose_solver(task) -> tuple[str, str]:
     * Equality-constrained QPs (P1, the particle with poses, points and prescribed velocities):
       "direct", one factorization of the KKT system on the stage-ordered NLP, which never builds
       the NLP's CasADi graph (P1, N = 100 000: 1.6–2.1 s end to end against IPOPT's 5–7 s, the same
-      motion). QPs with inequalities: one IPOPT iteration; FATROP's CasADi front end first
+      motion), from DIRECT_FROM steps; below, IPOPT's one iteration is faster end to end. QPs with
+      inequalities: one IPOPT iteration; FATROP's CasADi front end first
       expands and differentiates the whole NLP itself (P1, N = 1 000: 1.7 s of setup against 0.04 s).
     * Nonlinear chains FATROP can take (every constraint on one stage): luxo-jump, N = 100, IPOPT
       67 iterations, 0.8 s, J = 22.77; FATROP 220 iterations, 1.6 s + 1.3 s setup, J = 23.30 (a
@@ -161,10 +166,16 @@ def choose_solver(task) -> tuple[str, str]:
     SQP (CasADi's sqpmethod with a dense-active-set QP) is slower than IPOPT from N ≈ 1 000."""
     problem_kind = _kind(task)
     if problem_kind == "qp" and _equality_qp(task):
-        return "direct", (
-            "an equality-constrained QP (the particle with quadratic objectives and no inequalities): "
-            "one factorization of its KKT system, without building the NLP's graph (P1, N = 100 000: "
-            "1.6–2.1 s end to end against 5–7 s with IPOPT)"
+        if task.steps >= DIRECT_FROM:
+            return "direct", (
+                "an equality-constrained QP (the particle with quadratic objectives and no inequalities): "
+                "one factorization of its KKT system, without building the NLP's graph (P1, N = 100 000: "
+                "3.6 s end to end against 14 s with IPOPT; N = 10 000: 1.5 against 1.9 s)"
+            )
+        return "ipopt", (
+            f"an equality-constrained QP of fewer than {DIRECT_FROM} steps: IPOPT solves it in one "
+            "iteration, and the direct step's SciPy import costs more than it saves (end to end, P1: "
+            "0.9 against 1.2 s at N = 100, 1.1 against 1.5 s at N = 3 000)"
         )
     reasons = {
         "qp": "linear dynamics (the particle): IPOPT solves the QP of an effort objective in one "
@@ -285,8 +296,17 @@ def _solve_once(
             "seconds": compiler.seconds,
             "cache": str(compiler.dir),
         }
-    if motion.status in ("iteration_limit", "not_converged", "diverged") and (
-        motion.summary["max_constraint_violation"] > TOLERANCE or motion.summary["max_dynamics_residual"] > TOLERANCE
+    # (not after "direct": its one step fails only on a singular KKT matrix, which its message names
+    # — redundant or contradictory constraints — and the phase-1 check from its unmoved start
+    # misjudged feasible tasks of many steps: P1 with a constraint stated twice, N = 500, "infeasible
+    # by 6.5e-5")
+    if (
+        solver != "direct"
+        and motion.status in ("iteration_limit", "not_converged", "diverged")
+        and (
+            motion.summary["max_constraint_violation"] > TOLERANCE
+            or motion.summary["max_dynamics_residual"] > TOLERANCE
+        )
     ):
         _diagnose(problem, res, motion)
     return motion
