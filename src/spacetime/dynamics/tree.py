@@ -143,9 +143,10 @@ def quat_rotation(qv):
 # The expressions below are built once per character as CasADi functions and called on the
 # caller's SX (which inlines the same operations): a problem's blocks, its continuation stages
 # and every later problem of the character reuse them instead of rebuilding the kinematics in
-# Python (measured, the problem and its initial guess: biped5-walk 1.0 → 0.46 s the first time,
-# 0.85 → 0.32 s for each later problem of the character; luxo-jump 0.15 → 0.06 s; the same values
-# and derivatives to the bit)
+# Python (measured, a problem and its initial guess, best of three processes, the first problem
+# of a process / a second one: biped5-walk 0.52 / 0.47 → 0.40 / 0.29 s, humanoid-jump 1.56 /
+# 1.56 → 1.18 / 1.12 s, luxo-jump 0.14 / 0.11 → 0.13 / 0.06 s; the same values and derivatives to
+# the bit)
 
 
 def _symbols(tree: Tree):
