@@ -47,19 +47,17 @@ def solve_task(
         raise TaskError(f"unknown solver {solver!r}; choose one of " + ", ".join(SOLVER_CHOICES), "solver")
     if not task.objectives:
         raise TaskError("the task has no objective; add one, e.g. task.minimize(spacetime.effort())", "objective")
+    opts = dict(
+        representation=representation,
+        max_iterations=max_iterations,
+        tolerance=tolerance,
+        progress=progress,
+        solver_options=solver_options,
+        compile=compile,
+    )
     if solver == "auto":  # the rest of the solve, continuation included, runs the chosen one
         chosen, reason = choose_solver(task)
-        kw = dict(
-            representation=representation,
-            max_iterations=max_iterations,
-            tolerance=tolerance,
-            progress=progress,
-            solver_options=solver_options,
-            guess=guess,
-            refine=refine,
-            residuals=residuals,
-            compile=compile,
-        )
+        kw = dict(opts, guess=guess, refine=refine, residuals=residuals)
         choice = {"requested": "auto", "chosen": chosen, "reason": reason}
         try:
             motion = solve_task(task, solver=chosen, **kw)
@@ -82,15 +80,7 @@ def solve_task(
             )
             fallback.summary["iterations"] += motion.summary["iterations"]
         return fallback
-    opts = dict(
-        solver=solver,
-        representation=representation,
-        max_iterations=max_iterations,
-        tolerance=tolerance,
-        progress=progress,
-        solver_options=solver_options,
-        compile=compile,
-    )
+    opts["solver"] = solver
     stages = []
     floating = _floating_on_contacts(task)
     auto = (task.steps >= REFINE_FROM and bool(task.contacts)) or (floating and task.steps >= 2 * MIN_COARSE)
