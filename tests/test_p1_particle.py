@@ -211,3 +211,19 @@ def test_auto_falls_back_to_ipopt_when_the_direct_step_fails():
     # below 5 000 steps auto runs IPOPT from the start
     small = p1_task(100).solve(solver="auto")
     assert small.summary["solver"] == "ipopt" and "fallback" not in small.summary["solver_choice"]
+
+
+def test_phase1_check_tells_redundant_from_contradictory_on_a_fine_grid():
+    # the least-violation check behind "infeasible": a constraint stated twice is feasible (the
+    # check's violation stays far below 10 × the contract's tolerance at N = 2 000), two that
+    # disagree by 0.1 m are not — the least violation splits the difference, 0.05 each
+    from spacetime.solve.problem import Problem
+    from spacetime.solve.solvers import least_violation
+
+    for second, expect in ((0.5, 0.0), (0.6, 0.05)):
+        task = p1_task(2000)
+        task.at(0.5).position(x=0.5)
+        task.at(0.5).position(x=second)
+        problem = Problem(task, "fd")
+        total, _ = least_violation(problem, np.zeros(problem.nlp.nw), max_seconds=60)
+        assert total == pytest.approx(expect, abs=1e-6)

@@ -299,7 +299,11 @@ def least_violation(
     check itself does not converge (within max_iterations and max_seconds)."""
     nlp = problem.nlp
     nw, ng = nlp.nw, nlp.ng
-    rho = 1e-8
+    # the proximity term's price shows up as violation, growing with the grid: measured on P1 with a
+    # constraint stated twice (feasible) from a zero start, ρ = 1e-8 left 6.9e-6 / 6.5e-5 / 1.9e-4
+    # at N = 50 / 500 / 2 000 (the last two above the 10 × TOLERANCE that says "infeasible"),
+    # ρ = 1e-12 leaves 6.9e-10 / 6.7e-9 / 2.7e-8; a contradictory pair (x = 0.5 and 0.6) still 0.05
+    rho = 1e-12
     x = ca.MX.sym("x", nw + ng)
     w, e = x[:nw], x[nw:]
     p = ca.MX.sym("p", 0)
