@@ -287,9 +287,7 @@ def _solve_once(
             "cache": str(compiler.dir),
         }
     # (not after "direct": its one step fails only on a singular KKT matrix, which its message names
-    # — redundant or contradictory constraints — and the phase-1 check from its unmoved start
-    # misjudged feasible tasks of many steps: P1 with a constraint stated twice, N = 500, "infeasible
-    # by 6.5e-5")
+    # — redundant or contradictory constraints — and under "auto" IPOPT then solves the task)
     if (
         solver != "direct"
         and motion.status in ("iteration_limit", "not_converged", "diverged")
