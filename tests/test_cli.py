@@ -251,3 +251,16 @@ def test_malformed_model_file_exits_2_naming_the_element(tmp_path):
     assert r.returncode == 2
     assert "character.file" in r.stderr and "jiont" in r.stderr
     assert "Traceback" not in r.stderr
+
+
+def test_a_closed_progress_pipe_does_not_stop_the_solve(tmp_path):
+    # `spacetime solve … 2>&1 | head -2`: once the reader has gone, printing fails; the solve goes on
+    # without its display (it used to end at iteration 0 with IPOPT's User_Requested_Stop)
+    out = tmp_path / "lj"
+    p = subprocess.Popen([*EXE, "solve", "luxo-jump", "-o", str(out)], stderr=subprocess.PIPE, text=True)
+    lines = [p.stderr.readline() for _ in range(2)]
+    p.stderr.close()
+    assert p.wait(timeout=300) == 0
+    assert "iter" in lines[1]
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "solved" and s["iterations"] > 1

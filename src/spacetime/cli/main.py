@@ -112,13 +112,14 @@ def solve(
     )
     if (out / "viewer.html").exists() and viewer:
         line += f"; watch it: open {out / 'viewer.html'} (or spacetime view {out})"
-    if motion.solved:
-        if not quiet:
+    try:  # (the results are written: a closed stderr pipe changes nothing but these lines)
+        if not motion.solved or not quiet:
             print(line, file=sys.stderr)
-        raise typer.Exit(0)
-    print(line, file=sys.stderr)
-    print(f"error: {s.get('reason', s['status'])}", file=sys.stderr)
-    raise typer.Exit(1)
+        if not motion.solved:
+            print(f"error: {s.get('reason', s['status'])}", file=sys.stderr)
+    except BrokenPipeError:
+        pass
+    raise typer.Exit(0 if motion.solved else 1)
 
 
 @app.command()

@@ -83,9 +83,21 @@ class _Progress(ca.Callback):
             r = grad + np.asarray(ca.mtimes(jac.T, ca.DM(lam_g))).ravel() + lam_x
             row["inf_du"] = float(np.max(np.abs(r), initial=0.0))
         self.rows.append(row)
-        if self.printer is not None:
-            self.printer(row)
+        self.printer = _show(self.printer, row)
         return [0]
+
+
+def _show(printer, row: dict):
+    """Hand the row to the printer; the printer, or None once its output has gone away (stderr
+    piped into a program that stopped reading: the solve goes on without the display, where the
+    error would have stopped the solver)."""
+    if printer is None:
+        return None
+    try:
+        printer(row)
+    except OSError:
+        return None
+    return printer
 
 
 def stderr_printer(row: dict) -> None:
@@ -151,9 +163,8 @@ def run_solver(
     printer = stderr_printer if progress is True else (progress if callable(progress) else None)
     if solver == "direct":
         res = solve_direct(problem, w0)
-        if printer is not None:  # its one step, shown as the iterative solvers show theirs
-            for row in res.log:
-                printer({**row, "elapsed": res.solve_seconds * row["iteration"]})
+        for row in res.log:  # its one step, shown as the iterative solvers show theirs
+            printer = _show(printer, {**row, "elapsed": res.solve_seconds * row["iteration"]})
         return res
     # FATROP's CasADi interface calls no iteration callback: no live progress, no log. IPOPT
     # records its own iterations, so it gets the callback only when something displays them
