@@ -41,7 +41,7 @@ def solve(
         Optional[str],
         typer.Option(
             "--solver",
-            help="auto (the one measured fastest for the task's kind: direct for equality-constrained QPs, else ipopt) | ipopt | sqp | fatrop | direct [default: the scene's, else auto]",
+            help="auto (the one measured fastest for the task's kind: direct for equality-constrained QPs from 5000 steps, else ipopt) | ipopt | sqp | fatrop | direct [default: the scene's, else auto]",
         ),
     ] = None,
     representation: Annotated[
@@ -82,7 +82,7 @@ def solve(
         if compile:
             opts["compile"] = True
         # the command's default is "auto": the solver measured fastest for the task's kind (the same
-        # motion; P1 at N = 100 000 in a quarter of IPOPT's time); the Python API's stays IPOPT
+        # motion; see choose_solver); the Python API's stays IPOPT
         opts.setdefault("solver", "auto")
         task.solver_defaults = {**task.solver_defaults, **opts}
         out = out or Path("out") / task.name
