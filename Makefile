@@ -33,13 +33,16 @@ demo: $(STAMP) $(BUNDLE)
 
 test: $(STAMP) $(BUNDLE) browser
 	$(BIN)/ruff check src tests benchmarks examples
+	$(BIN)/lint-imports
 	$(BIN)/python -m pytest
 
 bench: $(STAMP) $(BUNDLE)
 	$(BIN)/python benchmarks/run.py
 
+# the layers run one way (pyproject.toml's [tool.importlinter]; docs/design.md)
 lint: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks examples
+	$(BIN)/lint-imports
 	$(BIN)/ruff format --check src tests benchmarks examples
 
 clean:

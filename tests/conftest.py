@@ -4,7 +4,7 @@ import pytest
 import spacetime as st
 
 G = 9.81
-J_STAR = 12 + G**2  # P1's optimal objective for T = 1 (PROBLEMS.md)
+J_STAR = 12 + G**2  # P1's optimal objective for T = 1 (docs/problems.md)
 
 
 def p1_task(steps=100, dim=2):
@@ -25,7 +25,7 @@ def p1b_task(steps=100):
 
 
 def p1_force(t):
-    """PROBLEMS.md: f(t) = m[(b − a)(6 − 12 s)/T² − g] with a = (0, 0), b = (1, 0), T = 1."""
+    """docs/problems.md: f(t) = m[(b − a)(6 − 12 s)/T² − g] with a = (0, 0), b = (1, 0), T = 1."""
     s = np.asarray(t)
     return np.stack([6 - 12 * s, np.full_like(s, G)], axis=1)
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import spacetime as st
-from spacetime.motion.check import mujoco_residuals
+from spacetime.results.check import mujoco_residuals
 
 pytest.importorskip("mujoco")
 

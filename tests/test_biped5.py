@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import spacetime as st
-from spacetime.motion.check import mujoco_residuals
+from spacetime.results.check import mujoco_residuals
 
 
 @pytest.fixture(scope="module")

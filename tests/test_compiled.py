@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 import spacetime as st
-from spacetime.solve.compiled import Compiler
-from spacetime.solve.problem import Problem
+from spacetime.formulation.problem import Problem
+from spacetime.nlp.compiled import Compiler
 
 pytestmark = pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None, reason="no C compiler")
 

@@ -12,7 +12,7 @@ from spacetime.dynamics import forward_kinematics
 from spacetime.io.export import C, euler_zyx
 from spacetime.io.scene import load_scene
 from spacetime.model import to_mjcf
-from spacetime.motion import Motion
+from spacetime.results import Motion
 
 
 @pytest.fixture(scope="module")

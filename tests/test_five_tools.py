@@ -79,7 +79,7 @@ def test_inverse_kinematics_with_fixed_coordinates():
 @pytest.mark.parametrize("rep", ["fd", "bspline"])
 def test_simulate_reproduces_a_solved_motion_over_a_short_horizon(rep):
     # re-integrating a solved motion's own torques (interpolated linearly) must follow it; at
-    # N = 100 P2 is under-resolved (PROBLEMS.md), at N = 800 the drift over 0.25 s is < 1e-3 rad
+    # N = 100 P2 is under-resolved (docs/problems.md), at N = 800 the drift over 0.25 s is < 1e-3 rad
     task = st.load_scene("arm3-reach").with_steps(800)
     m = task.solve(representation=rep)
     assert m.solved

@@ -5,7 +5,7 @@ import pytest
 
 import spacetime as st
 from spacetime.model import Body, Joint, Tree
-from spacetime.motion.check import mujoco_residuals
+from spacetime.results.check import mujoco_residuals
 
 mujoco = pytest.importorskip("mujoco")
 
@@ -109,7 +109,7 @@ def test_resampling_a_turning_motion_keeps_its_chain_and_dynamics():
     # resampled onto 40 steps, the guess has the analytic poses, rates and no chain gap
     from types import SimpleNamespace
 
-    from spacetime.solve.problem import Problem
+    from spacetime.formulation.problem import Problem
 
     box, T, spin = _box(), 1.0, 3.0
     task = st.Task(box, duration=T, steps=40)

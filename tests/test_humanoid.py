@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import spacetime as st
-from spacetime.motion.check import mujoco_residuals
+from spacetime.results.check import mujoco_residuals
 
 SCENE = "humanoid-jump"
 
@@ -21,10 +21,10 @@ def jump(request):
 
 def test_the_root_residual_stage_really_actuates_the_root():
     # the continuation's first task: every joint actuated, the root's six new actuators penalized
-    from spacetime.solve.run import RESIDUAL_WEIGHT, _residual_task
+    from spacetime.pipeline.continuation import RESIDUAL_WEIGHT, residual_task
 
     task = st.load_scene(SCENE).with_steps(15)
-    helped = _residual_task(task)
+    helped = residual_task(task)
     ch, full = task.character, helped.character
     assert ch.nu == ch.nv - 6 and full.nu == full.nv == 30
     assert full.actuated_dofs == full.dof_names  # the per-dof flags agree with the joints'

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import spacetime as st
-from spacetime.motion.check import mujoco_residuals
+from spacetime.results.check import mujoco_residuals
 
 pytest.importorskip("mujoco")
 
@@ -59,7 +59,7 @@ def test_luxo_jump_with_muscles(jump):
     assert m.solved, m.summary.get("reason")
     assert m.muscle_rest.shape == (101, 3) and list(m.muscle_name) == ["theta1", "theta2", "theta3"]
     assert mujoco_residuals(m.model_xml, m)["max_dynamics_residual"] < 1e-6
-    # the muscle law at every sample: τ = k_s (θ̄ − θ) − k_d θ̇ (PROBLEMS.md: 50 N·m/rad, 0.5 N·m·s/rad)
+    # the muscle law at every sample: τ = k_s (θ̄ − θ) − k_d θ̇ (docs/problems.md: 50 N·m/rad, 0.5 N·m·s/rad)
     j = [3, 4, 5]
     np.testing.assert_allclose(m.tau[:, j], 50.0 * (m.muscle_rest - m.q[:, j]) - 0.5 * m.qd[:, j], rtol=1e-9, atol=1e-9)
     # with free rest angles any torque is reachable, so the least ∫Στ² is the torque jump's own
@@ -135,6 +135,9 @@ def test_body_acceleration_term_is_the_second_derivative_of_forward_kinematics()
     head's centre of mass and angle from forward kinematics."""
     import casadi as ca
 
+    from spacetime.formulation.objectives import INTEGRANDS
+    from spacetime.task.objectives import BodyAcceleration
+
     lamp = st.characters.luxo()
     rng = np.random.default_rng(3)
     a, b, c = rng.normal(size=(3, 6))
@@ -143,7 +146,9 @@ def test_body_acceleration_term_is_the_second_derivative_of_forward_kinematics()
         return a + b * t + c * t**2 + 0.3 * np.sin(3 * t)
 
     q, qd, qdd = (ca.SX.sym(n, 6) for n in ("q", "qd", "qdd"))
-    f = ca.Function("f", [q, qd, qdd], [st.body_acceleration("head").integrand(q, qd, qdd, None, lamp)])
+    f = ca.Function(
+        "f", [q, qd, qdd], [INTEGRANDS[BodyAcceleration](st.body_acceleration("head"), q, qd, qdd, None, lamp)]
+    )
     t0, e = 0.4, 1e-4
     exact = float(f(q_of(t0), b + 2 * c * t0 + 0.9 * np.cos(3 * t0), 2 * c - 2.7 * np.sin(3 * t0)))
     fk = st.forward_kinematics(lamp, np.array([q_of(t0 - e), q_of(t0), q_of(t0 + e)]))

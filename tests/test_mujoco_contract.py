@@ -1,4 +1,4 @@
-"""model.xml + motion.npz: MuJoCo's inverse dynamics of (q, qd, qdd) equals tau (DESIGN.md)."""
+"""model.xml + motion.npz: MuJoCo's inverse dynamics of (q, qd, qdd) equals tau (docs/design.md)."""
 
 import numpy as np
 import pytest
@@ -32,7 +32,7 @@ def test_mujoco_inverse_dynamics_equals_tau(tmp_path, rep, dim):
 
 
 def test_motion_load_round_trip(tmp_path):
-    from spacetime.motion import Motion
+    from spacetime.results import Motion
 
     m = p1b_task(20).solve()
     m.save(tmp_path / "m")

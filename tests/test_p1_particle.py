@@ -1,4 +1,4 @@
-"""P1 and P1b against their analytic answers (PROBLEMS.md), for every representation and solver."""
+"""P1 and P1b against their analytic answers (docs/problems.md), for every representation and solver."""
 
 import numpy as np
 import pytest
@@ -33,7 +33,7 @@ def _rate(errors, steps):
 @pytest.mark.parametrize("solver", SOLVERS)
 @pytest.mark.parametrize("rep,order", [("fd", 2), ("fd-one-sided", 1)])
 def test_finite_difference_convergence_rate(solver, rep, order):
-    # central ends are second order, the seed's one-sided ends first order (PROBLEMS.md)
+    # central ends are second order, the seed's one-sided ends first order (docs/problems.md)
     steps = [25, 50, 100, 200]
     errs, jerr = [], []
     for n in steps:
@@ -217,8 +217,8 @@ def test_phase1_check_tells_redundant_from_contradictory_on_a_fine_grid():
     # the least-violation check behind "infeasible": a constraint stated twice is feasible (the
     # check's violation stays far below 10 × the contract's tolerance at N = 2 000), two that
     # disagree by 0.1 m are not — the least violation splits the difference, 0.05 each
-    from spacetime.solve.problem import Problem
-    from spacetime.solve.solvers import least_violation
+    from spacetime.formulation.problem import Problem
+    from spacetime.solvers import least_violation
 
     for second, expect in ((0.5, 0.0), (0.6, 0.05)):
         task = p1_task(2000)

@@ -14,7 +14,7 @@ import spacetime as st
 from conftest import p1_task
 from spacetime.cli.progress import LiveProgress
 from spacetime.io.scene import load_scene
-from spacetime.motion import Motion
+from spacetime.results import Motion
 
 
 @pytest.fixture(scope="module")

@@ -24,7 +24,7 @@ def test_jacobian_is_banded_by_stage(rep):
 
 
 def test_jacobian_pattern_matches_dense_finite_differences():
-    from spacetime.solve import build_problem
+    from spacetime.formulation import build_problem
 
     task = p1b_task(8)
     prob = build_problem(task, "bspline")
@@ -53,7 +53,7 @@ def test_check_derivatives(rep):
 
 
 def test_check_derivatives_catches_a_wrong_hessian(monkeypatch):
-    from spacetime.solve import build_problem
+    from spacetime.formulation import build_problem
 
     prob = build_problem(p1b_task(10), "fd")
     good = prob.nlp.hess_full_fn
@@ -82,7 +82,7 @@ def test_sparsity_plot_draws_the_pattern(tmp_path):
 
 
 def test_problem_sizes_grow_linearly():
-    from spacetime.solve import build_problem
+    from spacetime.formulation import build_problem
 
     a = build_problem(p1b_task(100)).nlp
     b = build_problem(p1b_task(200)).nlp
@@ -91,18 +91,20 @@ def test_problem_sizes_grow_linearly():
 
 
 def test_auto_solver_classifies_tasks_by_their_structure():
+    from spacetime.formulation import build_problem
     from spacetime.io.scene import load_scene
-    from spacetime.solve.run import _kind
+    from spacetime.solvers.ipopt import problem_kind
 
     def kind(name):
-        t = load_scene(name)
-        return _kind(t[0] if isinstance(t, tuple) else t)
+        return problem_kind(build_problem(load_scene(name)).nlp)
 
-    # the particle's dynamics are linear; luxo's jump is a chain of one-stage constraints;
-    # a periodic gait ties the last stage to the first, free duration ties every step together
-    assert [kind(n) for n in ("particle", "luxo-jump", "biped5-walk", "biped5-bear")] == [
+    # the particle's dynamics are linear; the arm's are a chain of one-stage constraints; luxo's
+    # contacts stick from one sample to the next, a periodic gait ties the last stage to the
+    # first, free duration ties every step together
+    assert [kind(n) for n in ("particle", "arm3-reach", "luxo-jump", "biped5-walk", "biped5-bear")] == [
         "qp",
         "chain",
+        "coupled",
         "coupled",
         "coupled",
     ]
@@ -118,8 +120,8 @@ def test_numeric_evaluation_equals_the_nlp_graph(name, rep):
     # included), at a point off the initial guess with random multipliers
     import scipy.sparse as sps
 
+    from spacetime.formulation import build_problem
     from spacetime.io.scene import load_scene
-    from spacetime.solve import build_problem
 
     def csc(M):
         sp = M.sparsity()

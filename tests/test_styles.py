@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 import spacetime as st
-from spacetime.errors import SolverError, TaskError
-from spacetime.motion.check import mujoco_residuals
-from spacetime.solve.problem import constraint_residuals
+from spacetime.core.errors import SolverError, TaskError
+from spacetime.formulation.problem import constraint_residuals
+from spacetime.results.check import mujoco_residuals
 
 
 @pytest.fixture(scope="module")

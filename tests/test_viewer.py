@@ -13,7 +13,7 @@ import pytest
 import spacetime as st
 from spacetime.dynamics import forward_kinematics
 from spacetime.io.scene import load_scene
-from spacetime.motion import Motion
+from spacetime.results import Motion
 from spacetime.viz.viewer import BUNDLE, HEADLESS_CHROMIUM_ARGS, MAX_FRAMES, payload, viewer_html
 from test_export import synthetic_motion
 

@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import importlib
 
+from spacetime.core import hooks as _hooks
+
 __version__ = "0.1.0"
 
 _LAZY = {
@@ -26,7 +28,7 @@ _LAZY = {
     "contact_time": "spacetime.task",
     "force_rate": "spacetime.task",
     "touchdown_speed": "spacetime.task",
-    "Motion": "spacetime.motion",
+    "Motion": "spacetime.results",
     "Character": "spacetime.model",
     "load_character": "spacetime.model",
     "forward_kinematics": "spacetime.dynamics",
@@ -37,15 +39,26 @@ _LAZY = {
     "mass_matrix": "spacetime.dynamics",
     "point_jacobian": "spacetime.dynamics",
     "load_scene": "spacetime.io.scene",
-    "characters": "spacetime.characters",
-    "SpacetimeError": "spacetime.errors",
-    "TaskError": "spacetime.errors",
-    "SceneError": "spacetime.errors",
-    "ModelError": "spacetime.errors",
-    "SolverError": "spacetime.errors",
+    "characters": "spacetime.model.characters",
+    "SpacetimeError": "spacetime.core.errors",
+    "TaskError": "spacetime.core.errors",
+    "SceneError": "spacetime.core.errors",
+    "ModelError": "spacetime.core.errors",
+    "SolverError": "spacetime.core.errors",
 }
 
 __all__ = list(_LAZY)
+
+
+def _implementation(name: str):
+    """The convenience methods (``Task.solve``, ``Motion.save`` …) are implemented in
+    ``spacetime.api``, above the layers they need; imported on first use."""
+    from spacetime import api
+
+    return getattr(api, name)
+
+
+_hooks.install(_implementation)
 
 
 def __getattr__(name: str):

@@ -1,6 +1,6 @@
 """``spacetime``: solve scenes, list the built-in ones.
 
-Exit codes (DESIGN.md): 0 solved, 1 the solve failed (reason on stderr, partial results still
+Exit codes (docs/design.md): 0 solved, 1 the solve failed (reason on stderr, partial results still
 written), 2 bad input. Heavy modules load inside the commands, so ``--help`` stays fast.
 """
 
@@ -55,9 +55,9 @@ def solve(
     ] = False,
 ) -> None:
     """Solve a scene and write summary.json, motion.npz, model.xml, task.toml and viewer.html into OUT."""
-    from spacetime.errors import SpacetimeError
+    from spacetime.core.errors import SpacetimeError
     from spacetime.io.scene import load_scene
-    from spacetime.solve import SOLVER_CHOICES as SOLVERS
+    from spacetime.pipeline import SOLVER_CHOICES as SOLVERS
     from spacetime.transcription import REPRESENTATIONS
 
     if solver is not None and solver not in SOLVERS:
@@ -86,22 +86,22 @@ def solve(
         opts.setdefault("solver", "auto")
         task.solver_defaults = {**task.solver_defaults, **opts}
         out = out or Path("out") / task.name
-        name = opts["solver"]
-        if name == "auto":
-            from spacetime.solve import choose_solver
-
-            name = f"{choose_solver(task)[0]} (auto)"
-        if not quiet:
-            print(
-                f"solving {task.name}: {task.character.name}, N = {task.steps}, T = {task.duration} s, "
-                f"{name} on {opts.get('representation', 'fd')}",
-                file=sys.stderr,
-            )
         from spacetime.cli.progress import progress_printer
 
-        display, printer = progress_printer(f"{task.name} ({name})", quiet)
+        display, printer = progress_printer(task.name, quiet)
+
+        def announce(name: str) -> None:  # the solver that runs ("ipopt (auto)"), once it is chosen
+            if hasattr(display, "title"):
+                display.title = f"{task.name} ({name})"
+            if not quiet:
+                print(
+                    f"solving {task.name}: {task.character.name}, N = {task.steps}, T = {task.duration} s, "
+                    f"{name} on {opts.get('representation', 'fd')}",
+                    file=sys.stderr,
+                )
+
         with display:
-            motion = task.solve(progress=printer if printer is not None else False)
+            motion = task.solve(progress=printer if printer is not None else False, announce=announce)
     except SpacetimeError as e:
         _fail_input(str(e))
     motion.save(out, viewer=viewer)
@@ -128,11 +128,11 @@ def check(
     tolerance: Annotated[float, typer.Option("--tolerance", help="largest residual accepted (N, N·m, m, rad)")] = 1e-6,
 ) -> None:
     """Recompute OUT's dynamics with MuJoCo and its task's constraints; exit 0 only within tolerance."""
-    from spacetime.errors import SpacetimeError
+    from spacetime.core.errors import SpacetimeError
+    from spacetime.formulation import constraint_residuals
     from spacetime.io.scene import load_scene
-    from spacetime.motion import Motion
-    from spacetime.motion.check import mujoco_residuals
-    from spacetime.solve import constraint_residuals
+    from spacetime.results import Motion
+    from spacetime.results.check import mujoco_residuals
 
     for name in ("motion.npz", "model.xml", "summary.json", "task.toml"):
         if not (out / name).exists():
@@ -167,8 +167,8 @@ def check(
 
 
 def _load(out: Path):
-    from spacetime.errors import SpacetimeError
-    from spacetime.motion import Motion
+    from spacetime.core.errors import SpacetimeError
+    from spacetime.results import Motion
 
     try:
         return Motion.load(out)
@@ -186,7 +186,7 @@ def view(
     no_browser: Annotated[bool, typer.Option("--no-browser", help="write viewer.html, open nothing")] = False,
 ) -> None:
     """Open OUT's viewer.html in the browser (written first if it is missing)."""
-    from spacetime.errors import SpacetimeError
+    from spacetime.core.errors import SpacetimeError
     from spacetime.viz.viewer import open_viewer
     from spacetime.viz.viewer import serve as serve_folder
 
@@ -216,7 +216,7 @@ def plot(
     to: Annotated[Optional[Path], typer.Option("-o", "--out", help="folder for the PNGs [default: OUT/plots]")] = None,
 ) -> None:
     """Write PNG figures of OUT: trajectories, torques, contact forces, convergence, Jacobian sparsity."""
-    from spacetime.errors import SpacetimeError
+    from spacetime.core.errors import SpacetimeError
     from spacetime.viz.plots import KINDS
 
     if kind != "all" and kind not in KINDS:
@@ -241,7 +241,7 @@ def export(
     fps: Annotated[Optional[float], typer.Option("--fps", help="resample to this many frames per second")] = None,
 ) -> None:
     """Export OUT's motion as glTF binary (Blender, game engines), BVH (mocap tools) or CSV."""
-    from spacetime.errors import SpacetimeError
+    from spacetime.core.errors import SpacetimeError
     from spacetime.io.export import FORMATS
 
     if format is None and to is None:
@@ -261,7 +261,7 @@ def export(
 def bench(ctx: typer.Context) -> None:
     """Run the benchmark suite (every reference problem and built-in scene; options: --quick,
     --compare OLD.json, --out FILE, --viewer-only; see `spacetime bench --help-bench`)."""
-    from spacetime.bench import main as bench_main
+    from spacetime.cli.bench import main as bench_main
 
     args = ["--help" if a == "--help-bench" else a for a in ctx.args]
     bench_main(args)

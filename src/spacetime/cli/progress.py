@@ -6,7 +6,7 @@ from __future__ import annotations
 import sys
 import time
 
-from spacetime.solve.solvers import stderr_printer
+from spacetime.solvers.progress import stderr_printer
 
 ROWS = 12  # iterations kept on screen
 

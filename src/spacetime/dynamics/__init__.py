@@ -4,16 +4,19 @@ from spacetime.dynamics.equations import actuator_force_expr, generalized_force_
 from spacetime.dynamics.tools import (
     IKResult,
     Simulation,
+    actuator_controls,
     forward_dynamics,
     forward_kinematics,
     inverse_dynamics,
     inverse_kinematics,
     mass_matrix,
+    motion_controls,
     point_jacobian,
     simulate,
 )
 
 __all__ = [
+    "actuator_controls",
     "actuator_force_expr",
     "IKResult",
     "Simulation",
@@ -24,6 +27,7 @@ __all__ = [
     "inverse_dynamics_expr",
     "inverse_kinematics",
     "mass_matrix",
+    "motion_controls",
     "point_jacobian",
     "simulate",
 ]

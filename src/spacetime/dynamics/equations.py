@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import casadi as ca
 
-from spacetime.errors import ModelError
+from spacetime.core.errors import ModelError
+from spacetime.dynamics.tree import inverse_dynamics_tree
 from spacetime.model import Character, Particle, Tree
 
 
@@ -13,8 +14,6 @@ def inverse_dynamics_expr(character: Character, q, qd, qdd):
     if isinstance(character, Particle):
         return character.mass * (qdd - ca.DM(character.gravity))
     if isinstance(character, Tree):
-        from spacetime.dynamics.tree import inverse_dynamics_tree
-
         return inverse_dynamics_tree(character, q, qd, qdd)
     raise ModelError(f"no dynamics for characters of kind {type(character).__name__}")
 

@@ -9,10 +9,12 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
+from spacetime.core.errors import ModelError
 from spacetime.dynamics.equations import generalized_force_expr, inverse_dynamics_expr
+from spacetime.dynamics.manifold import manifold_of, quaternion_rate
 from spacetime.dynamics.tree import forward_kinematics_sx, points_sx
-from spacetime.errors import ModelError
 from spacetime.model import Character, Tree
+from spacetime.model.tree import coordinate_names
 
 
 def _tree(robot: Character) -> Tree:
@@ -142,8 +144,6 @@ def inverse_kinematics(robot: Character, targets: dict, q0=None, tolerance: floa
     goal = np.concatenate(goal) if goal else np.zeros(0)
     lbx = np.full(t.nq, -np.inf)
     ubx = np.full(t.nq, np.inf)
-    from spacetime.model.tree import coordinate_names
-
     hinges, iq = [], 0
     for j in t.joints:  # coordinate offsets: a free or ball joint has several coordinates
         if j.limits is not None:
@@ -195,6 +195,30 @@ def inverse_dynamics(robot: Character, q, qd, qdd, forces: dict | None = None) -
     fn = _id_function(robot, tuple(forces or ()))
     args = [q.T, qd.T, qdd.T] + [f.T for f in _stack_forces(forces or {}, K)]
     return np.asarray(fn.map(K)(*args)).T.reshape(K, robot.nv)
+
+
+def actuator_controls(robot: Character, q, qd, tau_act) -> np.ndarray:
+    """Controls (K, nu) whose actuators give the actuated forces tau_act (K, nu) at (q, q̇): a
+    torque's control is the torque; a muscle's is the rest angle θ̄ = θ + (τ + k_d θ̇) / k_s of its
+    spring τ = k_s (θ̄ − θ) − k_d θ̇ (rad)."""
+    q, qd = np.atleast_2d(np.asarray(q, float)), np.atleast_2d(np.asarray(qd, float))
+    u = np.array(np.atleast_2d(tau_act), dtype=float)
+    joint = np.flatnonzero(robot.actuated)
+    for k, m in enumerate(robot.muscles):
+        if m is not None:
+            ks, kd = m
+            u[:, k] = q[:, joint[k]] + (u[:, k] + kd * qd[:, joint[k]]) / ks
+    return u
+
+
+def motion_controls(robot: Character, tau, muscle_rest) -> np.ndarray:
+    """Controls (K, nu) read off a motion's arrays: the generalized forces tau (K, nv) on the
+    actuated degrees of freedom, the muscles' rest angles muscle_rest (K, n_muscles) on theirs."""
+    u = np.array(np.asarray(tau, float)[:, np.array(robot.actuated, dtype=bool)], dtype=float)
+    cols = [k for k, m in enumerate(robot.muscles) if m is not None]
+    if cols:
+        u[:, cols] = np.asarray(muscle_rest, float)
+    return u
 
 
 @lru_cache(maxsize=64)
@@ -255,8 +279,6 @@ def simulate(robot: Character, q0, qd0, tau, duration: float, dt: float = 1e-3) 
 
         def u_of_t(t):
             return np.array([np.interp(t, ts, us[:, j]) for j in range(us.shape[1])])
-
-    from spacetime.dynamics.manifold import manifold_of, quaternion_rate
 
     mf = manifold_of(robot)
     f = _fd_function(robot)

@@ -170,7 +170,7 @@ def inverse_dynamics_tree(tree: Tree, q, qd, qdd):
 
 def _inverse_dynamics_tree(tree: Tree, q, qd, qdd):
     states, joints = forward_kinematics_sx(tree, q, qd, qdd)
-    g = ca.DM(tree.gravity_vector)
+    g = ca.DM(tree.gravity)
     F = [None] * len(tree.bodies)
     M = [None] * len(tree.bodies)
     for i, (b, s) in enumerate(zip(tree.bodies, states)):

@@ -15,7 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
-from spacetime.errors import SpacetimeError
+from spacetime.core.errors import SpacetimeError
+from spacetime.io.shapes import geom_triangles
+from spacetime.model.load import geoms_of
+from spacetime.results.units import coord_units
 
 FORMATS = ("glb", "bvh", "csv")
 # z-up → y-up: x stays, z becomes y, y becomes −z
@@ -152,17 +155,6 @@ def mat_to_quat(R: np.ndarray) -> np.ndarray:
 
 
 # ------------------------------------------------------------------ CSV
-def coord_units(m) -> tuple[list[str], list[str]]:
-    """Units of each qpos and qvel column of MuJoCo model m, from its joint types ("1" for
-    quaternion components)."""
-    uq, uv = [], []
-    for j in range(m.njnt):
-        t = int(m.jnt_type[j])
-        uq += {0: ["m"] * 3 + ["1"] * 4, 1: ["1"] * 4, 2: ["m"], 3: ["rad"]}[t]
-        uv += {0: ["m/s"] * 3 + ["rad/s"] * 3, 1: ["rad/s"] * 3, 2: ["m/s"], 3: ["rad/s"]}[t]
-    return uq, uv
-
-
 def write_csv(motion, path: Path) -> None:
     """One row per sample; the header names every column with its unit in brackets:
     t, q, qd, qdd, tau, contact points and forces (world frame), muscle rest angles."""
@@ -347,9 +339,6 @@ def write_glb(motion, path: Path) -> None:
     nodes: list = []
     t_acc = add(times, g.SCALAR, minmax=True)
     channels, samplers = [], []
-    from spacetime.io.shapes import geom_triangles
-    from spacetime.model.load import geoms_of
-
     for b in range(B):
         prims = []
         for geom in geoms_of(m, b + 1):

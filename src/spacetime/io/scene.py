@@ -7,14 +7,21 @@ the entry's path (``constraint[2].at``), the bad value and what is expected.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import tomllib
 from pathlib import Path
 from typing import Any, Literal
 
+import tomli_w
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from spacetime.errors import SceneError, SpacetimeError, TaskError
+from spacetime.core.errors import ModelError, SceneError, SpacetimeError, TaskError
+from spacetime.model import Particle, load_character
+from spacetime.model import characters as builtin_characters
+from spacetime.pipeline import SOLVER_CHOICES
+from spacetime.task import TERMS, Task
+from spacetime.transcription import REPRESENTATIONS
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
@@ -30,9 +37,7 @@ class MuscleSpec(_Strict):
 
 
 class CharacterSpec(_Strict):
-    builtin: Literal["particle", "arm3", "luxo", "biped5", "biped5-pinned", "humanoid"] | None = Field(
-        None, description="a built-in character"
-    )
+    builtin: Literal[tuple(builtin_characters.MAKERS)] | None = Field(None, description="a built-in character")
     file: str | None = Field(None, description="an MJCF (.xml) or URDF (.urdf) file, relative to the scene")
     muscles: MuscleSpec | None = None
     mass: float = Field(1.0, gt=0, description="kg (particle: the point; arm3: each link)")
@@ -108,12 +113,11 @@ class ForceLimitSpec(_Strict):
 
 
 class ObjectiveSpec(_Strict):
-    term: Literal[
-        "effort", "acceleration", "duration", "contact_time", "force_rate", "touchdown_speed", "body_acceleration"
-    ]
+    # the term's own parameters (body = "head", dofs = ["q1"]) are the entry's other keys
+    model_config = ConfigDict(extra="allow", strict=False)
+    term: Literal[TERMS.names()]
     weight: float = Field(1.0, ge=0)
     name: str | None = None
-    body: str | None = Field(None, description="body_acceleration: the body")
 
 
 class LevelSpec(_Strict):
@@ -124,8 +128,8 @@ class LevelSpec(_Strict):
 
 class SolverSpec(_Strict):
     # unset: the Python API runs IPOPT, `spacetime solve` runs "auto"
-    name: Literal["ipopt", "sqp", "fatrop", "direct", "auto"] | None = None
-    representation: Literal["fd", "fd-one-sided", "bspline"] = "fd"
+    name: Literal[SOLVER_CHOICES] | None = None
+    representation: Literal[REPRESENTATIONS.names()] = "fd"
     max_iterations: int = Field(1000, ge=1)
     tolerance: float = Field(1e-9, gt=0)
     compile: bool = False  # the stage derivatives as compiled C, cached on disk
@@ -176,9 +180,6 @@ def _scene_error(e: ValidationError) -> SceneError:
 
 def parse_scene(data: dict, source: str = "<scene>"):
     """A validated ``Task`` from the scene's TOML data (a dict)."""
-    from spacetime import characters
-    from spacetime.task import Task, acceleration, effort
-
     try:
         scene = Scene.model_validate(data)
     except ValidationError as e:
@@ -187,9 +188,6 @@ def parse_scene(data: dict, source: str = "<scene>"):
     if (ch_spec.builtin is None) == (ch_spec.file is None):
         raise SceneError('give exactly one of builtin = "..." or file = "model.xml"', "character")
     if ch_spec.file is not None:
-        from spacetime.errors import ModelError
-        from spacetime.model import load_character
-
         for k in sorted({"mass", "dim", "length", "head_mass"} & ch_spec.model_fields_set):
             raise SceneError(f"a character from a file has no parameter {k!r}; remove it", f"character.{k}")
         path = Path(ch_spec.file)
@@ -208,7 +206,7 @@ def parse_scene(data: dict, source: str = "<scene>"):
         }.get(ch_spec.builtin, {"dim", "length", "mass", "head_mass"})
         for k in sorted(unknown & ch_spec.model_fields_set):
             raise SceneError(f"{ch_spec.builtin} has no parameter {k!r}; remove it", f"character.{k}")
-        ch = characters.by_name(ch_spec.builtin, **({} if ch_spec.builtin in fixed else ch_spec.params()))
+        ch = builtin_characters.by_name(ch_spec.builtin, **({} if ch_spec.builtin in fixed else ch_spec.params()))
     if ch_spec.muscles is not None:
         ms = ch_spec.muscles
         try:
@@ -300,27 +298,10 @@ def parse_scene(data: dict, source: str = "<scene>"):
             min_fraction=ts.phase_min_fraction,
             max_fraction=ts.phase_max_fraction,
         )
-    from spacetime.task import contact_time, duration, force_rate, touchdown_speed
-
-    terms = {
-        "effort": effort,
-        "acceleration": acceleration,
-        "duration": duration,
-        "contact_time": contact_time,
-        "force_rate": force_rate,
-        "touchdown_speed": touchdown_speed,
-    }
     for i, lv in enumerate(scene.level):
         call(f"level[{i}]", task.keep_level, lv.body, lv.tolerance, lv.pose)
-    from spacetime.task import body_acceleration
-
     for i, o in enumerate(scene.objective):
-        if (o.term == "body_acceleration") != (o.body is not None):
-            raise SceneError(
-                'body = "..." goes with term = "body_acceleration" only, and it needs one', f"objective[{i}]"
-            )
-        term = body_acceleration(o.body) if o.body is not None else terms[o.term]()
-        call(f"objective[{i}]", task.minimize, term, o.weight, o.name)
+        call(f"objective[{i}]", task.minimize, _term(o, f"objective[{i}]"), o.weight, o.name)
     if scene.periodic is not None:
         per = scene.periodic
         call(
@@ -352,6 +333,26 @@ def parse_scene(data: dict, source: str = "<scene>"):
         | ({"compile": True} if scene.solver.compile else {})
     )
     return task
+
+
+def _term(spec: ObjectiveSpec, field: str):
+    """The objective term of a scene's entry: its class by name, its parameters from the entry's
+    other keys (``body = "head"``, ``dofs = ["q1"]``)."""
+    cls = TERMS.get(spec.term, field + ".term")
+    params = dict(spec.model_extra or {})
+    known = {f.name: f for f in dataclasses.fields(cls)}
+    for k in params:
+        if k not in known:
+            has = ", ".join(known) or "none"
+            raise SceneError(f"term {spec.term!r} has no parameter {k!r} (its parameters: {has})", f"{field}.{k}")
+    for k, f in known.items():
+        required = f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+        if required and k not in params:
+            raise SceneError(f"term {spec.term!r} needs {k} = ...; add it", f"{field}.{k}")
+    try:
+        return cls(**params)
+    except (TypeError, ValueError) as e:
+        raise SceneError(f"bad parameters for term {spec.term!r}: {e}", field) from None
 
 
 def _axes(d: dict, field: str) -> tuple:
@@ -412,8 +413,6 @@ def examples() -> list[tuple[str, str]]:
 
 def task_to_scene(task) -> dict:
     """The scene (a dict ready for TOML) that ``parse_scene`` turns back into this task."""
-    from spacetime.model import Particle
-
     ch = task.character
     if isinstance(ch, Particle):
         char = {"builtin": "particle", "mass": ch.mass, "dim": ch.nq}
@@ -487,8 +486,7 @@ def task_to_scene(task) -> dict:
             for c in task.contacts
         ],
         "objective": [
-            {"term": o.term.kind, "weight": o.weight, "name": o.name} | ({"body": o.term.body} if o.term.body else {})
-            for o in task.objectives
+            {"term": o.term.kind, "weight": o.weight, "name": o.name} | o.term.parameters() for o in task.objectives
         ],
         "level": [
             {"body": ch.bodies[lv.body].name, "tolerance": lv.tolerance} | ({"pose": list(lv.pose)} if lv.pose else {})
@@ -532,6 +530,4 @@ def _timing_entries(task) -> dict:
 
 
 def task_to_toml(task) -> str:
-    import tomli_w
-
     return tomli_w.dumps(task_to_scene(task))

@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from spacetime.errors import ModelError
+from spacetime.core.errors import ModelError
 
 GRAVITY = 9.81  # m/s², along -z
 
@@ -120,3 +120,7 @@ class Particle(Character):
     @property
     def rest(self) -> np.ndarray:
         return np.zeros(self.nq)
+
+    @property
+    def total_mass(self) -> float:
+        return self.mass

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from spacetime.errors import ModelError
+from spacetime.core.errors import ModelError
 from spacetime.model.tree import Body, Geom, Joint, Tree, quat_matrix
 
 _TYPES = {0: "free", 1: "ball", 2: "slide", 3: "hinge"}  # mjtJoint
@@ -103,7 +103,7 @@ def load_character(path, name: str | None = None, passive: str = "error") -> Tre
         for b in bodies
         for j in b.joints
     )
-    return replace(Tree.make(name or p.stem, bodies, planar=planar), gravity_vector=g, source=str(p.resolve()))
+    return replace(Tree.make(name or p.stem, bodies, planar=planar), gravity=g, source=str(p.resolve()))
 
 
 def geoms_of(m, body: int) -> tuple[Geom, ...]:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from spacetime.errors import ModelError
+from spacetime.core.errors import ModelError
 from spacetime.model.character import GRAVITY, Character, Particle
 from spacetime.model.tree import Tree
 
@@ -103,7 +103,7 @@ def _tree(t: Tree) -> str:
     meshes: list[str] = []
     for r in children.get(-1, []):
         lines += body(r, 2)
-    g = t.gravity_vector
+    g = t.gravity
     bodies = "\n".join(lines)
     assets = "  <asset>\n" + "\n".join(meshes) + "\n  </asset>\n" if meshes else ""
     return f"""<mujoco model="{t.name}">

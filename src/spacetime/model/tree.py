@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from spacetime.errors import ModelError
+from spacetime.core.errors import ModelError
 from spacetime.model.character import GRAVITY, Character
 
 JOINT_TYPES = ("hinge", "slide", "ball", "free")
@@ -98,7 +98,7 @@ class Tree(Character):
     """A character made of bodies in a tree (see the module docstring for the conventions)."""
 
     bodies: tuple[Body, ...] = field(default=())
-    gravity_vector: tuple[float, float, float] = (0.0, 0.0, -GRAVITY)
+    gravity: tuple[float, float, float] = (0.0, 0.0, -GRAVITY)  # world, m/s²
     rest_pose: tuple[float, ...] = ()
     source: str | None = None  # the MJCF/URDF file it was loaded from
 

@@ -1,6 +1,7 @@
 """What the user asks for: constraints, bounds, objectives. Not how it is solved."""
 
 from spacetime.task.objectives import (
+    TERMS,
     ObjectiveTerm,
     acceleration,
     body_acceleration,
@@ -17,6 +18,7 @@ __all__ = [
     "ContactPhase",
     "During",
     "ObjectiveTerm",
+    "TERMS",
     "Task",
     "acceleration",
     "body_acceleration",

@@ -1,101 +1,192 @@
-"""Objective terms: integrands over the motion, each with a name so its value can be read back."""
+"""Objective terms: what the user asks to be small, each a frozen dataclass with a name so its
+value can be read back. What a term *is* lives here; how it is integrated or summed over the
+motion lives in ``spacetime.formulation.objectives``, keyed by the term's class.
+
+A new term is a dataclass here (decorated with ``@term``: the scene files, the schema and the
+registry find it by its ``kind``) and its evaluator in ``formulation/objectives.py``.
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
+from typing import ClassVar
 
-import casadi as ca
+from spacetime.core.errors import TaskError
+from spacetime.core.registry import Registry
+
+TERMS: Registry = Registry("objective term")
 
 
 @dataclass(frozen=True)
 class ObjectiveTerm:
-    """∫ integrand(q, q̇, q̈, τ) dt over the whole motion.
+    """One term of the objective. ``kind`` names it in scene files (``term = "effort"``);
+    ``integral`` says whether it is ∫ L(q, q̇, q̈, τ) dt (summed by the representation's
+    quadrature) or a sum of events (touchdowns, the duration); ``description`` is its help."""
 
-    ``kind`` picks the integrand: "effort" is Σ τ_j² over the actuated degrees of freedom
-    (N²·s or (N·m)²·s; for the particle ∫|f|² dt, the seed's fuel); "acceleration" is Σ q̈_j²
-    over the coordinates.
-    """
-
-    kind: str
-    default_name: str
-    body: str | None = None  # body_acceleration: the body
-    dofs: tuple | None = None  # effort: only these actuated degrees of freedom (names); None: all
+    kind: ClassVar[str] = ""
+    integral: ClassVar[bool] = False
+    description: ClassVar[str] = ""
 
     @property
     def is_integral(self) -> bool:
-        return self.kind in ("effort", "acceleration", "body_acceleration")
+        return self.integral
 
-    def integrand(self, q, qd, qdd, tau, character=None):
-        if self.kind == "effort":
-            if self.dofs is None:
-                return ca.sumsqr(tau)
-            act = list(character.actuated_dofs)
-            return ca.sumsqr(ca.vertcat(*[tau[act.index(d)] for d in self.dofs]))
-        if self.kind == "acceleration":
-            return ca.sumsqr(qdd)
-        if self.kind == "body_acceleration":
-            from spacetime.dynamics.tree import forward_kinematics_sx
+    @property
+    def default_name(self) -> str:
+        return self.kind
 
-            bi = character.body_index(self.body)
-            s = forward_kinematics_sx(character, q, qd, qdd)[0][bi]
-            r = s.R @ ca.DM(character.bodies[bi].com)
-            a_com = s.a + ca.cross(s.dw, r) + ca.cross(s.w, ca.cross(s.w, r))
-            return ca.sumsqr(a_com) + ca.sumsqr(s.dw)
-        raise ValueError(self.kind)
+    def check(self, task) -> None:
+        """Raise a TaskError when the term does not fit the task's character (an unknown body …)."""
+
+    def parameters(self) -> dict:
+        """The term's parameters as a scene file writes them (None and empty left out)."""
+        out = {}
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if v is not None:
+                out[f.name] = list(v) if isinstance(v, tuple) else v
+        return out
 
 
-TERMS = {
-    "effort": "∫ Σ τ² dt (muscle effort; a particle's fuel ∫|f|² dt)",
-    "acceleration": "∫ Σ q̈² dt (smoothness)",
-    "duration": "T, the total duration (s; needs free_duration): hurry",
-    "contact_time": "the summed durations of the contact phases (s; needs free_phases): light, quick steps",
-    "force_rate": "∫ Σ |dλ/dt|² dt of the ground forces (N²/s): gentle loading, walking on eggs",
-    "touchdown_speed": "Σ |v|² of contact points as they touch down (m²/s²): soft landings",
-    "body_acceleration": "∫ |a|² + |α|² dt of one body (its centre of mass and its turn): carry soup",
-}
+def term(cls: type[ObjectiveTerm]) -> type[ObjectiveTerm]:
+    """Register an objective term class under its ``kind``."""
+    TERMS.add(cls.kind, cls)
+    return cls
 
 
-def effort(dofs=None) -> ObjectiveTerm:
+@term
+@dataclass(frozen=True)
+class Effort(ObjectiveTerm):
+    """∫ Σ τ_j² dt over the actuated degrees of freedom (N²·s or (N·m)²·s; for the particle
+    ∫|f|² dt, the seed's fuel); ``dofs`` restricts the sum to some of them (names)."""
+
+    kind: ClassVar[str] = "effort"
+    integral: ClassVar[bool] = True
+    description: ClassVar[str] = "∫ Σ τ² dt (muscle effort; a particle's fuel ∫|f|² dt)"
+    dofs: tuple | None = None
+
+    def __post_init__(self):
+        if self.dofs is not None:
+            object.__setattr__(self, "dofs", tuple(str(d) for d in self.dofs))
+
+    @property
+    def default_name(self) -> str:
+        return "effort" if self.dofs is None else "effort:" + "+".join(self.dofs)
+
+    def check(self, task) -> None:
+        ch = task.character
+        bad = [d for d in self.dofs or () if d not in ch.actuated_dofs]
+        if bad:
+            raise TaskError(
+                f"{bad[0]!r} carries no actuator; actuated degrees of freedom of {ch.name}: "
+                + ", ".join(ch.actuated_dofs),
+                "minimize",
+            )
+
+
+@term
+@dataclass(frozen=True)
+class Acceleration(ObjectiveTerm):
+    """∫ Σ q̈_j² dt over the coordinates: penalizes jerky motion."""
+
+    kind: ClassVar[str] = "acceleration"
+    integral: ClassVar[bool] = True
+    description: ClassVar[str] = "∫ Σ q̈² dt (smoothness)"
+
+
+@term
+@dataclass(frozen=True)
+class BodyAcceleration(ObjectiveTerm):
+    """∫ (|a|² + |α|²) dt of the named body: its centre of mass's linear acceleration (m/s²) and
+    its angular acceleration (rad/s²), world frame."""
+
+    kind: ClassVar[str] = "body_acceleration"
+    integral: ClassVar[bool] = True
+    description: ClassVar[str] = "∫ |a|² + |α|² dt of one body (its centre of mass and its turn): carry soup"
+    body: str
+
+    @property
+    def default_name(self) -> str:
+        return f"body_acceleration:{self.body}"
+
+    def check(self, task) -> None:
+        task._check_body(self.body, "minimize")
+
+
+@term
+@dataclass(frozen=True)
+class Duration(ObjectiveTerm):
+    """The motion's total duration T (s); needs ``Task.free_duration``."""
+
+    kind: ClassVar[str] = "duration"
+    description: ClassVar[str] = "T, the total duration (s; needs free_duration): hurry"
+
+
+@term
+@dataclass(frozen=True)
+class ContactTime(ObjectiveTerm):
+    """The summed durations (s) of the contact phases; needs ``Task.free_phases``."""
+
+    kind: ClassVar[str] = "contact_time"
+    description: ClassVar[str] = "the summed durations of the contact phases (s; needs free_phases): light, quick steps"
+
+
+@term
+@dataclass(frozen=True)
+class ForceRate(ObjectiveTerm):
+    """∫ Σ |dλ/dt|² dt over the contact points' ground forces (N²/s), sample to sample."""
+
+    kind: ClassVar[str] = "force_rate"
+    description: ClassVar[str] = "∫ Σ |dλ/dt|² dt of the ground forces (N²/s): gentle loading, walking on eggs"
+
+
+@term
+@dataclass(frozen=True)
+class TouchdownSpeed(ObjectiveTerm):
+    """Σ |v|² (m²/s²) of every contact point at the sample before it touches down."""
+
+    kind: ClassVar[str] = "touchdown_speed"
+    description: ClassVar[str] = "Σ |v|² of contact points as they touch down (m²/s²): soft landings"
+
+
+def effort(dofs=None) -> Effort:
     """∫ Σ τ_j² dt over the actuated degrees of freedom (for the particle, ∫ |f|² dt); ``dofs``
     (names) restricts the sum to some of them."""
-    if dofs is None:
-        return ObjectiveTerm("effort", "effort")
-    dofs = tuple(dofs)
-    return ObjectiveTerm("effort", "effort:" + "+".join(dofs), dofs=dofs)
+    return Effort(None if dofs is None else tuple(dofs))
 
 
-def acceleration() -> ObjectiveTerm:
+def acceleration() -> Acceleration:
     """∫ Σ q̈_j² dt over all coordinates: penalizes jerky motion."""
-    return ObjectiveTerm("acceleration", "acceleration")
+    return Acceleration()
 
 
-def duration() -> ObjectiveTerm:
+def duration() -> Duration:
     """The motion's total duration T (s); with ``Task.free_duration`` it hurries the motion
     (the style "pursued by a bear")."""
-    return ObjectiveTerm("duration", "duration")
+    return Duration()
 
 
-def contact_time() -> ObjectiveTerm:
+def contact_time() -> ContactTime:
     """The summed durations (s) of the task's contact phases; with ``Task.free_phases`` it makes
     contacts brief (the style "walking on hot coals")."""
-    return ObjectiveTerm("contact_time", "contact_time")
+    return ContactTime()
 
 
-def force_rate() -> ObjectiveTerm:
+def force_rate() -> ForceRate:
     """∫ Σ |dλ/dt|² dt over the contact points' ground forces (N²/s), from sample to sample: the
     ground is loaded and unloaded gently (the style "walking on eggs", with a bounded peak force:
     ``contact(..., max_force=)``)."""
-    return ObjectiveTerm("force_rate", "force_rate")
+    return ForceRate()
 
 
-def touchdown_speed() -> ObjectiveTerm:
+def touchdown_speed() -> TouchdownSpeed:
     """Σ |v|² (m²/s²) of every contact point at the sample before it touches down (the start of
     each contact phase after t = 0, and a periodic task's impact point at T): soft landings."""
-    return ObjectiveTerm("touchdown_speed", "touchdown_speed")
+    return TouchdownSpeed()
 
 
-def body_acceleration(body: str) -> ObjectiveTerm:
+def body_acceleration(body: str) -> BodyAcceleration:
     """∫ (|a|² + |α|²) dt of the named body: its centre of mass's linear acceleration (m/s²) and
     its angular acceleration (rad/s²), world frame — carrying a bowl of hot soup (with
     ``Task.keep_level``)."""
-    return ObjectiveTerm("body_acceleration", f"body_acceleration:{body}", body)
+    return BodyAcceleration(body)

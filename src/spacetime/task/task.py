@@ -7,7 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from spacetime.errors import ModelError, TaskError
+from spacetime.core.errors import ModelError, TaskError
+from spacetime.core.hooks import implementation
 from spacetime.model import Character
 from spacetime.task.objectives import ObjectiveTerm
 
@@ -88,7 +89,6 @@ class Level:
 
     body: int
     tolerance: float
-    reference: tuple  # the body's world rotation (3 × 3 rows) in the reference pose
     pose: tuple | None  # the reference pose as given (None: the character's rest pose)
     field: str
 
@@ -326,7 +326,7 @@ class Task:
     def __init__(self, character: Character, duration: float, steps: int, name: str | None = None):
         if not isinstance(character, Character):
             raise TaskError(
-                f"expected a character (e.g. spacetime.characters.particle()), got {character!r}", "character"
+                f"expected a character (e.g. spacetime.model.characters.particle()), got {character!r}", "character"
             )
         self.character = character
         self.duration = _number(duration, "duration", "duration (s)", positive=True)
@@ -391,11 +391,7 @@ class Task:
             q = ch.rest if pose is None else ch.pose_vector(pose, "pose")
         except ModelError as e:
             raise TaskError(str(e), fld + ".pose") from None
-        from spacetime.dynamics import forward_kinematics
-
-        R = forward_kinematics(ch, np.asarray(q, float))["body_rotation"][body]
-        ref = tuple(tuple(float(x) for x in row) for row in R)
-        self.levels.append(Level(bi, tol, ref, None if pose is None else tuple(float(x) for x in q), fld))
+        self.levels.append(Level(bi, tol, None if pose is None else tuple(float(x) for x in q), fld))
         return self
 
     # ---------------------------------------------------------------- timing
@@ -606,16 +602,7 @@ class Task:
             raise TaskError(
                 f"weight must be ≥ 0 (a negative weight rewards the term), got {weight!r}", "minimize.weight"
             )
-        if term.dofs is not None:
-            bad = [d for d in term.dofs if d not in self.character.actuated_dofs]
-            if bad:
-                raise TaskError(
-                    f"{bad[0]!r} carries no actuator; actuated degrees of freedom of {self.character.name}: "
-                    + ", ".join(self.character.actuated_dofs),
-                    "minimize",
-                )
-        if term.body is not None:
-            self._check_body(term.body, "minimize")
+        term.check(self)
         nm = name or term.default_name
         if any(o.name == nm for o in self.objectives):
             raise TaskError(
@@ -644,10 +631,8 @@ class Task:
         cached on disk, so a second solve of the same character and task compiles nothing; off
         by default: luxo-jump's first compile costs ~1 s for ~15 % less solve time).
         """
-        from spacetime.solve import solve_task
-
         opts = {**self.solver_defaults, **options}
-        return solve_task(
+        return implementation("solve")(
             self,
             solver=solver or opts.pop("solver", "ipopt"),
             representation=representation or opts.pop("representation", "fd"),
@@ -657,13 +642,9 @@ class Task:
     def jacobian_sparsity(self, representation: str = "fd"):
         """The constraint Jacobian's sparsity pattern: a ``JacobianPattern`` with ``rows``,
         ``cols``, ``shape`` and ``stage_of_row``/``stage_of_col``; ``.plot()`` draws it."""
-        from spacetime.solve import build_problem
-
-        return build_problem(self, representation).jacobian_pattern()
+        return implementation("jacobian_sparsity")(self, representation)
 
     def check_derivatives(self, representation: str = "fd", points: int = 3, seed: int = 0):
         """Compare the exact Jacobian and Hessian with central finite differences at random
         points; returns a ``DerivativeCheck`` with the largest relative errors."""
-        from spacetime.solve import build_problem
-
-        return build_problem(self, representation).check_derivatives(points=points, seed=seed)
+        return implementation("check_derivatives")(self, representation, points=points, seed=seed)

@@ -1,5 +1,28 @@
-"""How a trajectory becomes decision variables (see docs/theory.md for the exact layouts)."""
+"""How a trajectory becomes decision variables: each file of this package is one representation
+(see docs/theory.md for the exact layouts), registered in ``REPRESENTATIONS``."""
 
-from spacetime.transcription.base import REPRESENTATIONS, Transcription, make_transcription
+from spacetime.core.errors import TaskError
+from spacetime.core.registry import import_modules
+from spacetime.dynamics.manifold import Manifold
+from spacetime.transcription.base import REPRESENTATIONS, Representation, representation
 
-__all__ = ["REPRESENTATIONS", "Transcription", "make_transcription"]
+import_modules(__name__, __path__)
+
+
+def make_transcription(
+    name: str,
+    nq: int,
+    steps: int,
+    duration: float,
+    manifold: Manifold | None = None,
+    time_index: int | None = None,
+) -> Representation:
+    """The representation ``name`` on a grid of ``steps`` steps over ``duration`` s."""
+    cls = REPRESENTATIONS.get(name, "representation")
+    why = cls.refuse(manifold, time_index)
+    if why is not None:
+        raise TaskError(why, "representation")
+    return cls(nq, steps, duration, manifold, time_index)
+
+
+__all__ = ["REPRESENTATIONS", "Representation", "make_transcription", "representation"]

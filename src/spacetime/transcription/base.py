@@ -1,4 +1,4 @@
-"""Finite differences and cubic B-splines, written as one stage-wise chain.
+"""What every representation is: one stage-wise chain, read differently.
 
 Every representation shares the same stage variables, so every solver sees the same chain
 (this is what lets a structure-exploiting solver such as FATROP work on any of them):
@@ -16,39 +16,38 @@ sample k are read off the stage variables:
     q̇_k   = v_k + α_k ā_k         (α = 1/2: central difference; 1 and 0: one-sided at the ends)
     q̈_k   = ā_k / h
 
-* ``fd`` — the seed's finite differences, q̈ ≈ (q_{k+1} − 2 q_k + q_{k−1}) / h², with central
-  differences at the ends too: c_{−1} and c_{N+1} are ghost points, the dynamics hold at all
-  K = N + 1 samples, the objective is the trapezoidal rule. Error O(h²).
-* ``fd-one-sided`` — as the seed writes the ends: q̇_0 = (q_1 − q_0)/h, q̇_N = (q_N − q_{N−1})/h,
-  the ghost points closed by ā_0 = ā_N = 0, the dynamics only at the interior samples 1 … N−1,
-  the objective h Σ_{k=1}^{N−1}. At the two ends the motion reports the one-sided q̈ and the
-  force that inverse dynamics gives for it. Error O(h).
-* ``bspline`` — q(t) is a uniform cubic B-spline with the N + 3 coefficients c_{−1} … c_{N+1}
-  (Cohen 1992) on knots t_k = k h, so q(t_k) = (c_{k−1} + 4 c_k + c_{k+1}) / 6 etc.; the forces
-  are linear B-splines on the same knots (the degree of q̈: a cubic q has a piecewise-linear q̈, so
-  m q̈ = f can hold exactly only for a piecewise-linear f). Dynamics hold at the knots; integrals
-  are exact Simpson sums over each knot interval. P1's exact solution lies in this space and is
-  reproduced at any grid.
+and, in each one's own file, where the dynamics hold, how integrals are summed and whether the
+motion is defined between the samples. A representation is one file of this package: a
+``Representation`` subclass decorated with ``@representation`` (see docs/theory.md for the
+layouts of fd, fd-one-sided and bspline).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import casadi as ca
 import numpy as np
 
+from spacetime.core.errors import TaskError
+from spacetime.core.registry import Registry
 from spacetime.dynamics.manifold import Manifold
-from spacetime.errors import TaskError
 
-REPRESENTATIONS = ("fd", "fd-one-sided", "bspline")
+REPRESENTATIONS: Registry = Registry("representation")
+
+
+def representation(cls):
+    """Register a representation class under its ``name``."""
+    REPRESENTATIONS.add(cls.name, cls)
+    return cls
 
 
 @dataclass(frozen=True)
-class Transcription:
+class Representation:
     """The stage-wise chain for one representation, grid and coordinate count."""
 
-    name: str
+    name: ClassVar[str] = ""
     nq: int
     steps: int
     duration: float
@@ -56,6 +55,12 @@ class Transcription:
     # free timing: stage variables (t_k, h_{k−1}, h_k) at z[time_index : time_index + 3] (see
     # ``kinematics``); None: the steps are all duration / steps
     time_index: int | None = None
+
+    @classmethod
+    def refuse(cls, manifold: Manifold | None, time_index: int | None) -> str | None:
+        """Why this representation cannot take a character with this manifold, or free timing
+        (None: it can)."""
+        return None
 
     @property
     def nv(self) -> int:
@@ -92,15 +97,8 @@ class Transcription:
 
     # ----------------------------------------------------------- per-sample reading
     def sample_params(self) -> np.ndarray:
-        """(2, K) rows α_k, β_k of the module docstring."""
-        K = self.K
-        alpha = np.full(K, 0.5)
-        beta = np.zeros(K)
-        if self.name == "fd-one-sided":
-            alpha[0], alpha[-1] = 1.0, 0.0
-        if self.name == "bspline":
-            beta[:] = self.h / 6.0
-        return np.vstack([alpha, beta])
+        """(2, K) rows α_k, β_k of the module docstring (central differences: α = ½, β = 0)."""
+        return np.vstack([np.full(self.K, 0.5), np.zeros(self.K)])
 
     def steps_of(self, z):
         """(h_{k−1}, h_k) of stage z: symbols under free timing, else the grid's constant step."""
@@ -123,14 +121,34 @@ class Transcription:
             return q, v + hm / (hm + hp) * ab, 2 * ab / (hm + hp)
         return q, v + alpha * ab, ab / self.h
 
+    def where(self, time: float, field: str) -> tuple[int, float]:
+        """(k, u): a constraint at ``time`` acts at sample k (u = 0) or, where the representation
+        is defined between samples, at t = (k + u) h inside interval k."""
+        s = time / self.h
+        k = int(round(s))
+        if abs(s - k) <= 1e-6:
+            return k, 0.0
+        return self._between(s, time, field)
+
+    def _between(self, s: float, time: float, field: str) -> tuple[int, float]:
+        raise TaskError(
+            f"time {time!r} s is not a sample time of a grid with {self.steps} steps of {self.h:.6g} s; finite "
+            f"differences know the motion only at samples: choose a number of steps that puts a sample "
+            f'at {time!r} s, or use representation "bspline", which is defined at every time',
+            field,
+        )
+
+    def kinematics_between(self, z, zn, u):
+        """SX (q, q̇, q̈) at t = (k + u) h from stages k and k + 1, for representations defined
+        between samples (``where`` never returns u ≠ 0 for the others)."""
+        raise TaskError(f"representation {self.name!r} knows the motion only at its samples", "representation")
+
     def next_stage_local(self, z):
         """Stage variables whose coordinates c are the next stage's, c_{k+1} = c_k ⊕ h (v_k + ā_k),
         written with stage k's own variables (the rest copied from z), or None when the next
-        sample's q also needs the next stage's controls (the B-spline: q = c + β ā). A constraint
-        on the next sample's position written through it involves one stage only, as FATROP needs
-        (the chain link makes it the same constraint)."""
-        if self.name == "bspline":
-            return None
+        sample's q also needs the next stage's controls. A constraint on the next sample's
+        position written through it involves one stage only, as FATROP needs (the chain link
+        makes it the same constraint)."""
         nq = self.nq
         h = self.steps_of(z)[1]
         c, v, ab = self._split(z)
@@ -146,61 +164,35 @@ class Transcription:
 
     def dynamics_samples(self) -> np.ndarray:
         """Indices of the samples where the equations of motion are enforced."""
-        if self.name == "fd-one-sided":
-            return np.arange(1, self.K - 1)
         return np.arange(self.K)
 
     def free_end_samples(self) -> list[int]:
-        """Samples whose acceleration and forces are not unknowns (fixed to zero): the ends of
-        the one-sided scheme, where ā_0 = ā_N = 0 closes the ghost points (c_{−1} = 2 c_0 − c_1),
-        so v_0 = v_1 is the forward difference and v_N the backward one. Each condition involves
-        one stage only, as a structure-exploiting solver requires."""
-        return [0, self.K - 1] if self.name == "fd-one-sided" else []
+        """Samples whose acceleration and forces are not unknowns (fixed to zero)."""
+        return []
 
     def reported_accelerations(self, qdd: np.ndarray) -> np.ndarray:
-        """q̈ (K, nq) as reported: at an end without dynamics, the one-sided second difference."""
-        if self.name == "fd-one-sided":
-            qdd = qdd.copy()
-            qdd[0], qdd[-1] = qdd[1], qdd[-2]
+        """q̈ (K, nq) as reported (at an end without dynamics, the one-sided second difference)."""
         return qdd
 
     # ----------------------------------------------------------------- integrals
     def step_weights(self) -> np.ndarray:
         """(2, K) rows (a_k, b_k): sample k's quadrature weight is a_k h_{k−1} + b_k h_k (the
         trapezoidal rule on an uneven grid; used under free timing)."""
-        K = self.K
-        ab = np.full((2, K), 0.5)
+        ab = np.full((2, self.K), 0.5)
         ab[0, 0] = ab[1, -1] = 0.0
-        if self.name == "fd-one-sided":
-            ab[:, 0] = ab[:, -1] = 0.0
         return ab
 
-    def quadrature(self):
-        """How ∫ L dt is summed: ("samples", weights (K,)) or ("simpson", None)."""
-        K, h = self.K, self.h
-        if self.name == "bspline":
-            return "simpson", None
-        w = np.full(K, h)
-        if self.name == "fd":
-            w[0] = w[-1] = h / 2
-        else:
-            w[0] = w[-1] = 0.0
-        return "samples", w
+    def sample_weights(self) -> np.ndarray | None:
+        """(K,) quadrature weights of ∫ L dt over the samples (the trapezoidal rule), or None when
+        the representation integrates interval by interval (``interval_rule``)."""
+        w = np.full(self.K, self.h)
+        w[0] = w[-1] = self.h / 2
+        return w
 
-    def spline_kinematics(self, z, zn, u):
-        """SX (q, q̇, q̈) of the B-spline at t = (k + u) h, 0 ≤ u ≤ 1, from stages k and k + 1
-        (the four coefficients c_{k−1} … c_{k+2} that are nonzero there)."""
-        h = self.h
-        c0, v0, _ = self._split(z)
-        c1, v1, ab1 = self._split(zn)
-        c = (c0 - h * v0, c0, c1, c1 + h * (v1 + ab1))  # c_{k−1}, c_k, c_{k+1}, c_{k+2}
-        b = ((1 - u) ** 3 / 6, (3 * u**3 - 6 * u**2 + 4) / 6, (-3 * u**3 + 3 * u**2 + 3 * u + 1) / 6, u**3 / 6)
-        d1 = (-((1 - u) ** 2) / 2, (3 * u**2 - 4 * u) / 2, (-3 * u**2 + 2 * u + 1) / 2, u**2 / 2)
-        d2 = (1 - u, 3 * u - 2, 1 - 3 * u, u)
-        q = sum(bi * ci for bi, ci in zip(b, c))
-        qd = sum(di * ci for di, ci in zip(d1, c)) / h
-        qdd = sum(di * ci for di, ci in zip(d2, c)) / (h * h)
-        return q, qd, qdd
+    def interval_rule(self):
+        """(factor, ((u, weight), …)): ∫ over interval k is factor · Σ weight · L(t_k + u h), the
+        representation's own rule when ``sample_weights`` is None."""
+        return None
 
     # ----------------------------------------------------------------- guess
     def chain_from_samples(self, q: np.ndarray, qd0: np.ndarray, qdN: np.ndarray, central: bool = False) -> np.ndarray:
@@ -226,31 +218,3 @@ class Transcription:
         out[nq : nq + nv] = v
         out[nq + nv :, : self.K] = ab
         return out
-
-
-def make_transcription(
-    representation: str,
-    nq: int,
-    steps: int,
-    duration: float,
-    manifold: Manifold | None = None,
-    time_index: int | None = None,
-) -> Transcription:
-    if representation not in REPRESENTATIONS:
-        raise TaskError(
-            f"unknown representation {representation!r}; choose one of " + ", ".join(REPRESENTATIONS),
-            "representation",
-        )
-    if representation == "bspline" and manifold is not None and not manifold.flat:
-        raise TaskError(
-            "B-splines on rotations (free or ball joints) are not supported yet; use representation "
-            '"fd", whose finite differences step along the rotation manifold',
-            "representation",
-        )
-    if representation == "bspline" and time_index is not None:
-        raise TaskError(
-            'free timing (an unknown duration or phase durations) needs representation "fd" or '
-            '"fd-one-sided": a uniform B-spline has fixed knots',
-            "representation",
-        )
-    return Transcription(representation, nq, steps, duration, manifold, time_index)

@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
+
+from spacetime.core.errors import SpacetimeError
+from spacetime.results.units import coord_units
 
 
 def _axes(ax):
@@ -68,8 +73,6 @@ def _figure(nrows: int = 1, height: float = 3.2):
 def _rotational(motion) -> np.ndarray:
     """Per coordinate: True for angles and quaternion components, False for lengths (m)."""
     import mujoco
-
-    from spacetime.io.export import coord_units
 
     return np.array([u != "m" for u in coord_units(mujoco.MjModel.from_xml_string(motion.model_xml))[0]])
 
@@ -158,38 +161,23 @@ def plot_convergence(motion):
     return fig
 
 
-def _task_of(motion):
-    task = getattr(motion, "task", None)
-    if task is None and getattr(motion, "folder", None) is not None:
-        from pathlib import Path
-
-        toml = Path(motion.folder) / "task.toml"
-        if toml.exists():
-            from spacetime.io.scene import load_scene
-
-            task = load_scene(toml)
-    if task is None:
-        from spacetime.errors import SpacetimeError
-
-        raise SpacetimeError("the sparsity plot needs the motion's task (task.toml next to motion.npz)")
-    return task
-
-
-def plot_motion(motion, kind: str = "all", path=None):
+def plot_motion(motion, kind: str = "all", path=None, sparsity=None):
     """One figure (``kind`` in KINDS) or a dict of all of them ("all"); written as PNG when
-    ``path`` is given (a file for one figure, a folder — one <kind>.png each — for "all")."""
-    from pathlib import Path
+    ``path`` is given (a file for one figure, a folder — one <kind>.png each — for "all").
+    ``sparsity``: a callable giving the Jacobian pattern of the motion's task (the "sparsity"
+    figure; ``Motion.plot`` passes one that rebuilds the task's problem)."""
 
-    from spacetime.errors import SpacetimeError
+    def jacobian(m):
+        if sparsity is None:
+            raise SpacetimeError("the sparsity plot needs the motion's task (task.toml next to motion.npz)")
+        return plot_jacobian_sparsity(sparsity())
 
     makers = {
         "trajectories": plot_trajectories,
         "torques": plot_torques,
         "forces": plot_forces,
         "convergence": plot_convergence,
-        "sparsity": lambda m: plot_jacobian_sparsity(
-            _task_of(m).jacobian_sparsity(representation=m.summary.get("representation", "fd"))
-        ),
+        "sparsity": jacobian,
     }
     if kind != "all" and kind not in makers:
         raise SpacetimeError(f"unknown plot {kind!r}; choose one of {', '.join(KINDS)} or all")

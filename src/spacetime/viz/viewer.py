@@ -15,9 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
-from spacetime.errors import SpacetimeError
+from spacetime.core.errors import SpacetimeError
+from spacetime.model.load import geoms_of
+from spacetime.results.units import coord_units
 
-MAX_FRAMES = 2000  # the viewer downsamples longer motions for display (DESIGN.md)
+MAX_FRAMES = 2000  # the viewer downsamples longer motions for display (docs/design.md)
 # how the tests and the benchmarks start Debian's chromium headless: software WebGL (no GPU here),
 # and none of the background connections a closed network refuses
 HEADLESS_CHROMIUM_ARGS = (
@@ -73,8 +75,6 @@ def body_poses(motion, frames=None):
 
 def _geoms(m, body: int) -> list[dict]:
     """The body's visual shapes as the page wants them (mesh arrays base64-encoded)."""
-    from spacetime.model.load import geoms_of
-
     out = []
     for g in geoms_of(m, body):
         spec = {"type": g.type, "size": list(g.size), "pos": list(g.pos), "quat": list(g.quat), "rgba": list(g.rgba)}
@@ -130,8 +130,6 @@ def payload(motion, max_frames: int = MAX_FRAMES) -> dict:
     tau = motion.tau[frames]
     driven = [j for j in range(tau.shape[1]) if np.any(motion.tau[:, j] != 0)]
     if driven:
-        from spacetime.io.export import coord_units
-
         units = [{"m/s": "N", "rad/s": "N·m"}[u] for u in coord_units(m)[1]]
         series.append(
             {

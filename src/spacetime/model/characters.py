@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
+from spacetime.core.errors import ModelError
 from spacetime.model.character import Character, Particle
+from spacetime.model.load import load_character
 from spacetime.model.tree import Body, Joint, Tree, rod_inertia
 
 BUILTINS = {
@@ -57,7 +61,7 @@ def _planar_root(pitch: str) -> tuple[Joint, ...]:
 
 
 def luxo(head_mass: float = 0.5) -> Tree:
-    """P3's lamp (PROBLEMS.md, exact parameters). Coordinates q = (x, z, phi, theta1, theta2,
+    """P3's lamp (docs/problems.md, exact parameters). Coordinates q = (x, z, phi, theta1, theta2,
     theta3): the sole centre's position (m) and the base's pitch (rad), then the three relative
     joint angles (rad; 0 continues the parent's axis, the lower arm's axis at 0 is the base's +z).
     Only the three joints are actuated. Named points: ``heel`` and ``toe`` on the sole (±0.1 m)."""
@@ -113,7 +117,7 @@ def luxo(head_mass: float = 0.5) -> Tree:
 
 
 def biped5() -> Tree:
-    """P4's five-link planar biped (Kelly 2017's parameters, PROBLEMS.md). Coordinates
+    """P4's five-link planar biped (Kelly 2017's parameters, docs/problems.md). Coordinates
     q = (x, z, pitch, hip_left, knee_left, hip_right, knee_right): the hip's position (m) and the
     torso's pitch (rad; 0 upright), then the relative joint angles (rad; 0 is a straight leg hanging
     down; positive about +y). Hips and knees are actuated; the feet are the points ``foot_left`` and
@@ -234,26 +238,21 @@ def humanoid() -> Tree:
     """P5's humanoid, shipped as MJCF (``spacetime/model/assets/humanoid.xml``): 70 kg, 1.75 m,
     Winter's segment parameters; a free root at the pelvis, ball lumbar, shoulders and hips, hinge
     neck, elbows and knees, two-hinge ankles (nq = 36, nv = 30); four contact sites per foot."""
-    from pathlib import Path
+    return load_character(Path(__file__).resolve().parent / "assets" / "humanoid.xml", name="humanoid")
 
-    from spacetime.model.load import load_character
 
-    return load_character(Path(__file__).resolve().parent / "model" / "assets" / "humanoid.xml", name="humanoid")
+MAKERS = {
+    "particle": particle,
+    "arm3": arm3,
+    "luxo": luxo,
+    "biped5": biped5,
+    "biped5-pinned": biped5_pinned,
+    "humanoid": humanoid,
+}
 
 
 def by_name(name: str, **params) -> Character:
-    from spacetime.errors import ModelError
-
-    if name == "particle":
-        return particle(**params)
-    if name == "arm3":
-        return arm3(**params)
-    if name == "luxo":
-        return luxo(**params)
-    if name == "biped5":
-        return biped5(**params)
-    if name == "humanoid":
-        return humanoid(**params)
-    if name == "biped5-pinned":
-        return biped5_pinned(**params)
-    raise ModelError(f"unknown character {name!r}; built-in characters: " + ", ".join(BUILTINS))
+    """The built-in character ``name`` (one of BUILTINS), made with ``params``."""
+    if name not in MAKERS:
+        raise ModelError(f"unknown character {name!r}; built-in characters: " + ", ".join(MAKERS))
+    return MAKERS[name](**params)

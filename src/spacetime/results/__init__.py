@@ -1,5 +1,5 @@
 """The result of a solve: arrays, solver statistics, save and load."""
 
-from spacetime.motion.motion import STATUSES, Motion
+from spacetime.results.motion import STATUSES, Motion
 
 __all__ = ["STATUSES", "Motion"]

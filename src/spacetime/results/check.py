@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from spacetime.errors import ModelError
+from spacetime.core.errors import ModelError
 
 
 def mujoco_residuals(model_xml: str, motion) -> dict:

@@ -78,8 +78,8 @@ def dynamics_eval(name: str, states: int = 2000) -> dict:
     import casadi as ca
     import numpy as np
 
-    from spacetime import characters
     from spacetime.dynamics import inverse_dynamics_expr
+    from spacetime.model import characters
 
     ch = characters.by_name(name)
     q, v, a = ca.SX.sym("q", ch.nq), ca.SX.sym("v", ch.nv), ca.SX.sym("a", ch.nv)

@@ -1,4 +1,4 @@
-"""A solved (or partly solved) motion and its files (DESIGN.md's output contract)."""
+"""A solved (or partly solved) motion and its files (docs/design.md's output contract)."""
 
 from __future__ import annotations
 
@@ -7,6 +7,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from spacetime.core.errors import SpacetimeError
+from spacetime.core.hooks import implementation
 
 STATUSES = ("solved", "infeasible", "iteration_limit", "diverged", "not_converged")
 
@@ -91,33 +94,23 @@ class Motion:
     def save(self, out, viewer: bool = True) -> Path:
         """Write summary.json, motion.npz, model.xml and task.toml into the folder ``out``, and
         viewer.html (the motion in a browser, offline) unless ``viewer`` is False."""
+        return implementation("save")(self, out, viewer=viewer)
+
+    def write_data(self, out) -> Path:
+        """Write the motion's own files into the folder ``out``: summary.json, motion.npz and
+        model.xml (``save`` adds task.toml and viewer.html)."""
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
         (out / "summary.json").write_text(json.dumps(self.summary, indent=2, default=_json_default) + "\n")
         np.savez(out / "motion.npz", **{k: getattr(self, k) for k in ARRAY_KEYS})
         if self.model_xml is not None:
             (out / "model.xml").write_text(self.model_xml)
-        if self.task is not None:
-            from spacetime.io.scene import task_to_toml
-
-            (out / "task.toml").write_text(task_to_toml(self.task))
-        if viewer and self.model_xml is not None:
-            from spacetime.viz.viewer import BUNDLE, write_viewer
-
-            if BUNDLE.exists():
-                write_viewer(self, out / "viewer.html")
-            else:
-                import sys
-
-                print("note: no viewer.html: the viewer's script is not built (run `make viewer`)", file=sys.stderr)
         return out
 
     @classmethod
     def load(cls, out) -> Motion:
         """Read a folder written by ``save`` (the task itself stays as task.toml)."""
         out = Path(out)
-        from spacetime.errors import SpacetimeError
-
         if not (out / "motion.npz").exists() or not (out / "summary.json").exists():
             raise SpacetimeError(
                 f"{str(out)!r} holds no motion (motion.npz and summary.json); give the folder `spacetime solve` wrote"
@@ -133,24 +126,18 @@ class Motion:
     def view(self, path=None, open_browser: bool = True) -> Path:
         """Write viewer.html (to ``path``, else next to the saved motion, else a temporary
         folder) and open it in the browser; returns the file."""
-        from spacetime.viz.viewer import open_viewer
-
-        return open_viewer(self, path, open_browser=open_browser)
+        return implementation("view")(self, path, open_browser=open_browser)
 
     def plot(self, kind: str = "all", path=None):
         """A matplotlib figure of the motion: "trajectories", "torques", "forces",
         "convergence", "sparsity" (needs the task), or "all" (a dict of them). Saved as PNG
         when ``path`` is given (a folder for "all")."""
-        from spacetime.viz.plots import plot_motion
-
-        return plot_motion(self, kind, path)
+        return implementation("plot")(self, kind, path)
 
     def export(self, path, format: str | None = None, fps: float | None = None) -> Path:
         """Write the motion as glTF binary (.glb), BVH (.bvh) or CSV (.csv), chosen by
         ``format`` or the file's suffix; every sample unless ``fps`` resamples it."""
-        from spacetime.io.export import export
-
-        return export(self, path, format=format, fps=fps)
+        return implementation("export")(self, path, format=format, fps=fps)
 
 
 def _json_default(o):

@@ -123,7 +123,7 @@ class StageNLP:
 
     def __init__(self, nz: int, stages: int, terminal: int | None = None, compile_kernels=None):
         """``compile_kernels``: None, or a callable turning a stage kernel into a compiled one
-        (``spacetime.solve.compiled.Compiler``), applied to the derivative kernels."""
+        (``spacetime.nlp.compiled.Compiler``), applied to the derivative kernels."""
         self.compile_kernels = compile_kernels
         self.nz = nz
         self.S = stages

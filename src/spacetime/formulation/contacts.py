@@ -1,0 +1,139 @@
+"""Contact phases: stuck points, unilateral bounded forces in the friction cone, zero force and
+no penetration outside. Points that pin one rigid body more than once get only the independent
+rows (heel and toe on a planar sole: both heights, one horizontal position), so the constraint
+Jacobian keeps full rank."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from spacetime.core.errors import TaskError
+from spacetime.dynamics import forward_kinematics
+from spacetime.nlp.stage_nlp import Block
+
+
+def add_contacts(problem, s) -> None:
+    """Every contact phase's blocks and force bounds; sets ``problem.in_contact`` (C, K)."""
+    task, K = problem.task, problem.K
+    idx = {n: i for i, n in enumerate(problem.contact_points)}
+    in_contact = np.zeros((len(idx), K), dtype=bool)
+    lo = np.full((3 * len(idx), K), 0.0)
+    hi = np.full((3 * len(idx), K), 0.0)
+    ground_min = {n: np.inf for n in idx}
+    # the points at the next sample (same sample parameters); for FATROP written through the
+    # chain link with this stage's variables, so that sticking rows involve one stage each
+    z_next = problem.tr.next_stage_local(s.z) if problem.stage_local else None
+    ptn = problem.pts_fn(z_next if z_next is not None else s.zn, s.p2)
+    posed = _posed_samples(problem)
+    for ph in task.contacts:
+        ks = [k for k in task.contact_samples(ph) if 0 <= k < K]
+        if not ks:
+            continue
+        _check_posed(problem, ph, [posed[k] for k in ks if k in posed])
+        _stick(problem, s, ph, [idx[n] for n in ph.points], ks, [k for k in ks if k not in posed], ptn)
+        for n in ph.points:
+            i = idx[n]
+            in_contact[i, ks] = True
+            ground_min[n] = min(ground_min[n], ph.ground)
+            _force_bounds(lo, hi, i, ks, ph, problem.character.planar)
+            _friction_cone(problem, s, n, i, ks, ph.friction)
+    _halve_edges(in_contact, hi)
+    problem.nlp.lbx[problem.lam_slice, :K] = lo
+    problem.nlp.ubx[problem.lam_slice, :K] = hi
+    for n, i in idx.items():  # above the ground whenever not in contact
+        free = np.flatnonzero(~in_contact[i])
+        if free.size:
+            fn = s.function("above", s.pts[i][2])
+            problem.nlp.add(Block(f"above_ground:{n}", fn, free, problem.sample_params[:, free], ground_min[n], np.inf))
+    problem.in_contact = in_contact
+
+
+def _posed_samples(problem) -> dict:
+    """{sample: pose} where a pose prescribes every coordinate: there the points' heights follow
+    from it, and checking them instead of adding rows keeps the Jacobian's rank (with the rows,
+    the humanoid's jump has 12 dependent rows at its two posed samples)."""
+    posed = {}
+    for c in problem.task.poses:
+        k, u = problem.tr.where(c.time, c.field + ".at")
+        if u == 0.0 and len(c.coords) == problem.nq:
+            posed[k] = c
+    return posed
+
+
+def _check_posed(problem, ph, poses) -> None:
+    for c in poses:
+        qk = np.array([c.coords[j] for j in range(problem.nq)])
+        for n in ph.points:
+            zk = forward_kinematics(problem.character, qk)["point"][n][2]
+            if abs(zk - ph.ground) > 1e-6:
+                raise TaskError(
+                    f"the pose at t = {c.time:g} s puts the contact point {n!r} at z = {zk:.6g} m, but it "
+                    f"is on the ground z = {ph.ground:g} m then ({ph.field}); correct the pose or the phase",
+                    c.field + ".pose",
+                )
+
+
+def _stick(problem, s, ph, cols, ks, kz, ptn) -> None:
+    """The phase's points on the ground (their heights, at the samples kz not fixed by a pose)
+    and not sliding from one sample to the next."""
+    heights, horizontal = pinning_rows(problem.character, ph.points)
+    col = dict(zip(ph.points, cols))
+    sp, nlp, names = problem.sample_params, problem.nlp, "+".join(ph.points)
+    if kz:
+        fz = s.function("contact", ca.vertcat(*[s.pts[col[n]][2] for n in heights]))
+        nlp.add(Block(f"contact_height:{names}", fz, kz, sp[:, kz], ph.ground, ph.ground))
+    if len(ks) > 1:
+        slide = [ptn[a, col[n]] - s.pts[col[n]][a] for n, a in horizontal]
+        kk = ks[:-1]
+        nlp.add(Block(f"contact_stick:{names}", s.function("stick", ca.vertcat(*slide)), kk, sp[:, kk], 0.0, 0.0))
+
+
+def _force_bounds(lo, hi, i: int, ks, ph, planar: bool) -> None:
+    """Point i's force during the phase: 0 ≤ normal ≤ max_force, tangential free (the cone
+    bounds it; planar characters have no y force)."""
+    lo[3 * i + 2, ks] = 0.0
+    hi[3 * i + 2, ks] = np.inf if ph.max_force is None else ph.max_force
+    for a in (0,) if planar else (0, 1):
+        lo[3 * i + a, ks] = -np.inf
+        hi[3 * i + a, ks] = np.inf
+
+
+def _friction_cone(problem, s, name: str, i: int, ks, mu: float) -> None:
+    lam = s.lam
+    cone = [lam[3 * i] - mu * lam[3 * i + 2], -lam[3 * i] - mu * lam[3 * i + 2]]
+    if not problem.character.planar:
+        cone += [lam[3 * i + 1] - mu * lam[3 * i + 2], -lam[3 * i + 1] - mu * lam[3 * i + 2]]
+    fc = s.function("cone", ca.vertcat(*cone))
+    problem.nlp.add(Block(f"friction_cone:{name}", fc, ks, problem.sample_params[:, ks], -np.inf, 0.0))
+
+
+def _halve_edges(in_contact, hi) -> None:
+    """A sample where contact begins or ends stands for a time cell of which only half is in
+    contact: its force is the cell's average, so half the bound (else the last sample of a
+    take-off delivers a bounded kick over a whole cell: an O(h) artifact, measured as a 15 %
+    drift of luxo-jump's objective from N = 400 to 1 000)."""
+    inside = np.pad(in_contact, ((0, 0), (1, 1)), constant_values=True)
+    edge = in_contact & ~(inside[:, :-2] & inside[:, 2:])
+    for i in range(in_contact.shape[0]):
+        ks = np.flatnonzero(edge[i])
+        hi[3 * i + 2, ks] = hi[3 * i + 2, ks] / 2
+
+
+def pinning_rows(ch, names) -> tuple[list[str], list[tuple[str, int]]]:
+    """Which coordinates of points held on the ground are independent: (points whose height is
+    a row, (point, horizontal axis) rows). Points pinning one rigid body more than once get only
+    the independent ones: a planar body two heights and one horizontal position, a 3D body three
+    heights, both horizontal positions of its first point and one of its second (no turn about
+    the vertical). Used for positions (contacts) and velocities (at rest before an impact)."""
+    by_body: dict = {}
+    for n in names:
+        by_body.setdefault(ch.point(n)[0], []).append(n)
+    heights, horizontal = [], []
+    for group in by_body.values():
+        heights += group[: 2 if ch.planar else 3]
+        horizontal += [(group[0], 0)] + ([] if ch.planar else [(group[0], 1)])
+        if len(group) > 1 and not ch.planar:
+            d = ch.point(group[1])[1] - ch.point(group[0])[1]
+            horizontal.append((group[1], 1 if abs(d[0]) >= abs(d[1]) else 0))
+    return heights, horizontal

@@ -1,0 +1,138 @@
+"""How each objective term of ``spacetime.task.objectives`` enters the NLP, keyed by the term's
+class: an integrand L(q, q̇, q̈, τ) that the representation's quadrature sums, or blocks of
+events (the duration, touchdowns, force rates) added to the problem directly.
+
+A new term: its dataclass in ``task/objectives.py`` and one function here, decorated with
+``@integrand(Term)`` or ``@events(Term)``. The derivative test of every registered term runs by
+itself (``tests/test_terms.py``).
+"""
+
+from __future__ import annotations
+
+import re
+
+import casadi as ca
+import numpy as np
+
+from spacetime.core.errors import TaskError
+from spacetime.dynamics.tree import forward_kinematics_sx, points_sx
+from spacetime.nlp.stage_nlp import Block
+from spacetime.task.objectives import (
+    Acceleration,
+    BodyAcceleration,
+    ContactTime,
+    Duration,
+    Effort,
+    ForceRate,
+    TouchdownSpeed,
+)
+
+INTEGRANDS: dict = {}  # term class → fn(term, q, qd, qdd, tau, character) -> SX scalar
+EVENTS: dict = {}  # term class → fn(problem, objective, z, zn, p2) adding objective blocks
+
+
+def integrand(cls):
+    """Register the integrand of an integral term."""
+
+    def register(fn):
+        INTEGRANDS[cls] = fn
+        return fn
+
+    return register
+
+
+def events(cls):
+    """Register the block builder of an event term."""
+
+    def register(fn):
+        EVENTS[cls] = fn
+        return fn
+
+    return register
+
+
+def function_name(name: str) -> str:
+    """A CasADi function name for a user's term name (letters, digits, single underscores)."""
+    out = re.sub(r"_+", "_", re.sub(r"[^A-Za-z0-9]", "_", name)).strip("_")
+    return "term_" + out if not out[:1].isalpha() else out
+
+
+# ------------------------------------------------------------------ integrals
+@integrand(Effort)
+def _effort(term: Effort, q, qd, qdd, tau, character):
+    if term.dofs is None:
+        return ca.sumsqr(tau)
+    act = list(character.actuated_dofs)
+    return ca.sumsqr(ca.vertcat(*[tau[act.index(d)] for d in term.dofs]))
+
+
+@integrand(Acceleration)
+def _acceleration(term: Acceleration, q, qd, qdd, tau, character):
+    return ca.sumsqr(qdd)
+
+
+@integrand(BodyAcceleration)
+def _body_acceleration(term: BodyAcceleration, q, qd, qdd, tau, character):
+    bi = character.body_index(term.body)
+    s = forward_kinematics_sx(character, q, qd, qdd)[0][bi]
+    r = s.R @ ca.DM(character.bodies[bi].com)
+    a_com = s.a + ca.cross(s.dw, r) + ca.cross(s.w, ca.cross(s.w, r))
+    return ca.sumsqr(a_com) + ca.sumsqr(s.dw)
+
+
+# ------------------------------------------------------------------ events
+_NONE = ca.SX.sym("none", 0)
+
+
+def _needs_timing(problem, kind: str, call: str) -> None:
+    if problem.task.timing is None:
+        raise TaskError(
+            f"the objective {kind!r} is a constant when the timing is fixed; call task.{call}(...) first", "minimize"
+        )
+
+
+@events(Duration)
+def _duration(problem, o, z, zn, p2) -> None:
+    _needs_timing(problem, "duration", "free_duration")
+    fn = ca.Function(function_name(o.name), [z, zn, _NONE], [o.weight * z[problem.time_index]])
+    problem.nlp.add(Block(o.name, fn, [problem.K - 1], np.zeros((0, 1)), objective=True))
+
+
+@events(ContactTime)
+def _contact_time(problem, o, z, zn, p2) -> None:
+    _needs_timing(problem, "contact_time", "free_phases")
+    for ph in problem.task.contacts:
+        ks = [k for k in problem.task.contact_samples(ph) if 0 <= k < problem.K][:-1]
+        if ks:
+            fn = ca.Function(function_name(o.name), [z, zn, _NONE], [o.weight * problem.tr.steps_of(z)[1]])
+            problem.nlp.add(Block(o.name, fn, ks, np.zeros((0, len(ks))), objective=True))
+
+
+@events(ForceRate)
+def _force_rate(problem, o, z, zn, p2) -> None:
+    if not problem.contact_points:
+        raise TaskError("the objective 'force_rate' needs contact phases", "minimize")
+    K = problem.K
+    d = zn[problem.lam_slice] - z[problem.lam_slice]
+    fn = ca.Function(function_name(o.name), [z, zn, _NONE], [o.weight * ca.sumsqr(d) / problem.tr.steps_of(z)[1]])
+    problem.nlp.add(Block(o.name, fn, np.arange(K - 1), np.zeros((0, K - 1)), objective=True))
+
+
+@events(TouchdownSpeed)
+def _touchdown_speed(problem, o, z, zn, p2) -> None:
+    task, K = problem.task, problem.K
+    q, qd, _ = problem.tr.kinematics(z, p2)
+    where = []  # (sample, point names)
+    for ph in task.contacts:
+        k0 = task.contact_samples(ph)[0]
+        if 0 < k0 < K:
+            where.append((k0 - 1, list(ph.points)))
+    per = task.periodic_map
+    if per is not None and per.impact is not None:
+        where.append((K - 1, [per.impact]))
+    if not where:
+        raise TaskError("the objective 'touchdown_speed' needs a contact phase after t = 0 or an impact", "minimize")
+    for k, names in where:
+        speed = sum(ca.sumsqr(J @ qd) for _, J in points_sx(problem.character, q, names))
+        fn = ca.Function(function_name(o.name), [z, zn, p2], [o.weight * speed])
+        problem.nlp.add(Block(o.name, fn, [k], problem.sample_params[:, [k]], objective=True))

@@ -1,0 +1,73 @@
+"""A motion's residuals on its problem: the task's own constraints re-evaluated, unscaled."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from spacetime.core.errors import TaskError
+from spacetime.dynamics.tools import motion_controls
+
+
+def residuals(problem, w) -> dict:
+    """Unscaled residuals: dynamics (N or N·m), every other constraint and bound."""
+    nlp = problem.nlp
+    f, g, terms = nlp.numeric.fg(w)
+    viol = np.maximum(nlp.lbg - g, 0) + np.maximum(g - nlp.ubg, 0)
+    by_kind = {}
+    for b in nlp.cons:
+        v = viol[b.rows.ravel()]
+        key = b.name.split("@")[0]
+        by_kind[key] = max(by_kind.get(key, 0.0), float(v.max()) if v.size else 0.0)
+    wv = np.asarray(w, float)
+    xv = np.maximum(nlp.flat(nlp.lbx) - wv, 0) + np.maximum(wv - nlp.flat(nlp.ubx), 0)
+    by_kind["variable_bounds"] = float(xv.max()) if xv.size else 0.0
+    dyn = by_kind.pop("dynamics", 0.0)
+    return {
+        "objective": f,
+        "objective_terms": terms,
+        "max_dynamics_residual": dyn,
+        "max_constraint_violation": max(by_kind.values()) if by_kind else 0.0,
+        "constraint_violation_by_kind": by_kind,
+    }
+
+
+def stages_of_motion(problem, motion) -> np.ndarray:
+    """The stage matrix (nz, S) of a motion's arrays in the problem's representation (the
+    inverse of reading q, q̇, q̈ off the stage variables), so its residuals can be evaluated."""
+    K, nq, nv = problem.K, problem.nq, problem.nv
+    if motion.q.shape != (K, nq):
+        raise TaskError(
+            f"the motion has {motion.q.shape[0]} samples of {motion.q.shape[1]} coordinates, the task {K} of {nq}",
+            "motion",
+        )
+    h = problem.tr.h
+    p = problem.sample_params
+    t = np.asarray(motion.t, float)
+    hp = np.append(np.diff(t), t[-1] - t[-2])  # h_k; the last sample's step is its segment's
+    hm = np.insert(hp[:-1], 0, hp[0])  # h_{k−1}; before sample 0, the first step
+    if problem.time_index is not None:
+        ab = np.asarray(motion.qdd, float).T * (hm + hp) / 2
+        p = np.vstack([hm / (hm + hp), p[1]])  # q̇ = v + h₋/(h₋ + h₊) ā
+        h = hp[-1]
+    else:
+        ab = np.asarray(motion.qdd, float).T * h
+    for k in problem.tr.free_end_samples():  # the reported one-sided q̈ is not a variable there
+        ab[:, k] = 0.0
+    Z = np.zeros((problem.nz, problem.S))
+    Z[0:nq, :K] = motion.q.T - (p[1] * ab if problem.manifold.flat else 0.0)
+    Z[nq : nq + nv, :K] = motion.qd.T - p[0] * ab
+    Z[nq + nv : nq + 2 * nv, :K] = ab
+    Z[problem.tau_slice, :K] = motion_controls(problem.character, motion.tau, motion.muscle_rest).T
+    if problem.contact_points:
+        order = [list(motion.contact_name).index(n) for n in problem.contact_points]
+        Z[problem.lam_slice, :K] = np.asarray(motion.contact_force, float)[:, order, :].reshape(K, -1).T
+    for k in problem.tr.free_end_samples():  # nor are the forces reported there
+        Z[problem.tau_slice, k] = 0.0
+    if problem.time_index is not None:
+        Z[problem.time_index, :K] = t
+        Z[problem.time_index + 1, :K] = hm
+        Z[problem.time_index + 2, :K] = hp
+    v_last = Z[nq : nq + nv, K - 1] + ab[:, K - 1]
+    Z[0:nq, K] = problem.manifold.integrate_np(Z[0:nq, K - 1], h * v_last)
+    Z[nq : nq + nv, K] = v_last
+    return Z

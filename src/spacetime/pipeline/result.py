@@ -1,0 +1,165 @@
+"""A solver's result as a Motion: the arrays the contract names, the status, the summary."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from spacetime.dynamics import actuator_controls, inverse_dynamics
+from spacetime.model import to_mjcf
+from spacetime.results import Motion
+from spacetime.solvers import least_violation
+
+TOLERANCE = 1e-6  # the contract's bound on every residual, unscaled
+
+
+def make_motion(problem, res, solver: str, build_seconds: float) -> Motion:
+    """The Motion of a solver's last iterate on the problem, with its status and summary."""
+    Z = problem.stage_matrix(res.w)
+    kin = problem.kinematics(Z)
+    tau, muscle_rest, enforced = _actuation(problem, kin)
+    resid = problem.residuals(res.w)
+    contacts = _contacts(problem, Z)
+    ch = problem.character
+    return Motion(
+        t=kin["t"],
+        q=kin["q"],
+        qd=kin["qd"],
+        qdd=kin["qdd"],
+        tau=tau,
+        dynamics_enforced=enforced,
+        muscle_rest=muscle_rest,
+        muscle_name=np.array(ch.muscle_dofs, dtype=str),
+        **contacts,
+        coord_names=np.array(ch.coord_names),
+        dof_names=np.array(ch.dof_names),
+        summary=_summary(problem, res, solver, build_seconds, resid, kin),
+        model_xml=to_mjcf(ch),
+        task=problem.task,
+        solution={"w": res.w, "lam_g": res.lam_g, "lam_x": res.lam_x},
+    )
+
+
+def _actuation(problem, kin):
+    """tau (K, nv), the muscles' rest angles (K, n_muscles) and where the dynamics hold (K,): at
+    ends without dynamics, the force of the one-sided values (and the rest angle that gives it)."""
+    ch, K = problem.character, problem.K
+    act = np.array(ch.actuated)
+    tau = np.zeros((K, ch.nv))
+    tau[:, act] = kin["tau"]
+    muscle_cols = [k for k, m in enumerate(ch.muscles) if m is not None]
+    muscle_rest = kin["u"][:, muscle_cols]
+    enforced = np.zeros(K, dtype=bool)
+    enforced[problem.dynamics_samples] = True
+    if not enforced.all():
+        sel = ~enforced
+        need = inverse_dynamics(ch, kin["q"][sel], kin["qd"][sel], kin["qdd"][sel])
+        tau[sel] = np.where(act, need, 0.0)
+        muscle_rest[sel] = actuator_controls(ch, kin["q"][sel], kin["qd"][sel], tau[sel][:, act])[:, muscle_cols]
+    return tau, muscle_rest, enforced
+
+
+def _contacts(problem, Z) -> dict:
+    """The contact points' names, bodies, world positions and forces (K, C, 3)."""
+    ch, K = problem.character, problem.K
+    C = len(problem.contact_points)
+    out = {
+        "contact_name": np.array(problem.contact_points, dtype=str),
+        "contact_body": np.array([ch.bodies[ch.point(n)[0]].name for n in problem.contact_points], dtype=str),
+        "contact_point": np.zeros((K, C, 3)),
+        "contact_force": np.zeros((K, C, 3)),
+    }
+    if C:
+        pts = np.asarray(problem.pts_fn.map(K)(Z[:, :K], problem.sample_params))  # (3, C·K)
+        out["contact_point"] = pts.reshape(3, C, K, order="F").transpose(2, 1, 0)
+        out["contact_force"] = Z[problem.lam_slice, :K].T.reshape(K, C, 3)
+    return out
+
+
+def _summary(problem, res, solver: str, build_seconds: float, resid: dict, kin: dict) -> dict:
+    task, ch = problem.task, problem.character
+    ok = res.success and resid["max_dynamics_residual"] <= TOLERANCE and resid["max_constraint_violation"] <= TOLERANCE
+    status = "solved" if ok else (res.outcome if res.outcome != "solved" else "not_converged")
+    summary = {
+        "status": status,
+        "solver": solver,
+        "solver_status": res.message,
+        "representation": problem.representation,
+        "iterations": res.iterations,
+        "objective": resid["objective"],
+        "objective_terms": resid["objective_terms"],
+        "max_dynamics_residual": resid["max_dynamics_residual"],
+        "max_constraint_violation": resid["max_constraint_violation"],
+        "constraint_violation_by_kind": resid["constraint_violation_by_kind"],
+        "build_seconds": build_seconds,
+        "solve_seconds": res.solve_seconds,
+        # where the solve time went: NLP function evaluations vs the solver's own work (linear
+        # algebra); None when the solver keeps no timers
+        "function_seconds": res.function_seconds,
+        "steps": task.steps,
+        "duration": float(kin["t"][-1]),
+        "nq": ch.nq,
+        "nv": ch.nv,
+        "character": ch.name,
+        "task": task.name,
+        "variables": problem.nlp.nw,
+        "constraints": problem.nlp.ng,
+        "log": res.log,
+    }
+    if not res.log:
+        summary["log_note"] = f"{solver} reports no per-iteration values through CasADi"
+    if status != "solved":
+        summary["reason"] = _reason(status, res, resid)
+    return summary
+
+
+def _reason(status: str, res, resid) -> str:
+    worst = max(resid["constraint_violation_by_kind"].items(), key=lambda kv: kv[1], default=("none", 0.0))
+    detail = (
+        f"largest dynamics residual {resid['max_dynamics_residual']:.2e}, "
+        f"largest constraint violation {worst[1]:.2e} ({worst[0]})"
+    )
+    if status == "infeasible":
+        return f"the solver found no motion that meets every constraint ({res.message}); {detail}"
+    if status == "iteration_limit":
+        return f"stopped at the iteration limit after {res.iterations} iterations ({res.message}); {detail}"
+    if status == "diverged":
+        return f"the iterates diverged ({res.message}); {detail}"
+    if res.success:
+        return f"the solver reported success but the residuals exceed {TOLERANCE:g}: {detail}"
+    return f"the solver stopped without converging ({res.message}); {detail}"
+
+
+def needs_diagnosis(motion: Motion) -> bool:
+    """A failed solve that ends with violated constraints: worth asking whether any motion meets them."""
+    s = motion.summary
+    return motion.status in ("iteration_limit", "not_converged", "diverged") and (
+        s["max_constraint_violation"] > TOLERANCE or s["max_dynamics_residual"] > TOLERANCE
+    )
+
+
+def diagnose(problem, res, motion: Motion) -> None:
+    """A failed solve that ends infeasible: is there any motion that meets the constraints?"""
+    t = time.perf_counter()
+    # never much longer than the solve itself took
+    found = least_violation(problem, res.w, max_seconds=max(5.0, res.solve_seconds))
+    motion.summary["diagnosis_seconds"] = time.perf_counter() - t
+    if found is None:
+        return
+    total, per_row = found
+    if total > 10 * TOLERANCE:  # no motion comes within the contract's tolerance
+        kinds = np.empty(problem.nlp.ng, dtype=object)
+        stage = np.zeros(problem.nlp.ng, dtype=np.int64)
+        for b in problem.nlp.cons:
+            kinds[b.rows] = b.name
+            stage[b.rows] = b.stages[None, :]
+        worst = int(np.argmax(per_row))
+        t_worst = min(stage[worst], problem.K - 1) * problem.tr.h
+        motion.summary["status"] = "infeasible"
+        motion.summary["least_violation"] = total
+        motion.summary["reason"] = (
+            f"no motion meets every constraint: the closest any motion comes leaves a violation of "
+            f"{total:.4g}, largest at the {kinds[worst]} constraint near t = {t_worst:.4g} s; "
+            f"the solver itself stopped with {res.message}. Relax a bound or a limit."
+        )

@@ -1,0 +1,207 @@
+"""Task → problem → solver → Motion, with the status the output contract defines."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+from spacetime.core.errors import SolverError, TaskError
+from spacetime.formulation import Problem
+from spacetime.nlp.compiled import Compiler
+from spacetime.pipeline import continuation as cont
+from spacetime.pipeline.choice import SOLVER_CHOICES, choose_solver
+from spacetime.pipeline.result import diagnose, make_motion, needs_diagnosis
+from spacetime.results import Motion
+from spacetime.solvers import get_solver, run_solver
+
+
+@dataclass
+class _Options:
+    """What every stage of a solve shares (continuation included)."""
+
+    solver: str
+    representation: str
+    max_iterations: int
+    tolerance: float
+    progress: object
+    solver_options: dict | None
+    compile: bool
+    built: dict  # {id(task): (problem, compiler, seconds)}: problems already built, to reuse
+
+
+def solve_task(
+    task,
+    solver: str = "ipopt",
+    representation: str = "fd",
+    max_iterations: int = 1000,
+    tolerance: float = 1e-9,
+    guess: Motion | None = None,
+    progress=None,
+    solver_options: dict | None = None,
+    refine: bool | None = None,
+    residuals: bool | None = None,
+    compile: bool = False,
+    announce=None,
+) -> Motion:
+    """Solve a task; see ``Task.solve``. Never raises for a failed solve: the Motion's status
+    says why, and its arrays hold the solver's last iterate. ``announce``: called with the name
+    of the solver that runs ("ipopt (auto)") once it is known.
+
+    Two continuations give robust starts (each counted in the summary's iterations):
+
+    * ``refine`` (default: on for tasks with contacts and at least REFINE_FROM steps, and for
+      free-floating 3D characters with contacts from 2·MIN_COARSE steps): solve the task on a
+      coarse grid first (about 100 steps, or a quarter of the steps for a 3D character, where every
+      constraint time is still a sample) and start from that motion, resampled. On fine grids a start from keyframes alone
+      takes several times the iterations and can settle in a poorer optimum (luxo-jump, N = 400).
+    * ``residuals`` (default: first for free-floating 3D characters with contacts, else only
+      when the direct solve fails): solve with every joint actuated, the root's "residual" forces penalized
+      (RESIDUAL_WEIGHT × their effort), then from that motion without them. The humanoid's jump
+      stalls from keyframes alone and converges this way."""
+    if solver not in SOLVER_CHOICES:
+        raise TaskError(f"unknown solver {solver!r}; choose one of " + ", ".join(SOLVER_CHOICES), "solver")
+    if not task.objectives:
+        raise TaskError("the task has no objective; add one, e.g. task.minimize(spacetime.effort())", "objective")
+    opts = _Options(solver, representation, max_iterations, tolerance, progress, solver_options, compile, {})
+    if solver == "auto":
+        return _solve_auto(task, opts, guess, refine, residuals, announce)
+    if announce is not None:
+        announce(solver)
+    return _solve(task, opts, guess, refine, residuals)
+
+
+def _solve_auto(task, opts: _Options, guess, refine, residuals, announce) -> Motion:
+    """The solver ``choose_solver`` picks on the task's own problem (built once, and reused when
+    the chosen solver takes that form); IPOPT when the pick fails (the direct step of a QP on a
+    singular KKT system: IPOPT, which regularizes, solves the task)."""
+    t0 = time.perf_counter()
+    compiler = Compiler() if opts.compile else None
+    problem = Problem(task, opts.representation, compile_kernels=compiler)
+    chosen, reason = choose_solver(problem.nlp, task.steps)
+    if not get_solver(chosen).stage_local:
+        opts.built[id(task)] = (problem, compiler, time.perf_counter() - t0)
+    if announce is not None:
+        announce(f"{chosen} (auto)")
+    choice = {"requested": "auto", "chosen": chosen, "reason": reason}
+    opts.solver = chosen
+    try:
+        motion, why = _solve(task, opts, guess, refine, residuals), None
+    except SolverError as e:  # the NLP is not what its kind promised
+        if chosen == "ipopt":
+            raise
+        motion, why = None, str(e)
+    if motion is not None and (motion.solved or chosen == "ipopt"):
+        motion.summary["solver_choice"] = choice
+        return motion
+    why = why if motion is None else motion.summary.get("reason", motion.status)
+    opts.solver = "ipopt"
+    fallback = _solve(task, opts, guess, refine, residuals)
+    choice["fallback"] = {"solver": "ipopt", "because": f"{chosen} did not solve the task: {why}"}
+    fallback.summary["solver_choice"] = choice
+    if motion is not None:  # the contract counts every iteration, the failed attempt's too
+        fallback.summary.setdefault("continuation", []).insert(
+            0, cont.stage_entry(f"{chosen} (auto's first choice)", motion)
+        )
+        fallback.summary["iterations"] += motion.summary["iterations"]
+    return fallback
+
+
+def _solve(task, opts: _Options, guess, refine, residuals) -> Motion:
+    """The continuation around the solve proper: a coarse grid first, root residuals first."""
+    stages = []
+    floating = cont.floating_on_contacts(task)
+    if guess is None and cont.wants_coarse_start(task, refine):
+        n = cont.coarse_steps(task, cont.coarse_target(task))
+        if n is not None:  # solve on a coarse grid first; its motion is the start here
+            coarse = _solve(task.with_steps(n), opts, None, None if floating else False, residuals)
+            stages.append((f"coarse grid, {n} steps", coarse))
+            if coarse.solved:
+                guess = coarse
+    helped = cont.residual_task(task)
+    first = residuals if residuals is not None else (guess is None and floating)
+    motion = None
+    if not (first and helped is not None and guess is None):
+        motion = _solve_once(task, opts, guess)
+    if helped is not None and (motion is None or (not motion.solved and residuals is not False)):
+        if motion is not None:
+            stages.append(("direct", motion))
+        start = _solve_once(helped, opts, guess)
+        stages.append(("root residuals", start))
+        motion = _solve_once(task, opts, start)
+    cont.record(motion, stages)
+    return motion
+
+
+def _build(task, opts: _Options, stage_local: bool):
+    """(problem, compiler, seconds): the problem built for this solve, or the one built already."""
+    if id(task) in opts.built:
+        return opts.built.pop(id(task))
+    t0 = time.perf_counter()
+    compiler = Compiler() if opts.compile else None
+    problem = Problem(task, opts.representation, stage_local=stage_local, compile_kernels=compiler)
+    return problem, compiler, time.perf_counter() - t0
+
+
+def _solve_once(task, opts: _Options, guess) -> Motion:
+    solver = get_solver(opts.solver)
+    problem, compiler, seconds = _build(task, opts, solver.stage_local)
+    t0 = time.perf_counter()
+    w0, lam_g0, lam_x0, solver_options = _start(problem, solver, task, guess, opts.solver_options)
+    t1 = time.perf_counter()
+    res = run_solver(
+        problem,
+        opts.solver,
+        w0=w0,
+        lam_g0=lam_g0,
+        lam_x0=lam_x0,
+        max_iterations=opts.max_iterations,
+        tolerance=opts.tolerance,
+        progress=opts.progress,
+        solver_options=solver_options,
+    )
+    motion = make_motion(problem, res, opts.solver, build_seconds=seconds + t1 - t0 + res.setup_seconds)
+    if compiler is not None:  # build_seconds includes the compile time
+        motion.summary["compiled_kernels"] = {
+            "compiled": compiler.compiled,
+            "reused": compiler.reused,
+            "interpreted": compiler.interpreted,
+            "seconds": compiler.seconds,
+            "cache": str(compiler.dir),
+        }
+    if solver.diagnose and needs_diagnosis(motion):
+        diagnose(problem, res, motion)
+    return motion
+
+
+def _start(problem, solver, task, guess, solver_options):
+    """(w0, λ_g0, λ_x0, solver options) of a solve: the solver's own start, a guess motion of the
+    same grid (with its multipliers), or one resampled from another grid."""
+    if guess is None:
+        return solver.start(problem), None, None, solver_options
+    w = (guess.solution or {}).get("w")
+    if guess.q.shape[0] == problem.K and w is not None and w.size == problem.nlp.nw:
+        return (*_warm(problem, guess), solver_options)
+    if cont.floating_on_contacts(task) and solver.refinement_options():
+        # a refinement of a 3D character: the resampled start is off its dynamics where contact
+        # begins and ends (the humanoid's jump: 1 700 N at take-off and landing). The monotone
+        # barrier regains feasibility at 7× the objective and then descends at μ = 0.01 for
+        # most of the solve; the adaptive one (measured, 60 steps from a 15-step optimum:
+        # 153-179 iterations against 327) takes the same path down faster — from another
+        # 15-step optimum 293 against 397: the iteration path stays that sensitive.
+        # On luxo's refinements it gained nothing (luxo-jump, N = 400: 42 fine iterations
+        # against 29) or found poorer optima (luxo-hurdle, N = 400: J = 70 against 42), so it
+        # is kept to 3D characters
+        solver_options = {**solver.refinement_options(), **(solver_options or {})}
+    return problem.guess_from_motion(guess), None, None, solver_options
+
+
+def _warm(problem, guess: Motion):
+    sol = guess.solution or {}
+    w = sol.get("w")
+    if w is not None and w.size == problem.nlp.nw:
+        lg = sol.get("lam_g")
+        return w, (lg if lg is not None and lg.size == problem.nlp.ng else None), sol.get("lam_x")
+    raise TaskError(
+        "the guess motion was solved on another grid or character; re-solve it with the same steps and representation",
+        "guess",
+    )

@@ -1,0 +1,77 @@
+"""What every solver is: a class that says whether it accepts a problem's NLP, and solves it.
+
+A solver is one file in this package: a ``Solver`` subclass decorated with ``@solver``. The
+registry ``SOLVERS`` is what the command line, the scene schema and ``solver="auto"`` read.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+import numpy as np
+
+from spacetime.core.registry import Registry
+
+SOLVERS: Registry = Registry("solver")
+
+
+@dataclass
+class SolverResult:
+    w: np.ndarray
+    lam_g: np.ndarray
+    lam_x: np.ndarray
+    success: bool  # the solver itself reports success (not "acceptable")
+    outcome: str  # solved | infeasible | iteration_limit | diverged | not_converged (solver's word)
+    message: str  # the solver's own return status
+    iterations: int
+    log: list = field(default_factory=list)
+    setup_seconds: float = 0.0
+    solve_seconds: float = 0.0
+    # of solve_seconds: evaluating the NLP's functions (f, g and their derivatives, from the
+    # solver's own timers) — the rest is the solver's linear algebra and bookkeeping
+    function_seconds: float | None = None
+
+
+class Solver(ABC):
+    """One solver. Subclasses set ``name`` and implement ``solve``; the rest has defaults.
+
+    * ``stage_local``: the solver needs every constraint but the chain's links written on one
+      stage's variables (``Problem(stage_local=True)``: contact sticking through the chain link).
+    * ``diagnose``: a failed solve that ends infeasible runs the phase-1 check.
+    """
+
+    name: ClassVar[str] = ""
+    stage_local: ClassVar[bool] = False
+    diagnose: ClassVar[bool] = True
+
+    def accepts(self, nlp) -> str | None:
+        """Why this solver cannot take the NLP, or None when it can."""
+        return None
+
+    def auto_choice(self, nlp, steps: int) -> tuple[bool, str] | None:
+        """What ``solver="auto"`` should know of this solver for the NLP: (True, why) to pick it,
+        (False, why) when it could take the NLP but is measured slower here, None when it has
+        nothing to say. The first solver (in registry order) that says True is picked."""
+        return None
+
+    def start(self, problem) -> np.ndarray:
+        """The start of a solve without a guess motion."""
+        return problem.initial_guess()
+
+    def refinement_options(self) -> dict:
+        """Options for refining a free-floating 3D character's motion from a coarse grid."""
+        return {}
+
+    @abstractmethod
+    def solve(
+        self, problem, w0, lam_g0, lam_x0, max_iterations: int, tolerance: float, printer, solver_options: dict
+    ) -> SolverResult:
+        """Solve the problem's NLP from w0 (and multipliers, where given)."""
+
+
+def solver(cls: type[Solver]) -> type[Solver]:
+    """Register a solver class (one instance) under its ``name``."""
+    SOLVERS.add(cls.name, cls())
+    return cls
