@@ -264,3 +264,15 @@ def test_a_closed_progress_pipe_does_not_stop_the_solve(tmp_path):
     assert "iter" in lines[1]
     s = json.loads((out / "summary.json").read_text())
     assert s["status"] == "solved" and s["iterations"] > 1
+
+
+def test_solvers_lists_the_registries():
+    from spacetime.solvers import SOLVERS
+    from spacetime.transcription import REPRESENTATIONS
+
+    r = run("solvers")
+    assert r.returncode == 0, r.stderr
+    listed = {line.split("\t")[0].strip() for line in r.stdout.splitlines() if "\t" in line}
+    assert listed == set(SOLVERS) | set(REPRESENTATIONS)
+    bad = run("solve", "particle", "--representation", "nope")
+    assert bad.returncode == 2 and "choose one of" in bad.stderr and "bspline" in bad.stderr

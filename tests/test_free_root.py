@@ -132,4 +132,4 @@ def test_resampling_a_turning_motion_keeps_its_chain_and_dynamics():
         np.testing.assert_allclose(kin["q"][k, :3], [0.4 * tf[k], 0, 1 + tf[k] ** 2], atol=1e-12)
     np.testing.assert_allclose(kin["qd"][:, 5], spin, atol=1e-9)  # at the ends too (central ghosts)
     np.testing.assert_allclose(kin["qd"][:, 0], 0.4, atol=1e-12)
-    assert p.residuals(w)["constraint_violation_by_kind"]["gap"] < 1e-12
+    assert p.residuals(w)["constraint_violation_by_kind"]["chain"] < 1e-12

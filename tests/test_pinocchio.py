@@ -46,7 +46,7 @@ def test_rnea_and_crba_equal_pinocchio(tmp_path, name):
 def test_humanoid_rnea_and_crba_equal_pinocchio(tmp_path):
     # Pinocchio's free flyer stores (x, y, z, qx, qy, qz, qw) and a body-frame linear velocity;
     # MuJoCo's (and ours) (x, y, z, qw, qx, qy, qz) and a world-frame one: convert, then compare
-    from spacetime.model.tree import quat_matrix
+    from spacetime.core.quaternion import matrix as quat_matrix
     from test_tree_dynamics import _random_state
 
     h = st.characters.humanoid()

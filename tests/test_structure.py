@@ -76,7 +76,7 @@ def test_sparsity_plot_draws_the_pattern(tmp_path):
     drawn = {(int(x), int(y)) for x, y in pts}
     assert drawn == set(zip(pat.cols.tolist(), pat.rows.tolist()))
     labels = {t.get_text() for t in ax.get_legend().get_texts()}
-    assert {"gap", "dynamics", "pose"} <= labels
+    assert {"chain", "dynamics", "pose"} <= labels
     fig.savefig(tmp_path / "jac.png")
     assert (tmp_path / "jac.png").stat().st_size > 1000
 

@@ -200,62 +200,81 @@ def main(argv: list[str] | None = None) -> None:
     )
     a = ap.parse_args(argv)
     if a.viewer_only:
-        scene("luxo-jump", save=True)
-        subprocess.run(
-            [
-                sys.executable,
-                "-m",
-                "spacetime.cli.main",
-                "solve",
-                "particle",
-                "--steps",
-                "100000",
-                "-q",
-                "-o",
-                "/tmp/st-bench-100000",
-            ],
-            check=True,
-        )
-        rows = viewer_open(_viewer_files())
-        print(_viewer_table(rows))
+        _viewer_only()
         return
-
-    rows = []
     sizes = [100, 1_000, 10_000] + ([] if a.quick else [100_000])
+    rows = _p1_rows(sizes)
+    scenes = _scene_rows()
+    dyn = [dynamics_eval(n) for n in ("arm3", "luxo", "biped5", "humanoid")]
+    for d in dyn:
+        print(d, flush=True)
+    cli = _cli_rows(sizes)
+    result = {
+        "viewer": viewer_open(_viewer_files()),
+        "machine": os.uname().nodename,
+        "cpus": os.cpu_count(),
+        "p1": rows,
+        "scenes": scenes,
+        "dynamics": dyn,
+        "cli_end_to_end_s": cli,
+        "import_s": _import_rows(),
+        "when": time.strftime("%Y-%m-%d %H:%M:%S"),
+    }
+    a.out.parent.mkdir(parents=True, exist_ok=True)
+    a.out.write_text(json.dumps(result, indent=2) + "\n")
+    print()
+    print(table(result, json.loads(a.compare.read_text()) if a.compare else None))
+    print(f"\nwrote {a.out}")
+
+
+def _viewer_only() -> None:
+    """The viewer figures alone: luxo-jump solved again, P1 at 100 000 steps for the downsampling."""
+    scene("luxo-jump", save=True)
+    cmd = ["solve", "particle", "--steps", "100000", "-q", "-o", "/tmp/st-bench-100000"]
+    subprocess.run([sys.executable, "-m", "spacetime.cli.main", *cmd], check=True)
+    print(_viewer_table(viewer_open(_viewer_files())))
+
+
+def _p1_rows(sizes) -> list[dict]:
+    """P1 for every solver and representation up to the sizes each is measured at."""
     import scipy.sparse.linalg  # noqa: F401 (the direct solver's; its import is not a solve's time)
 
+    rows = []
     for solver in ("ipopt", "direct", "sqp", "fatrop"):
         for rep in ("fd", "bspline"):
             for n in sizes:
                 if n <= SOLVER_MAX_N[solver]:
                     rows.append(p1(n, rep, solver))
                     print(_row(rows[-1]), flush=True)
+    return rows
+
+
+def _scene_rows() -> list[dict]:
+    """Every built-in scene as a user runs it, arm3-reach on other solvers, luxo-jump's growth
+    with N, and the compiled and warm-started solves."""
     from spacetime.io.scene import examples
 
-    scenes = [
-        scene("arm3-reach", 100, representation="bspline"),
-        scene("arm3-reach", 100, solver="fatrop"),
-    ]
+    scenes = [scene("arm3-reach", 100, representation="bspline"), scene("arm3-reach", 100, solver="fatrop")]
     for r in scenes:
         print(_row(r), flush=True)
-    for name, _ in examples():  # every built-in scene as a user runs it
+    for name, _ in examples():
         if not name.startswith("particle"):
             scenes.append(scene(name, save=True))
             print(_row(scenes[-1]), flush=True)
     for n in (200, 400, 1000):  # P3's growth with N (contact tasks from 200 steps start coarse)
         scenes.append(scene("luxo-jump", n))
         print(_row(scenes[-1]), flush=True)
-    scenes += compiled_and_warm()
-    dyn = [dynamics_eval(n) for n in ("arm3", "luxo", "biped5", "humanoid")]
-    for d in dyn:
-        print(d, flush=True)
+    return scenes + compiled_and_warm()
+
+
+def _cli_rows(sizes) -> dict:
+    """`spacetime solve` end to end: P1 with the default (auto) and with IPOPT named, and three scenes."""
     cli = {}
-    for n in sizes:  # the default, auto: the direct KKT solve on P1 (the 100 000-step one also
-        # gives the viewer's downsampling figure)
+    for n in sizes:  # the default, auto (the 100 000-step one also gives the viewer's downsampling figure)
         cli[f"particle --steps {n}"] = cli_wall(
             ["solve", "particle", "--steps", str(n), "-o", f"/tmp/st-bench-{n}", "--quiet"]
         )
-    for n in sizes:  # the same with IPOPT named
+    for n in sizes:
         cli[f"particle --steps {n} --solver ipopt"] = cli_wall(
             ["solve", "particle", "--steps", str(n), "--solver", "ipopt", "-o", f"/tmp/st-bench-ipopt-{n}", "--quiet"]
         )
@@ -263,6 +282,10 @@ def main(argv: list[str] | None = None) -> None:
         cli[name] = cli_wall(["solve", name, "-o", f"/tmp/st-bench-{name}", "--quiet"])
     for k, v in cli.items():
         print(f"spacetime solve {k}: {v:.2f} s end to end", flush=True)
+    return cli
+
+
+def _import_rows() -> dict:
     imp = {
         "import spacetime": import_time("import spacetime"),
         "import spacetime.cli.main": import_time("import spacetime.cli.main"),
@@ -271,23 +294,7 @@ def main(argv: list[str] | None = None) -> None:
     t0 = time.perf_counter()
     subprocess.run([sys.executable, "-m", "spacetime.cli.main", "--help"], check=True, capture_output=True)
     imp["spacetime --help"] = time.perf_counter() - t0
-    viewers = viewer_open(_viewer_files())
-    result = {
-        "viewer": viewers,
-        "machine": os.uname().nodename,
-        "cpus": os.cpu_count(),
-        "p1": rows,
-        "scenes": scenes,
-        "dynamics": dyn,
-        "cli_end_to_end_s": cli,
-        "import_s": imp,
-        "when": time.strftime("%Y-%m-%d %H:%M:%S"),
-    }
-    a.out.parent.mkdir(parents=True, exist_ok=True)
-    a.out.write_text(json.dumps(result, indent=2) + "\n")
-    print()
-    print(table(result, json.loads(a.compare.read_text()) if a.compare else None))
-    print(f"\nwrote {a.out}")
+    return imp
 
 
 def growth_exponents(result: dict) -> list[tuple[str, str, float]]:

@@ -41,11 +41,15 @@ def solve(
         Optional[str],
         typer.Option(
             "--solver",
-            help="auto (the one measured fastest for the task's kind: direct for equality-constrained QPs from 5000 steps, else ipopt) | ipopt | sqp | fatrop | direct [default: the scene's, else auto]",
+            help="auto (the one measured fastest for the task's kind), or a solver by name: `spacetime solvers` "
+            "lists them [default: the scene's, else auto]",
         ),
     ] = None,
     representation: Annotated[
-        Optional[str], typer.Option("--representation", help="fd | fd-one-sided | bspline")
+        Optional[str],
+        typer.Option(
+            "--representation", help="a representation by name (`spacetime solvers` lists them) [default: fd]"
+        ),
     ] = None,
     max_iterations: Annotated[Optional[int], typer.Option("--max-iterations", help="iteration limit")] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="no progress display")] = False,
@@ -55,39 +59,18 @@ def solve(
     ] = False,
 ) -> None:
     """Solve a scene and write summary.json, motion.npz, model.xml, task.toml and viewer.html into OUT."""
+    from spacetime.cli.progress import progress_printer
     from spacetime.core.errors import SpacetimeError
     from spacetime.io.scene import load_scene
-    from spacetime.pipeline import SOLVER_CHOICES as SOLVERS
-    from spacetime.transcription import REPRESENTATIONS
 
-    if solver is not None and solver not in SOLVERS:
-        _fail_input(f"--solver: unknown solver {solver!r}; choose one of {', '.join(SOLVERS)}")
-    if representation is not None and representation not in REPRESENTATIONS:
-        _fail_input(
-            f"--representation: unknown representation {representation!r}; choose one of {', '.join(REPRESENTATIONS)}"
-        )
     try:
         task = load_scene(scene)
         if steps is not None:
             if steps < 2:
                 _fail_input(f"--steps: must be at least 2, got {steps}")
             task = task.with_steps(steps)
-        opts = dict(task.solver_defaults)
-        if solver:
-            opts["solver"] = solver
-        if representation:
-            opts["representation"] = representation
-        if max_iterations:
-            opts["max_iterations"] = max_iterations
-        if compile:
-            opts["compile"] = True
-        # the command's default is "auto": the solver measured fastest for the task's kind (the same
-        # motion; see choose_solver); the Python API's stays IPOPT
-        opts.setdefault("solver", "auto")
-        task.solver_defaults = {**task.solver_defaults, **opts}
+        opts = _solve_options(task, solver, representation, max_iterations, compile)
         out = out or Path("out") / task.name
-        from spacetime.cli.progress import progress_printer
-
         display, printer = progress_printer(task.name, quiet)
 
         def announce(name: str) -> None:  # the solver that runs ("ipopt (auto)"), once it is chosen
@@ -105,6 +88,35 @@ def solve(
     except SpacetimeError as e:
         _fail_input(str(e))
     motion.save(out, viewer=viewer)
+    _report(motion, out, viewer, quiet)
+    raise typer.Exit(0 if motion.solved else 1)
+
+
+def _solve_options(task, solver, representation, max_iterations, compile) -> dict:
+    """The task's solver defaults with the command's options on top; written back into the task
+    (so task.toml says what ran). The command's default solver is "auto": the one measured fastest
+    for the task's kind (the same motion); the Python API's stays IPOPT."""
+    from spacetime.pipeline import solver_choices
+    from spacetime.transcription import REPRESENTATIONS
+
+    if solver is not None and solver not in solver_choices():
+        _fail_input(f"--solver: unknown solver {solver!r}; choose one of {', '.join(solver_choices())}")
+    if representation is not None and representation not in REPRESENTATIONS:
+        _fail_input(
+            f"--representation: unknown representation {representation!r}; choose one of {', '.join(REPRESENTATIONS)}"
+        )
+    opts = dict(task.solver_defaults)
+    given = {"solver": solver, "representation": representation, "max_iterations": max_iterations}
+    opts |= {k: v for k, v in given.items() if v}
+    if compile:
+        opts["compile"] = True
+    opts.setdefault("solver", "auto")
+    task.solver_defaults = {**task.solver_defaults, **opts}
+    return opts
+
+
+def _report(motion, out: Path, viewer: bool, quiet: bool) -> None:
+    """The solve's last lines on stderr: what it reached and where it wrote; why, if it failed."""
     s = motion.summary
     line = (
         f"{s['status']}: objective {s['objective']:.8g} in {s['iterations']} iterations "
@@ -119,7 +131,6 @@ def solve(
             print(f"error: {s.get('reason', s['status'])}", file=sys.stderr)
     except BrokenPipeError:
         pass
-    raise typer.Exit(0 if motion.solved else 1)
 
 
 @app.command()
@@ -265,6 +276,20 @@ def bench(ctx: typer.Context) -> None:
 
     args = ["--help" if a == "--help-bench" else a for a in ctx.args]
     bench_main(args)
+
+
+@app.command()
+def solvers() -> None:
+    """List the solvers and the representations, one per line: name, then what it is."""
+    from spacetime.solvers import SOLVERS
+    from spacetime.transcription import REPRESENTATIONS
+
+    print("solvers (--solver; auto picks one by the task's kind):")
+    for name, s in SOLVERS.items():
+        print(f"  {name}\t{s.summary}")
+    print("representations (--representation):")
+    for name, cls in REPRESENTATIONS.items():
+        print(f"  {name}\t{cls.summary}")
 
 
 @app.command()

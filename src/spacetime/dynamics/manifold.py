@@ -8,12 +8,13 @@ quaternion stays one and no angle set ever meets gimbal lock.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
+from spacetime.core import quaternion as quat_np
+from spacetime.dynamics import quaternion as quat_sx
 from spacetime.model import Character, Tree
 from spacetime.model.tree import coordinate_names
 
@@ -38,7 +39,7 @@ class Manifold:
         for iq, iv in self.linear:
             out[iq] = q[iq] + dv[iv]
         for iq, iv in self.quats:
-            r = _quat_mul(q[iq : iq + 4], _quat_exp(dv[iv : iv + 3]))
+            r = quat_sx.multiply(q[iq : iq + 4], quat_sx.exp(dv[iv : iv + 3]))
             for k in range(4):
                 out[iq + k] = r[k]
         return ca.vertcat(*out)
@@ -49,7 +50,7 @@ class Manifold:
         for iq, iv in self.linear:
             out[iq] = q[iq] + dv[iv]
         for iq, iv in self.quats:
-            out[iq : iq + 4] = _np_mul(q[iq : iq + 4], _np_exp(dv[iv : iv + 3]))
+            out[iq : iq + 4] = quat_np.multiply(q[iq : iq + 4], quat_np.exp(dv[iv : iv + 3]))
         return out
 
     def difference_np(self, q1: np.ndarray, q0: np.ndarray) -> np.ndarray:
@@ -58,8 +59,8 @@ class Manifold:
         for iq, iv in self.linear:
             dv[iv] = q1[iq] - q0[iq]
         for iq, iv in self.quats:
-            rel = _np_mul(_np_conj(q0[iq : iq + 4]), q1[iq : iq + 4])
-            dv[iv : iv + 3] = _np_log(rel)
+            rel = quat_np.multiply(quat_np.conjugate(q0[iq : iq + 4]), q1[iq : iq + 4])
+            dv[iv : iv + 3] = quat_np.log(rel)
         return dv
 
     def aligned_np(self, poses: np.ndarray) -> np.ndarray:
@@ -135,77 +136,7 @@ def quaternion_rate(m: Manifold, q, v):
     for iq, iv in m.linear:
         out[iq] = v[iv]
     for iq, iv in m.quats:
-        r = _quat_mul(q[iq : iq + 4], ca.vertcat(0, v[iv : iv + 3]))
+        r = quat_sx.multiply(q[iq : iq + 4], ca.vertcat(0, v[iv : iv + 3]))
         for k in range(4):
             out[iq + k] = 0.5 * r[k]
     return ca.vertcat(*out)
-
-
-def quaternion_error(q, target) -> ca.SX:
-    """Vector part of conj(target) ⊗ q: three equations that vanish when q is target's rotation."""
-    t = np.asarray(target, dtype=float)
-    t = t / np.linalg.norm(t)
-    r = _quat_mul(ca.DM(_np_conj(t)), q)
-    return ca.vertcat(r[1], r[2], r[3])
-
-
-def _quat_mul(a, b):
-    w1, x1, y1, z1 = a[0], a[1], a[2], a[3]
-    w2, x2, y2, z2 = b[0], b[1], b[2], b[3]
-    return ca.vertcat(
-        w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
-        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
-    )
-
-
-def _quat_exp(w):
-    """exp of a rotation vector w (rad): (cos |w|/2, sin(|w|/2) w/|w|), smooth at w = 0."""
-    a2 = ca.dot(w, w) / 4  # (|w|/2)²
-    a = ca.sqrt(a2 + 1e-300)
-    small = a2 < 1e-12
-    sinc = ca.if_else(small, 1 - a2 / 6 + a2 * a2 / 120, ca.sin(a) / a)
-    cos = ca.if_else(small, 1 - a2 / 2 + a2 * a2 / 24, ca.cos(a))
-    return ca.vertcat(cos, sinc * w / 2)
-
-
-# the numeric twins of _quat_mul and _quat_exp in plain floats, the same operations in the same
-# order (CasADi's DM arithmetic cost 0.6 ms a product: the humanoid's initial guess spent 0.25 s
-# in them)
-def _np_mul(a, b):
-    w1, x1, y1, z1 = (float(v) for v in a[:4])
-    w2, x2, y2, z2 = (float(v) for v in b[:4])
-    return np.array(
-        [
-            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
-            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
-        ]
-    )
-
-
-def _np_conj(q):
-    return np.array([q[0], -q[1], -q[2], -q[3]], dtype=float)
-
-
-def _np_exp(w):
-    w0, w1, w2 = (float(v) for v in w[:3])
-    a2 = (w0 * w0 + w1 * w1 + w2 * w2) / 4
-    a = math.sqrt(a2 + 1e-300)
-    if a2 < 1e-12:
-        sinc, cos = 1 - a2 / 6 + a2 * a2 / 120, 1 - a2 / 2 + a2 * a2 / 24
-    else:
-        sinc, cos = math.sin(a) / a, math.cos(a)
-    return np.array([cos, sinc * w0 / 2, sinc * w1 / 2, sinc * w2 / 2])
-
-
-def _np_log(q):
-    q = q / np.linalg.norm(q)
-    if q[0] < 0:
-        q = -q
-    s = np.linalg.norm(q[1:])
-    if s < 1e-12:
-        return 2 * q[1:]
-    return 2 * np.arctan2(s, q[0]) * q[1:] / s

@@ -12,7 +12,7 @@ import numpy as np
 from spacetime.core.errors import ModelError
 from spacetime.dynamics.equations import generalized_force_expr, inverse_dynamics_expr
 from spacetime.dynamics.manifold import manifold_of, quaternion_rate
-from spacetime.dynamics.tree import forward_kinematics_sx, points_sx
+from spacetime.dynamics.tree import forward_kinematics_sx, points_function, points_sx
 from spacetime.model import Character, Tree
 from spacetime.model.tree import coordinate_names
 
@@ -67,18 +67,11 @@ def forward_kinematics(robot: Character, q) -> dict:
     }
 
 
-@lru_cache(maxsize=32)
-def _point_fns(robot: Tree, name: str) -> ca.Function:
-    q = ca.SX.sym("q", robot.nq)
-    ((pos, J),) = points_sx(robot, q, [name])
-    return ca.Function("point", [q], [pos, J])
-
-
 def point_jacobian(robot: Character, q, name: str) -> np.ndarray:
     """The named point's velocity Jacobian J (3, nv) at q: its world velocity is J q̇ (m/s), and a
     world force f on it contributes Jᵀ f to the generalized forces (MuJoCo's mj_jacSite)."""
     t = _tree(robot)
-    return np.asarray(_point_fns(t, name)(np.asarray(q, float))[1])
+    return np.asarray(points_function(t, (name,))(np.asarray(q, float))[1])
 
 
 def mass_matrix(robot: Character, q) -> np.ndarray:
@@ -192,7 +185,7 @@ def inverse_dynamics(robot: Character, q, qd, qdd, forces: dict | None = None) -
     reactions); what they supply, Σ Jᵀ f, is not needed from the actuators."""
     q, qd, qdd = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (q, qd, qdd))
     K = q.shape[0]
-    fn = _id_function(robot, tuple(forces or ()))
+    fn = _forces_id_function(robot, tuple(forces or ()))
     args = [q.T, qd.T, qdd.T] + [f.T for f in _stack_forces(forces or {}, K)]
     return np.asarray(fn.map(K)(*args)).T.reshape(K, robot.nv)
 
@@ -222,7 +215,7 @@ def motion_controls(robot: Character, tau, muscle_rest) -> np.ndarray:
 
 
 @lru_cache(maxsize=64)
-def _id_function(robot: Character, names: tuple) -> ca.Function:
+def _forces_id_function(robot: Character, names: tuple) -> ca.Function:
     """τ(q, q̇, q̈, forces at the named points), made once per character and point set (every solve
     asks for it twice: the initial guess's holding forces and the motion's end samples)."""
     sq, sv, sa = ca.SX.sym("q", robot.nq), ca.SX.sym("qd", robot.nv), ca.SX.sym("qdd", robot.nv)

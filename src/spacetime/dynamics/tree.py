@@ -14,7 +14,9 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from spacetime.model.tree import Tree, quat_matrix
+from spacetime.core import quaternion as quat_np
+from spacetime.dynamics import quaternion as quat_sx
+from spacetime.model.tree import Tree
 
 
 def _const(a) -> ca.DM:
@@ -65,7 +67,7 @@ def forward_kinematics_sx(tree: Tree, q, qd=None, qdd=None):
             P = BodyState(ca.SX.eye(3), zero, zero, zero, zero, zero)
         else:
             P = states[b.parent]
-        fixed = np.asarray(quat_matrix(b.quat), dtype=float)
+        fixed = np.asarray(quat_np.matrix(b.quat), dtype=float)
         R = P.R if np.array_equal(fixed, np.eye(3)) else P.R @ _const(fixed)
         r = P.R @ _const(b.pos)
         s = BodyState(
@@ -73,7 +75,7 @@ def forward_kinematics_sx(tree: Tree, q, qd=None, qdd=None):
         )
         for j in b.joints:
             if j.type == "free":  # the root's world position and orientation, as in MuJoCo
-                Rn = quat_rotation(q[iq + 3 : iq + 7])
+                Rn = quat_sx.rotation(q[iq + 3 : iq + 7])
                 w_new = Rn @ qd[iv + 3 : iv + 6]
                 s = BodyState(Rn, q[iq : iq + 3], w_new, qd[iv : iv + 3], Rn @ qdd[iv + 3 : iv + 6], qdd[iv : iv + 3])
                 joints.append(("free", s.R, s.p))
@@ -89,7 +91,7 @@ def forward_kinematics_sx(tree: Tree, q, qd=None, qdd=None):
                 u = s.R @ _const(axis)
             if j.type in ("ball", "hinge"):
                 if j.type == "ball":
-                    Rn = s.R @ quat_rotation(q[iq : iq + 4])
+                    Rn = s.R @ quat_sx.rotation(q[iq : iq + 4])
                     w_loc, dw_loc = qd[iv : iv + 3], qdd[iv : iv + 3]
                     w_new = s.w + Rn @ w_loc
                     dw_new = s.dw + Rn @ dw_loc + ca.cross(s.w, Rn @ w_loc)
@@ -128,18 +130,6 @@ def forward_kinematics_sx(tree: Tree, q, qd=None, qdd=None):
     return states, joints
 
 
-def quat_rotation(qv):
-    """Rotation matrix (SX) of a quaternion (w, x, y, z), normalized (so off the unit sphere it
-    still is a rotation)."""
-    w, x, y, z = qv[0], qv[1], qv[2], qv[3]
-    n2 = w * w + x * x + y * y + z * z
-    return ca.vertcat(
-        ca.horzcat(1 - 2 * (y * y + z * z) / n2, 2 * (x * y - w * z) / n2, 2 * (x * z + w * y) / n2),
-        ca.horzcat(2 * (x * y + w * z) / n2, 1 - 2 * (x * x + z * z) / n2, 2 * (y * z - w * x) / n2),
-        ca.horzcat(2 * (x * z - w * y) / n2, 2 * (y * z + w * x) / n2, 1 - 2 * (x * x + y * y) / n2),
-    )
-
-
 # The expressions below are built once per character as CasADi functions and called on the
 # caller's SX (which inlines the same operations): a problem's blocks, its continuation stages
 # and every later problem of the character reuse them instead of rebuilding the kinematics in
@@ -158,14 +148,14 @@ def _sx_args(*args):
 
 
 @lru_cache(maxsize=64)
-def _id_function(tree: Tree) -> ca.Function:
+def _tree_id_function(tree: Tree) -> ca.Function:
     q, qd, qdd = _symbols(tree)
     return ca.Function("inverse_dynamics", [q, qd, qdd], [_inverse_dynamics_tree(tree, q, qd, qdd)])
 
 
 def inverse_dynamics_tree(tree: Tree, q, qd, qdd):
     """ID(q, q̇, q̈) = M(q) q̈ + C(q, q̇) − G(q), (nv,) SX, N·m or N."""
-    return _id_function(tree)(*_sx_args(q, qd, qdd))
+    return _tree_id_function(tree)(*_sx_args(q, qd, qdd))
 
 
 def _inverse_dynamics_tree(tree: Tree, q, qd, qdd):
@@ -215,12 +205,13 @@ def points_sx(tree: Tree, q, names) -> list[tuple[ca.SX, ca.SX]]:
     """(world position (3,), velocity Jacobian J (3, nv)) of named points at q, as SX. J maps the
     velocity v (MuJoCo's qvel) to the point's world velocity — not ∂p/∂q, which differs where q
     holds quaternions — so Jᵀ f is the generalized force of a world force f at the point."""
-    out = _points_function(tree, tuple(names))(*_sx_args(q))
+    out = points_function(tree, tuple(names))(*_sx_args(q))
     return [(out[2 * i], out[2 * i + 1]) for i in range(len(names))]
 
 
 @lru_cache(maxsize=128)
-def _points_function(tree: Tree, names: tuple) -> ca.Function:
+def points_function(tree: Tree, names: tuple) -> ca.Function:
+    """q -> (position, J) of each named point: made once per character and point set."""
     q = ca.SX.sym("q", tree.nq)
     outs = [e for pair in _points_sx(tree, q, names) for e in pair]
     return ca.Function("points", [q], outs)

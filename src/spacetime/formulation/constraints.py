@@ -9,12 +9,12 @@ import numpy as np
 
 from spacetime.core.errors import TaskError
 from spacetime.dynamics import forward_kinematics
-from spacetime.dynamics.manifold import quaternion_error
+from spacetime.dynamics import quaternion as quat_sx
 from spacetime.dynamics.tree import forward_kinematics_sx, point_position_tree, points_sx
 from spacetime.model import Tree
 from spacetime.model.tree import coordinate_names, dof_names
 from spacetime.nlp.stage_nlp import Block
-from spacetime.task.task import Bound, ForceLimit, Level, PointConstraint, PointVelocity, PoseConstraint
+from spacetime.task.constraints import Bound, ForceLimit, Level, PointConstraint, PointVelocity, PoseConstraint
 
 CONSTRAINTS: dict = {}  # constraint class → fn(problem, constraint, symbols) adding its blocks
 
@@ -66,7 +66,7 @@ def pose_rows(problem, c: PoseConstraint, qq) -> tuple[list, list]:
             names = ", ".join(problem.character.coord_names[iq : iq + 4])
             raise TaskError(f"a pose gives part of a quaternion; give all of {names} or none", c.field + ".pose")
         done.add(iq)
-        e = quaternion_error(qq[iq : iq + 4], [c.coords[iq + k] for k in range(4)])
+        e = quat_sx.error(qq[iq : iq + 4], [c.coords[iq + k] for k in range(4)])
         rows += [e[0], e[1], e[2]]
         target += [0.0, 0.0, 0.0]
     return rows, target

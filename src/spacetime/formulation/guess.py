@@ -17,7 +17,7 @@ def initial_guess(problem) -> np.ndarray:
     q = keyframe_poses(problem)
     qd0, qdN = _end_velocities(problem)
     Z = np.zeros((problem.nz, problem.S))
-    Z[: problem.nq + 2 * problem.nv] = problem.tr.chain_from_samples(q, qd0, qdN)
+    Z[: problem.tr.chain_size] = problem.tr.chain_from_samples(q, qd0, qdN)
     if problem.time_index is not None:  # the nominal grid
         Z[problem.time_index, :K] = problem.tr.times
         Z[problem.time_index + 1 : problem.time_index + 3, :K] = problem.tr.h
@@ -134,7 +134,7 @@ def guess_from_motion(problem, motion) -> np.ndarray:
     per_index = np.asarray(motion.qd, float) * np.gradient(np.asarray(motion.t, float))[:, None]
     q = problem.manifold.hermite_np(s, idx, motion.q, per_index)
     Z = np.zeros((problem.nz, problem.S))
-    Z[: problem.nq + 2 * problem.nv] = problem.tr.chain_from_samples(q, qd[0], qd[-1], central=True)
+    Z[: problem.tr.chain_size] = problem.tr.chain_from_samples(q, qd[0], qd[-1], central=True)
     if ch.nu:
         Z[problem.tau_slice, :K] = res(motion_controls(ch, motion.tau, motion.muscle_rest)).T
     if problem.contact_points:
@@ -150,7 +150,7 @@ def guess_from_motion(problem, motion) -> np.ndarray:
         Z[problem.time_index + 1, :K] = np.insert(steps, 0, steps[0])
         Z[problem.time_index + 2, :K] = np.append(steps, steps[-1])
     for k in problem.tr.free_end_samples():
-        Z[problem.nq + problem.nv : problem.lam_slice.stop, k] = 0.0
+        Z[problem.controls, k] = 0.0
     return problem.nlp.flat(np.clip(Z, problem.nlp.lbx, problem.nlp.ubx))
 
 

@@ -58,8 +58,8 @@ class DerivativeCheck:
 
 def jacobian_pattern(problem) -> JacobianPattern:
     """The constraint Jacobian's pattern, each row with its stage and block name."""
-    sp = problem.nlp.jacobian_sparsity
-    r, c = sp.get_triplet()
+    pattern = problem.nlp.jacobian_sparsity
+    r, c = pattern.get_triplet()
     stage_of_row = problem.nlp.row_stage()
     kind = np.empty(problem.nlp.ng, dtype=object)
     for b in problem.nlp.cons:
@@ -67,7 +67,7 @@ def jacobian_pattern(problem) -> JacobianPattern:
     return JacobianPattern(
         np.asarray(r, np.int64),
         np.asarray(c, np.int64),
-        (sp.size1(), sp.size2()),
+        (pattern.size1(), pattern.size2()),
         stage_of_row,
         np.repeat(np.arange(problem.S), problem.nz)[: problem.nlp.nw],
         kind,

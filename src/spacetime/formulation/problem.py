@@ -21,7 +21,8 @@ from spacetime.formulation.periodic import add_periodic
 from spacetime.formulation.residuals import residuals, stages_of_motion
 from spacetime.formulation.symbols import StageSymbols
 from spacetime.formulation.timing import add_timing
-from spacetime.nlp.stage_nlp import Block, StageNLP, _Batch
+from spacetime.nlp.numeric import Batch
+from spacetime.nlp.stage_nlp import Block, StageNLP
 from spacetime.task import Task
 from spacetime.transcription import make_transcription
 
@@ -73,8 +74,9 @@ class Problem:
         )
         self.K = self.tr.K
         self.S = self.K + 1
-        self.tau_slice = slice(nq + 2 * nv, nq + 2 * nv + nu)
-        self.lam_slice = slice(nq + 2 * nv + nu, n_forces)
+        self.tau_slice = slice(self.tr.chain_size, self.tr.chain_size + nu)  # the actuators' controls
+        self.lam_slice = slice(self.tr.chain_size + nu, n_forces)  # the contact forces, 3 a point
+        self.controls = slice(self.tr.accelerations.start, n_forces)  # ā, then the controls and forces
         self.nlp = StageNLP(self.nz, self.S, terminal=self.tr.nx, compile_kernels=compile_kernels)
         self.sample_params = self.tr.sample_params()
 
@@ -88,20 +90,21 @@ class Problem:
     def _chain(self, s: StageSymbols) -> None:
         """The chain's links, the ends without unknown accelerations, free timing, and unit
         quaternions turned at most a quarter turn a step."""
-        nlp, K, tr, nq, nv = self.nlp, self.K, self.tr, self.nq, self.nv
+        nlp, K, tr, nq = self.nlp, self.K, self.tr, self.nq
         nlp.add(
             Block(
-                "gap",
-                ca.Function("gap", [s.z, s.zn, s.none], [tr.gap(s.z, s.zn)]),
+                "chain",
+                ca.Function("chain", [s.z, s.zn, s.none], [tr.link_defect(s.z, s.zn)]),
                 np.arange(K),
                 np.zeros((0, K)),
                 0.0,
                 0.0,
+                chain=True,
             )
         )
         for k in tr.free_end_samples():
-            nlp.lbx[nq + nv : self.lam_slice.stop, k] = 0.0
-            nlp.ubx[nq + nv : self.lam_slice.stop, k] = 0.0
+            nlp.lbx[self.controls, k] = 0.0
+            nlp.ubx[self.controls, k] = 0.0
         if self.task.timing is not None:
             add_timing(self, s)
         quats = self.manifold.quats
@@ -187,7 +190,7 @@ class Problem:
         """q, q̇, q̈ (K, nq) at the samples from a stage matrix (nz, S)."""
         K = self.K
         if self._kin_batch is None:
-            self._kin_batch = _Batch(self.kin_fn, K)
+            self._kin_batch = Batch(self.kin_fn, K)
         out = self._kin_batch(np.ascontiguousarray(Z[:, :K].T), np.ascontiguousarray(self.sample_params.T))
         kin = dict(zip(("q", "qd", "qdd", "tau", "u", "t"), out))
         kin["t"] = kin["t"].ravel() if self.time_index is not None else self.tr.times

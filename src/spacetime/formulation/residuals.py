@@ -34,7 +34,7 @@ def residuals(problem, w) -> dict:
 def stages_of_motion(problem, motion) -> np.ndarray:
     """The stage matrix (nz, S) of a motion's arrays in the problem's representation (the
     inverse of reading q, q̇, q̈ off the stage variables), so its residuals can be evaluated."""
-    K, nq, nv = problem.K, problem.nq, problem.nv
+    K, nq = problem.K, problem.nq
     if motion.q.shape != (K, nq):
         raise TaskError(
             f"the motion has {motion.q.shape[0]} samples of {motion.q.shape[1]} coordinates, the task {K} of {nq}",
@@ -54,9 +54,10 @@ def stages_of_motion(problem, motion) -> np.ndarray:
     for k in problem.tr.free_end_samples():  # the reported one-sided q̈ is not a variable there
         ab[:, k] = 0.0
     Z = np.zeros((problem.nz, problem.S))
-    Z[0:nq, :K] = motion.q.T - (p[1] * ab if problem.manifold.flat else 0.0)
-    Z[nq : nq + nv, :K] = motion.qd.T - p[0] * ab
-    Z[nq + nv : nq + 2 * nv, :K] = ab
+    tr = problem.tr
+    Z[tr.coords, :K] = motion.q.T - (p[1] * ab if problem.manifold.flat else 0.0)
+    Z[tr.velocities, :K] = motion.qd.T - p[0] * ab
+    Z[tr.accelerations, :K] = ab
     Z[problem.tau_slice, :K] = motion_controls(problem.character, motion.tau, motion.muscle_rest).T
     if problem.contact_points:
         order = [list(motion.contact_name).index(n) for n in problem.contact_points]
@@ -67,7 +68,7 @@ def stages_of_motion(problem, motion) -> np.ndarray:
         Z[problem.time_index, :K] = t
         Z[problem.time_index + 1, :K] = hm
         Z[problem.time_index + 2, :K] = hp
-    v_last = Z[nq : nq + nv, K - 1] + ab[:, K - 1]
-    Z[0:nq, K] = problem.manifold.integrate_np(Z[0:nq, K - 1], h * v_last)
-    Z[nq : nq + nv, K] = v_last
+    v_last = Z[tr.velocities, K - 1] + ab[:, K - 1]
+    Z[tr.coords, K] = problem.manifold.integrate_np(Z[tr.coords, K - 1], h * v_last)
+    Z[tr.velocities, K] = v_last
     return Z

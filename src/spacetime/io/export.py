@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from spacetime.core import quaternion
 from spacetime.core.errors import SpacetimeError
 from spacetime.io.shapes import geom_triangles
 from spacetime.model.load import geoms_of
@@ -127,33 +128,6 @@ def _kinematics(motion, m):
     return pos, rot
 
 
-def mat_to_quat(R: np.ndarray) -> np.ndarray:
-    """Unit quaternions (…, 4) as (x, y, z, w) of rotation matrices (…, 3, 3)."""
-    R = np.asarray(R, float)
-    flat = R.reshape(-1, 3, 3)
-    out = np.empty((flat.shape[0], 4))
-    for i, M in enumerate(flat):
-        tr = M[0, 0] + M[1, 1] + M[2, 2]
-        if tr > 0:
-            s = 2.0 * np.sqrt(tr + 1.0)
-            w, x, y, z = 0.25 * s, (M[2, 1] - M[1, 2]) / s, (M[0, 2] - M[2, 0]) / s, (M[1, 0] - M[0, 1]) / s
-        elif M[0, 0] > M[1, 1] and M[0, 0] > M[2, 2]:
-            s = 2.0 * np.sqrt(1.0 + M[0, 0] - M[1, 1] - M[2, 2])
-            w, x, y, z = (M[2, 1] - M[1, 2]) / s, 0.25 * s, (M[0, 1] + M[1, 0]) / s, (M[0, 2] + M[2, 0]) / s
-        elif M[1, 1] > M[2, 2]:
-            s = 2.0 * np.sqrt(1.0 + M[1, 1] - M[0, 0] - M[2, 2])
-            w, x, y, z = (M[0, 2] - M[2, 0]) / s, (M[0, 1] + M[1, 0]) / s, 0.25 * s, (M[1, 2] + M[2, 1]) / s
-        else:
-            s = 2.0 * np.sqrt(1.0 + M[2, 2] - M[0, 0] - M[1, 1])
-            w, x, y, z = (M[1, 0] - M[0, 1]) / s, (M[0, 2] + M[2, 0]) / s, (M[1, 2] + M[2, 1]) / s, 0.25 * s
-        out[i] = (x, y, z, w)
-    out /= np.linalg.norm(out, axis=1, keepdims=True)
-    for i in range(1, out.shape[0]):  # keep the sign continuous for interpolating players
-        if np.dot(out[i], out[i - 1]) < 0:
-            out[i] *= -1
-    return out.reshape((*R.shape[:-2], 4))
-
-
 # ------------------------------------------------------------------ CSV
 def write_csv(motion, path: Path) -> None:
     """One row per sample; the header names every column with its unit in brackets:
@@ -230,54 +204,19 @@ def write_bvh(motion, path: Path) -> None:
         for j in range(m.njnt)
         if m.jnt_type[j] in (0, 2) or np.linalg.norm(m.jnt_pos[j]) > 1e-12
     }
-    Cw = C  # world z-up → y-up
-    # local transforms in the parent's frame, then conjugated into y-up axes
-    loc_p = np.empty_like(pos)
-    loc_R = np.empty_like(rot)
-    for b in range(B):
-        if parent[b] < 0:
-            loc_p[:, b] = pos[:, b]
-            loc_R[:, b] = rot[:, b]
-        else:
-            Rp = rot[:, parent[b]]
-            loc_p[:, b] = np.einsum("kji,kj->ki", Rp, pos[:, b] - pos[:, parent[b]])
-            loc_R[:, b] = np.einsum("kji,kjl->kil", Rp, rot[:, b])
-    loc_p = loc_p @ Cw.T
-    loc_R = Cw @ loc_R @ Cw.T
+    loc_p, loc_R = _local_transforms(pos, rot, parent)
     names = [m.body(b + 1).name or f"body{b + 1}" for b in range(B)]
     children: dict[int, list[int]] = {}
     for b in range(B):
         children.setdefault(parent[b], []).append(b)
     lines = ["HIERARCHY"]
     channels: list[tuple[int, bool]] = []  # (body, has position channels)
-
-    def joint(b: int, depth: int, root: bool) -> None:
-        pad = "  " * depth
-        lines.append(f"{pad}{'ROOT' if root else 'JOINT'} {names[b]}")
-        lines.append(pad + "{")
-        has_pos = root or b in slides
-        off = np.zeros(3) if has_pos else (Cw @ m.body_pos[b + 1])
-        lines.append(f"{pad}  OFFSET {off[0]:.6f} {off[1]:.6f} {off[2]:.6f}")
-        ch = (["Xposition", "Yposition", "Zposition"] if has_pos else []) + ["Zrotation", "Yrotation", "Xrotation"]
-        lines.append(f"{pad}  CHANNELS {len(ch)} " + " ".join(ch))
-        channels.append((b, has_pos))
-        kids = children.get(b, [])
-        for c in kids:
-            joint(c, depth + 1, False)
-        if not kids:
-            tip = Cw @ _tip(m, b + 1)
-            lines.append(f"{pad}  End Site")
-            lines.append(pad + "  {")
-            lines.append(f"{pad}    OFFSET {tip[0]:.6f} {tip[1]:.6f} {tip[2]:.6f}")
-            lines.append(pad + "  }")
-        lines.append(pad + "}")
-
     roots = children.get(-1, [])
     if len(roots) != 1:
         raise SpacetimeError(
             f"BVH needs one root body; this character has {len(roots)} ({', '.join(names[r] for r in roots)})"
         )
-    joint(roots[0], 0, True)
+    _hierarchy_lines(m, roots[0], 0, True, names, children, slides, lines, channels)
     ang = {b: euler_zyx(loc_R[:, b]) for b in range(B)}
     rows = []
     for k in range(t.size):
@@ -290,6 +229,46 @@ def write_bvh(motion, path: Path) -> None:
     h = (t[-1] - t[0]) / max(t.size - 1, 1)
     lines += ["MOTION", f"Frames: {t.size}", f"Frame Time: {h:.8f}", *rows]
     path.write_text("\n".join(lines) + "\n")
+
+
+def _local_transforms(pos, rot, parent):
+    """Each body's position and rotation in its parent's frame (the root's in the world's), in
+    y-up axes: (K, B, 3) and (K, B, 3, 3)."""
+    loc_p = np.empty_like(pos)
+    loc_R = np.empty_like(rot)
+    for b in range(len(parent)):
+        if parent[b] < 0:
+            loc_p[:, b] = pos[:, b]
+            loc_R[:, b] = rot[:, b]
+        else:
+            Rp = rot[:, parent[b]]
+            loc_p[:, b] = np.einsum("kji,kj->ki", Rp, pos[:, b] - pos[:, parent[b]])
+            loc_R[:, b] = np.einsum("kji,kjl->kil", Rp, rot[:, b])
+    return loc_p @ C.T, C @ loc_R @ C.T
+
+
+def _hierarchy_lines(m, b: int, depth: int, root: bool, names, children, slides, lines, channels) -> None:
+    """The BVH HIERARCHY entry of body b and its subtree, appended to ``lines``; each body's
+    channels (with or without position) appended to ``channels`` in file order."""
+    pad = "  " * depth
+    lines.append(f"{pad}{'ROOT' if root else 'JOINT'} {names[b]}")
+    lines.append(pad + "{")
+    has_pos = root or b in slides
+    off = np.zeros(3) if has_pos else (C @ m.body_pos[b + 1])
+    lines.append(f"{pad}  OFFSET {off[0]:.6f} {off[1]:.6f} {off[2]:.6f}")
+    ch = (["Xposition", "Yposition", "Zposition"] if has_pos else []) + ["Zrotation", "Yrotation", "Xrotation"]
+    lines.append(f"{pad}  CHANNELS {len(ch)} " + " ".join(ch))
+    channels.append((b, has_pos))
+    kids = children.get(b, [])
+    for c in kids:
+        _hierarchy_lines(m, c, depth + 1, False, names, children, slides, lines, channels)
+    if not kids:
+        tip = C @ _tip(m, b + 1)
+        lines.append(f"{pad}  End Site")
+        lines.append(pad + "  {")
+        lines.append(f"{pad}    OFFSET {tip[0]:.6f} {tip[1]:.6f} {tip[2]:.6f}")
+        lines.append(pad + "  }")
+    lines.append(pad + "}")
 
 
 def _tip(m, body: int) -> np.ndarray:
@@ -313,26 +292,11 @@ def write_glb(motion, path: Path) -> None:
     pos, rot = _kinematics(motion, m)
     B = m.nbody - 1
     trans = (pos @ C.T).astype(np.float32)  # (K, B, 3)
-    quat = mat_to_quat(np.swapaxes(C @ rot @ C.T, 0, 1)).astype(np.float32)  # (B, K, 4) x y z w
+    quat = quaternion.from_matrix(np.swapaxes(C @ rot @ C.T, 0, 1))[..., [1, 2, 3, 0]].astype(np.float32)  # x y z w
     times = (motion.t - motion.t[0]).astype(np.float32)
 
-    blob = bytearray()
-    views: list = []
-    accessors: list = []
-
-    def add(arr: np.ndarray, kind: str, target=None, minmax: bool = False) -> int:
-        arr = np.ascontiguousarray(arr)
-        while len(blob) % 4:
-            blob.append(0)
-        views.append(g.BufferView(buffer=0, byteOffset=len(blob), byteLength=arr.nbytes, target=target))
-        blob.extend(arr.tobytes())
-        comp = g.UNSIGNED_INT if arr.dtype == np.uint32 else g.FLOAT
-        acc = g.Accessor(bufferView=len(views) - 1, componentType=comp, count=arr.shape[0], type=kind)
-        if minmax:
-            acc.min = [float(x) for x in np.atleast_1d(arr.min(axis=0))]
-            acc.max = [float(x) for x in np.atleast_1d(arr.max(axis=0))]
-        accessors.append(acc)
-        return len(accessors) - 1
+    buf = _Buffer(g)
+    add = buf.add
 
     materials: list = []
     meshes: list = []
@@ -340,26 +304,7 @@ def write_glb(motion, path: Path) -> None:
     t_acc = add(times, g.SCALAR, minmax=True)
     channels, samplers = [], []
     for b in range(B):
-        prims = []
-        for geom in geoms_of(m, b + 1):
-            v, f, nrm = geom_triangles(geom)
-            v = (v @ C.T).astype(np.float32)
-            nrm = (nrm @ C.T).astype(np.float32)
-            rgba = geom.rgba
-            materials.append(
-                g.Material(
-                    pbrMetallicRoughness=g.PbrMetallicRoughness(
-                        baseColorFactor=[float(x) for x in rgba], metallicFactor=0.0, roughnessFactor=0.7
-                    ),
-                    alphaMode="BLEND" if rgba[3] < 1 else "OPAQUE",
-                )
-            )
-            pa = add(v, g.VEC3, g.ARRAY_BUFFER, minmax=True)
-            na = add(nrm, g.VEC3, g.ARRAY_BUFFER)
-            ia = add(f.astype(np.uint32).ravel(), g.SCALAR, g.ELEMENT_ARRAY_BUFFER)
-            prims.append(
-                g.Primitive(attributes=g.Attributes(POSITION=pa, NORMAL=na), indices=ia, material=len(materials) - 1)
-            )
+        prims = _body_primitives(g, buf, m, b + 1, materials)
         node = g.Node(name=m.body(b + 1).name or f"body{b + 1}", translation=[float(x) for x in trans[0, b]])
         node.rotation = [float(x) for x in quat[b, 0]]
         if prims:
@@ -383,10 +328,61 @@ def write_glb(motion, path: Path) -> None:
         nodes=nodes,
         meshes=meshes,
         materials=materials,
-        accessors=accessors,
-        bufferViews=views,
-        buffers=[g.Buffer(byteLength=len(blob))],
+        accessors=buf.accessors,
+        bufferViews=buf.views,
+        buffers=[g.Buffer(byteLength=len(buf.blob))],
         animations=[g.Animation(name=str(motion.summary.get("task", "motion")), channels=channels, samplers=samplers)],
     )
-    gl.set_binary_blob(bytes(blob))
+    gl.set_binary_blob(bytes(buf.blob))
     gl.save_binary(str(path))
+
+
+class _Buffer:
+    """glTF's one binary buffer: arrays appended 4-byte aligned, each with its view and accessor."""
+
+    def __init__(self, g):
+        self.g = g
+        self.blob = bytearray()
+        self.views: list = []
+        self.accessors: list = []
+
+    def add(self, arr: np.ndarray, kind: str, target=None, minmax: bool = False) -> int:
+        """Append an array; returns its accessor's index."""
+        g = self.g
+        arr = np.ascontiguousarray(arr)
+        while len(self.blob) % 4:
+            self.blob.append(0)
+        self.views.append(g.BufferView(buffer=0, byteOffset=len(self.blob), byteLength=arr.nbytes, target=target))
+        self.blob.extend(arr.tobytes())
+        comp = g.UNSIGNED_INT if arr.dtype == np.uint32 else g.FLOAT
+        acc = g.Accessor(bufferView=len(self.views) - 1, componentType=comp, count=arr.shape[0], type=kind)
+        if minmax:
+            acc.min = [float(x) for x in np.atleast_1d(arr.min(axis=0))]
+            acc.max = [float(x) for x in np.atleast_1d(arr.max(axis=0))]
+        self.accessors.append(acc)
+        return len(self.accessors) - 1
+
+
+def _body_primitives(g, buf: _Buffer, m, body: int, materials: list) -> list:
+    """The body's shapes as mesh primitives in its frame (y-up), each with its own material."""
+    prims = []
+    for geom in geoms_of(m, body):
+        v, f, nrm = geom_triangles(geom)
+        v = (v @ C.T).astype(np.float32)
+        nrm = (nrm @ C.T).astype(np.float32)
+        rgba = geom.rgba
+        materials.append(
+            g.Material(
+                pbrMetallicRoughness=g.PbrMetallicRoughness(
+                    baseColorFactor=[float(x) for x in rgba], metallicFactor=0.0, roughnessFactor=0.7
+                ),
+                alphaMode="BLEND" if rgba[3] < 1 else "OPAQUE",
+            )
+        )
+        pa = buf.add(v, g.VEC3, g.ARRAY_BUFFER, minmax=True)
+        na = buf.add(nrm, g.VEC3, g.ARRAY_BUFFER)
+        ia = buf.add(f.astype(np.uint32).ravel(), g.SCALAR, g.ELEMENT_ARRAY_BUFFER)
+        prims.append(
+            g.Primitive(attributes=g.Attributes(POSITION=pa, NORMAL=na), indices=ia, material=len(materials) - 1)
+        )
+    return prims

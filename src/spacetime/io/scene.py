@@ -8,22 +8,32 @@ the entry's path (``constraint[2].at``), the bad value and what is expected.
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import math
 import tomllib
 from pathlib import Path
 from typing import Any, Literal
 
 import tomli_w
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic_core import PydanticCustomError
 
 from spacetime.core.errors import ModelError, SceneError, SpacetimeError, TaskError
 from spacetime.model import Particle, load_character
 from spacetime.model import characters as builtin_characters
-from spacetime.pipeline import SOLVER_CHOICES
+from spacetime.pipeline import solver_choices
 from spacetime.task import TERMS, Task
 from spacetime.transcription import REPRESENTATIONS
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+
+
+def _one_of(value: str, names) -> str:
+    """A name checked against a registry when the scene is read (so a representation, solver or
+    term registered after import is accepted too)."""
+    if value not in names:
+        raise PydanticCustomError("unknown_name", "should be one of {names}", {"names": ", ".join(names)})
+    return value
 
 
 class _Strict(BaseModel):
@@ -37,22 +47,13 @@ class MuscleSpec(_Strict):
 
 
 class CharacterSpec(_Strict):
-    builtin: Literal[tuple(builtin_characters.MAKERS)] | None = Field(None, description="a built-in character")
+    builtin: Literal[tuple(builtin_characters.BUILTINS)] | None = Field(None, description="a built-in character")
     file: str | None = Field(None, description="an MJCF (.xml) or URDF (.urdf) file, relative to the scene")
     muscles: MuscleSpec | None = None
     mass: float = Field(1.0, gt=0, description="kg (particle: the point; arm3: each link)")
     dim: Literal[2, 3] = 2
     length: float = Field(0.5, gt=0, description="m (arm3: each link)")
     head_mass: float = Field(0.5, gt=0, description="kg (luxo: the shade)")
-
-    def params(self) -> dict:
-        if self.builtin == "particle":
-            return {"mass": self.mass, "dim": self.dim}
-        if self.builtin == "luxo":
-            return {"head_mass": self.head_mass}
-        if self.builtin in ("biped5", "biped5-pinned", "humanoid"):
-            return {}
-        return {"mass": self.mass, "length": self.length}
 
 
 class TimeSpec(_Strict):
@@ -115,7 +116,13 @@ class ForceLimitSpec(_Strict):
 class ObjectiveSpec(_Strict):
     # the term's own parameters (body = "head", dofs = ["q1"]) are the entry's other keys
     model_config = ConfigDict(extra="allow", strict=False)
-    term: Literal[TERMS.names()]
+    term: str
+
+    @field_validator("term")
+    @classmethod
+    def _registered(cls, v):
+        return _one_of(v, TERMS.names())
+
     weight: float = Field(1.0, ge=0)
     name: str | None = None
 
@@ -128,8 +135,19 @@ class LevelSpec(_Strict):
 
 class SolverSpec(_Strict):
     # unset: the Python API runs IPOPT, `spacetime solve` runs "auto"
-    name: Literal[SOLVER_CHOICES] | None = None
-    representation: Literal[REPRESENTATIONS.names()] = "fd"
+    name: str | None = None
+    representation: str = "fd"
+
+    @field_validator("name")
+    @classmethod
+    def _solver(cls, v):
+        return v if v is None else _one_of(v, solver_choices())
+
+    @field_validator("representation")
+    @classmethod
+    def _representation(cls, v):
+        return _one_of(v, REPRESENTATIONS.names())
+
     max_iterations: int = Field(1000, ge=1)
     tolerance: float = Field(1e-9, gt=0)
     compile: bool = False  # the stage derivatives as compiled C, cached on disk
@@ -184,89 +202,17 @@ def parse_scene(data: dict, source: str = "<scene>"):
         scene = Scene.model_validate(data)
     except ValidationError as e:
         raise _scene_error(e) from None
-    ch_spec = scene.character
-    if (ch_spec.builtin is None) == (ch_spec.file is None):
-        raise SceneError('give exactly one of builtin = "..." or file = "model.xml"', "character")
-    if ch_spec.file is not None:
-        for k in sorted({"mass", "dim", "length", "head_mass"} & ch_spec.model_fields_set):
-            raise SceneError(f"a character from a file has no parameter {k!r}; remove it", f"character.{k}")
-        path = Path(ch_spec.file)
-        if not path.is_absolute():
-            path = Path(source).resolve().parent / path
-        try:
-            ch = load_character(path)
-        except ModelError as e:
-            raise SceneError(str(e), "character.file") from None
-    else:
-        fixed = {"biped5", "biped5-pinned", "humanoid"}
-        unknown = {
-            "particle": {"length", "muscles", "head_mass"},
-            "arm3": {"dim", "head_mass"},
-            "luxo": {"dim", "length", "mass"},
-        }.get(ch_spec.builtin, {"dim", "length", "mass", "head_mass"})
-        for k in sorted(unknown & ch_spec.model_fields_set):
-            raise SceneError(f"{ch_spec.builtin} has no parameter {k!r}; remove it", f"character.{k}")
-        ch = builtin_characters.by_name(ch_spec.builtin, **({} if ch_spec.builtin in fixed else ch_spec.params()))
-    if ch_spec.muscles is not None:
-        ms = ch_spec.muscles
-        try:
-            ch = ch.with_muscles(ms.stiffness, ms.damping, ms.joints)
-        except SpacetimeError as e:
-            raise SceneError(str(e), "character.muscles") from None
-    name = scene.name or Path(source).stem
+    ch = _character(scene.character, source)
     try:
-        task = Task(ch, duration=scene.time.duration, steps=scene.time.steps, name=name)
+        task = Task(ch, duration=scene.time.duration, steps=scene.time.steps, name=scene.name or Path(source).stem)
     except TaskError as e:
         raise SceneError(e.message, "time." + (e.field or "")) from None
     task.description = scene.description
-
-    def call(field: str, fn, *args, **kwargs):
-        try:
-            return fn(*args, **kwargs)
-        except SpacetimeError as e:
-            # the API may know the exact entry (constraint[0].velocity rather than .pose)
-            inner = getattr(e, "field", None)
-            where = inner if inner and inner.startswith(field.split(".")[0] + ".") else field
-            raise SceneError(getattr(e, "message", str(e)), where) from None
-
     for i, c in enumerate(scene.constraint):
-        at = call(f"constraint[{i}].at", task.at, c.at, f"constraint[{i}]")
-        if c.pose is None and c.velocity is None and c.point is None:
-            raise SceneError("prescribes nothing; give pose, velocity, or point and position", f"constraint[{i}]")
-        pv = {"velocity": c.point_velocity, "lower": c.point_velocity_min, "upper": c.point_velocity_max}
-        if any(v is not None for v in pv.values()):
-            if c.point is None:
-                raise SceneError("point_velocity needs a point", f"constraint[{i}]")
-            args = {k: _axes(v, f"constraint[{i}].point_velocity") for k, v in pv.items() if v is not None}
-            call(f"constraint[{i}].point_velocity", at.point_velocity, c.point, **args)
-            if c.position is None and c.above is None and c.pose is None and c.velocity is None:
-                continue
-        if c.point is not None and c.above is not None:
-            if c.position is not None:
-                raise SceneError(
-                    "give a point either a position or a height to stay above, not both", f"constraint[{i}]"
-                )
-            call(f"constraint[{i}].above", at.above, c.point, c.above)
-            if c.pose is None and c.velocity is None:
-                continue
-        elif (c.point is None) != (c.position is None):
-            raise SceneError("a point needs a position (or above = height) and a position a point", f"constraint[{i}]")
-        elif c.point is not None:
-            call(f"constraint[{i}].point", at.point, c.point, _axes(c.position, f"constraint[{i}].position"))
-            if c.pose is None and c.velocity is None:
-                continue
-        fld = f"constraint[{i}]"
-        vel = None if c.velocity is None else _values(c.velocity, fld + ".velocity")
-        values = None if c.pose is None else _values(c.pose, fld + ".pose")
-        if isinstance(values, dict):  # some coordinates by name
-            call(fld + ".pose", at.pose, velocity=vel, **values)
-        elif values is not None:
-            call(fld + ".pose", at.pose, values, velocity=vel)
-        else:
-            call(fld + ".velocity", at.velocity, vel)
+        _constraint(task, c, f"constraint[{i}]")
     for i, c in enumerate(scene.contact):
-        during = call(f"contact[{i}]", task.during, c.start, c.end, f"contact[{i}]")
-        call(
+        during = _call(f"contact[{i}]", task.during, c.start, c.end, f"contact[{i}]")
+        _call(
             f"contact[{i}].points",
             during.contact,
             *c.points,
@@ -275,64 +221,143 @@ def parse_scene(data: dict, source: str = "<scene>"):
             max_force=c.max_force,
         )
     for i, b in enumerate(scene.bound):
-        if (b.coordinate is None) == (b.force is None):
-            raise SceneError('give exactly one of coordinate = "..." or force = "..."', f"bound[{i}]")
-        if b.lower is None and b.upper is None:
-            raise SceneError("gives neither lower nor upper", f"bound[{i}]")
-        if b.coordinate is not None:
-            call(f"bound[{i}].coordinate", task.bound, b.coordinate, b.lower, b.upper)
-        else:
-            call(f"bound[{i}].force", task.bound_force, b.force, b.lower, b.upper)
+        _bound(task, b, f"bound[{i}]")
     for i, fl in enumerate(scene.force_limit):
-        call(f"force_limit[{i}].maximum", task.limit_force, fl.maximum)
-    ts = scene.time
+        _call(f"force_limit[{i}].maximum", task.limit_force, fl.maximum)
+    _timing(task, scene.time)
+    for i, lv in enumerate(scene.level):
+        _call(f"level[{i}]", task.keep_level, lv.body, lv.tolerance, lv.pose)
+    for i, o in enumerate(scene.objective):
+        _call(f"objective[{i}]", task.minimize, _term(o, f"objective[{i}]"), o.weight, o.name)
+    if scene.periodic is not None:
+        per = scene.periodic
+        swap, bodies = [tuple(p) for p in per.swap], [tuple(p) for p in per.swap_bodies]
+        _call("periodic", task.periodic, swap, per.shift, per.impact, per.friction, swap_bodies=bodies)
+    for i, h in enumerate(scene.hint):
+        _hint(task, h, f"hint[{i}]")
+    task.solver_defaults = _solver_defaults(scene.solver)
+    return task
+
+
+def _call(field: str, fn, *args, **kwargs):
+    """One call on the Task API, its errors as a SceneError naming the scene's entry."""
+    try:
+        return fn(*args, **kwargs)
+    except SpacetimeError as e:
+        # the API may know the exact entry (constraint[0].velocity rather than .pose)
+        inner = getattr(e, "field", None)
+        where = inner if inner and inner.startswith(field.split(".")[0] + ".") else field
+        raise SceneError(getattr(e, "message", str(e)), where) from None
+
+
+_CHARACTER_PARAMETERS = ("mass", "dim", "length", "head_mass")
+
+
+def _character(spec: CharacterSpec, source: str):
+    """The scene's character: a built-in made with the parameters its maker takes, or a file."""
+    if (spec.builtin is None) == (spec.file is None):
+        raise SceneError('give exactly one of builtin = "..." or file = "model.xml"', "character")
+    given = set(_CHARACTER_PARAMETERS) & spec.model_fields_set
+    if spec.file is not None:
+        for k in sorted(given):
+            raise SceneError(f"a character from a file has no parameter {k!r}; remove it", f"character.{k}")
+        path = Path(spec.file)
+        if not path.is_absolute():
+            path = Path(source).resolve().parent / path
+        try:
+            ch = load_character(path)
+        except ModelError as e:
+            raise SceneError(str(e), "character.file") from None
+    else:
+        takes = set(inspect.signature(builtin_characters.BUILTINS[spec.builtin]).parameters)
+        for k in sorted(given - takes):
+            raise SceneError(f"{spec.builtin} has no parameter {k!r}; remove it", f"character.{k}")
+        ch = builtin_characters.by_name(spec.builtin, **{k: getattr(spec, k) for k in sorted(given & takes)})
+    if spec.muscles is not None:
+        if not hasattr(ch, "with_muscles"):
+            raise SceneError(f"{spec.builtin or ch.name} has no parameter 'muscles'; remove it", "character.muscles")
+        ms = spec.muscles
+        try:
+            ch = ch.with_muscles(ms.stiffness, ms.damping, ms.joints)
+        except SpacetimeError as e:
+            raise SceneError(str(e), "character.muscles") from None
+    return ch
+
+
+def _constraint(task, c: ConstraintSpec, fld: str) -> None:
+    """One [[constraint]] entry: a point's velocity, a point's position or height, a pose and
+    velocity — any of them at one time."""
+    at = _call(f"{fld}.at", task.at, c.at, fld)
+    if c.pose is None and c.velocity is None and c.point is None:
+        raise SceneError("prescribes nothing; give pose, velocity, or point and position", fld)
+    pv = {"velocity": c.point_velocity, "lower": c.point_velocity_min, "upper": c.point_velocity_max}
+    has_pose = c.pose is not None or c.velocity is not None
+    if any(v is not None for v in pv.values()):
+        if c.point is None:
+            raise SceneError("point_velocity needs a point", fld)
+        args = {k: _axes(v, f"{fld}.point_velocity") for k, v in pv.items() if v is not None}
+        _call(f"{fld}.point_velocity", at.point_velocity, c.point, **args)
+        if c.position is None and c.above is None and not has_pose:
+            return
+    if c.point is not None and c.above is not None:
+        if c.position is not None:
+            raise SceneError("give a point either a position or a height to stay above, not both", fld)
+        _call(f"{fld}.above", at.above, c.point, c.above)
+    elif (c.point is None) != (c.position is None):
+        raise SceneError("a point needs a position (or above = height) and a position a point", fld)
+    elif c.point is not None:
+        _call(f"{fld}.point", at.point, c.point, _axes(c.position, f"{fld}.position"))
+    if not has_pose:
+        return
+    vel = None if c.velocity is None else _values(c.velocity, fld + ".velocity")
+    values = None if c.pose is None else _values(c.pose, fld + ".pose")
+    if isinstance(values, dict):  # some coordinates by name
+        _call(fld + ".pose", at.pose, velocity=vel, **values)
+    elif values is not None:
+        _call(fld + ".pose", at.pose, values, velocity=vel)
+    else:
+        _call(fld + ".velocity", at.velocity, vel)
+
+
+def _bound(task, b: BoundSpec, fld: str) -> None:
+    if (b.coordinate is None) == (b.force is None):
+        raise SceneError('give exactly one of coordinate = "..." or force = "..."', fld)
+    if b.lower is None and b.upper is None:
+        raise SceneError("gives neither lower nor upper", fld)
+    if b.coordinate is not None:
+        _call(f"{fld}.coordinate", task.bound, b.coordinate, b.lower, b.upper)
+    else:
+        _call(f"{fld}.force", task.bound_force, b.force, b.lower, b.upper)
+
+
+def _timing(task, ts: TimeSpec) -> None:
+    """A free duration and free phases, from the [time] table."""
     if (ts.duration_min is None) != (ts.duration_max is None):
         raise SceneError("a free duration needs both duration_min and duration_max", "time")
     if ts.duration_min is not None:
-        call("time.duration_min", task.free_duration, ts.duration_min, ts.duration_max)
+        _call("time.duration_min", task.free_duration, ts.duration_min, ts.duration_max)
     if ts.free_phases:
-        call(
-            "time.free_phases",
-            task.free_phases,
-            *ts.free_phases,
-            min_fraction=ts.phase_min_fraction,
-            max_fraction=ts.phase_max_fraction,
-        )
-    for i, lv in enumerate(scene.level):
-        call(f"level[{i}]", task.keep_level, lv.body, lv.tolerance, lv.pose)
-    for i, o in enumerate(scene.objective):
-        call(f"objective[{i}]", task.minimize, _term(o, f"objective[{i}]"), o.weight, o.name)
-    if scene.periodic is not None:
-        per = scene.periodic
-        call(
-            "periodic",
-            task.periodic,
-            [tuple(p) for p in per.swap],
-            per.shift,
-            per.impact,
-            per.friction,
-            swap_bodies=[tuple(p) for p in per.swap_bodies],
-        )
-    for i, h in enumerate(scene.hint):
-        at = call(f"hint[{i}].at", task.hint, h.at, f"hint[{i}]")
-        if h.pose is None and h.point is None:
-            raise SceneError("a hint gives a pose, or a point and its position", f"hint[{i}]")
-        if h.pose is not None:
-            call(f"hint[{i}].pose", at.pose, **h.pose)
-        if (h.point is None) != (h.position is None):
-            raise SceneError("a hint's point needs a position and a position a point", f"hint[{i}]")
-        if h.point is not None:
-            call(f"hint[{i}].point", at.point, h.point, _axes(h.position, f"hint[{i}].position"))
-    task.solver_defaults = (
-        ({} if scene.solver.name is None else {"solver": scene.solver.name})
-        | {
-            "representation": scene.solver.representation,
-            "max_iterations": scene.solver.max_iterations,
-            "tolerance": scene.solver.tolerance,
-        }
-        | ({"compile": True} if scene.solver.compile else {})
-    )
-    return task
+        fractions = {"min_fraction": ts.phase_min_fraction, "max_fraction": ts.phase_max_fraction}
+        _call("time.free_phases", task.free_phases, *ts.free_phases, **fractions)
+
+
+def _hint(task, h: HintSpec, fld: str) -> None:
+    at = _call(f"{fld}.at", task.hint, h.at, fld)
+    if h.pose is None and h.point is None:
+        raise SceneError("a hint gives a pose, or a point and its position", fld)
+    if h.pose is not None:
+        _call(f"{fld}.pose", at.pose, **h.pose)
+    if (h.point is None) != (h.position is None):
+        raise SceneError("a hint's point needs a position and a position a point", fld)
+    if h.point is not None:
+        _call(f"{fld}.point", at.point, h.point, _axes(h.position, f"{fld}.position"))
+
+
+def _solver_defaults(spec: SolverSpec) -> dict:
+    """The [solver] table as ``Task.solve``'s defaults (no name: the API's IPOPT, the CLI's auto)."""
+    out = {} if spec.name is None else {"solver": spec.name}
+    out |= {"representation": spec.representation, "max_iterations": spec.max_iterations, "tolerance": spec.tolerance}
+    return out | ({"compile": True} if spec.compile else {})
 
 
 def _term(spec: ObjectiveSpec, field: str):
@@ -414,71 +439,16 @@ def examples() -> list[tuple[str, str]]:
 def task_to_scene(task) -> dict:
     """The scene (a dict ready for TOML) that ``parse_scene`` turns back into this task."""
     ch = task.character
-    if isinstance(ch, Particle):
-        char = {"builtin": "particle", "mass": ch.mass, "dim": ch.nq}
-    elif ch.name in ("arm3", "luxo", "biped5", "biped5-pinned", "humanoid"):
-        char = {"builtin": ch.name}
-        if ch.name == "arm3":
-            char |= {"mass": ch.bodies[0].mass, "length": -ch.bodies[1].pos[2]}
-        if ch.name == "luxo":
-            char["head_mass"] = ch.bodies[-1].mass
-        if ch.muscle_dofs:
-            ks, kd = next(m for m in ch.muscles if m is not None)
-            char["muscles"] = {"stiffness": ks, "damping": kd, "joints": list(ch.muscle_dofs)}
-    elif getattr(ch, "source", None):
-        char = {"file": ch.source}
-    else:
-        raise SceneError(f"cannot write a scene for the character {ch.name!r}", "character")
     names = ch.coord_names
-    cons = []
-    for c in task.poses:
-        entry: dict = {"at": c.time}
-        if c.coords:
-            entry["pose"] = {names[j]: v for j, v in sorted(c.coords.items())}
-        if c.velocity:
-            if len(c.velocity) == ch.nv:
-                entry["velocity"] = [c.velocity[j] for j in range(ch.nv)]
-            else:
-                raise SceneError("a partial velocity cannot be written to a scene", "velocity")
-        cons.append(entry)
-    for c in task.points:
-        if c.above:
-            cons.append({"at": c.time, "point": c.point, "above": c.position[2]})
-        else:
-            where = {a: v for a, v in zip("xyz", c.position) if v is not None}
-            cons.append({"at": c.time, "point": c.point, "position": where})
-    for c in task.point_velocities:
-        e = {"at": c.time, "point": c.point}
-        lo = {a: v for a, v in zip("xyz", c.lower) if v is not None}
-        hi = {a: v for a, v in zip("xyz", c.upper) if v is not None}
-        same = {a: v for a, v in lo.items() if hi.get(a) == v}
-        if same:
-            e["point_velocity"] = same
-        if {a: v for a, v in lo.items() if a not in same}:
-            e["point_velocity_min"] = {a: v for a, v in lo.items() if a not in same}
-        if {a: v for a, v in hi.items() if a not in same}:
-            e["point_velocity_max"] = {a: v for a, v in hi.items() if a not in same}
-        cons.append(e)
     hints = [{"at": c.time, "pose": {names[j]: v for j, v in sorted(c.coords.items())}} for c in task.hint_poses]
-    hints += [
-        {"at": c.time, "point": c.point, "position": {a: v for a, v in zip("xyz", c.position) if v is not None}}
-        for c in task.hint_points
-    ]
-    bounds = []
-    for b in task.bounds:
-        e = {"coordinate": names[b.index]} if b.kind == "coordinate" else {"force": ch.actuated_dofs[b.index]}
-        if math.isfinite(b.lower):
-            e["lower"] = b.lower
-        if math.isfinite(b.upper):
-            e["upper"] = b.upper
-        bounds.append(e)
+    hints += [{"at": c.time, "point": c.point, "position": _axes_table(c.position)} for c in task.hint_points]
     scene = {
         "name": task.name,
         "description": task.description,
-        "character": char,
+        "character": _character_entry(ch),
         "time": {"duration": task.duration, "steps": task.steps} | _timing_entries(task),
-        "constraint": cons,
-        "bound": bounds,
+        "constraint": _constraint_entries(task),
+        "bound": [_bound_entry(ch, b) for b in task.bounds],
         "force_limit": [{"maximum": f.maximum} for f in task.force_limits],
         "contact": [
             {"start": c.start, "end": c.end, "points": list(c.points), "ground": c.ground, "friction": c.friction}
@@ -502,18 +472,84 @@ def task_to_scene(task) -> dict:
             "shift": {names[i]: v for i, v in per.shift.items()},
             "friction": per.friction,
         } | ({} if per.impact is None else {"impact": per.impact})
-    sd = task.solver_defaults
-    if sd:
-        scene["solver"] = (
-            ({"name": sd["solver"]} if "solver" in sd else {})
-            | {
-                "representation": sd.get("representation", "fd"),
-                "max_iterations": sd.get("max_iterations", 1000),
-                "tolerance": sd.get("tolerance", 1e-9),
-            }
-            | ({"compile": True} if sd.get("compile") else {})
-        )
+    if task.solver_defaults:
+        scene["solver"] = _solver_entry(task.solver_defaults)
     return {k: v for k, v in scene.items() if v != []}
+
+
+def _axes_table(v) -> dict:
+    """{x =, y =, z =} of the axes that are given (None: free)."""
+    return {a: x for a, x in zip("xyz", v) if x is not None}
+
+
+def _character_entry(ch) -> dict:
+    """The [character] table: a built-in's name and parameters, or the file it was loaded from."""
+    if isinstance(ch, Particle):
+        return {"builtin": "particle", "mass": ch.mass, "dim": ch.nq}
+    if ch.name in builtin_characters.BUILTINS:
+        char = {"builtin": ch.name}
+        if ch.name == "arm3":
+            char |= {"mass": ch.bodies[0].mass, "length": -ch.bodies[1].pos[2]}
+        if ch.name == "luxo":
+            char["head_mass"] = ch.bodies[-1].mass
+        if ch.muscle_dofs:
+            ks, kd = next(m for m in ch.muscles if m is not None)
+            char["muscles"] = {"stiffness": ks, "damping": kd, "joints": list(ch.muscle_dofs)}
+        return char
+    if getattr(ch, "source", None):
+        return {"file": ch.source}
+    raise SceneError(f"cannot write a scene for the character {ch.name!r}", "character")
+
+
+def _constraint_entries(task) -> list[dict]:
+    """[[constraint]] entries: poses (with velocities), points, points' velocities."""
+    ch, names = task.character, task.character.coord_names
+    cons = []
+    for c in task.poses:
+        entry: dict = {"at": c.time}
+        if c.coords:
+            entry["pose"] = {names[j]: v for j, v in sorted(c.coords.items())}
+        if c.velocity:
+            if len(c.velocity) != ch.nv:
+                raise SceneError("a partial velocity cannot be written to a scene", "velocity")
+            entry["velocity"] = [c.velocity[j] for j in range(ch.nv)]
+        cons.append(entry)
+    for c in task.points:
+        if c.above:
+            cons.append({"at": c.time, "point": c.point, "above": c.position[2]})
+        else:
+            cons.append({"at": c.time, "point": c.point, "position": _axes_table(c.position)})
+    for c in task.point_velocities:
+        e = {"at": c.time, "point": c.point}
+        lo, hi = _axes_table(c.lower), _axes_table(c.upper)
+        same = {a: v for a, v in lo.items() if hi.get(a) == v}
+        for key, table in (("point_velocity", same), ("point_velocity_min", lo), ("point_velocity_max", hi)):
+            rest = table if key == "point_velocity" else {a: v for a, v in table.items() if a not in same}
+            if rest:
+                e[key] = rest
+        cons.append(e)
+    return cons
+
+
+def _bound_entry(ch, b) -> dict:
+    e = {"coordinate": ch.coord_names[b.index]} if b.kind == "coordinate" else {"force": ch.actuated_dofs[b.index]}
+    if math.isfinite(b.lower):
+        e["lower"] = b.lower
+    if math.isfinite(b.upper):
+        e["upper"] = b.upper
+    return e
+
+
+def _solver_entry(sd: dict) -> dict:
+    """The [solver] table of ``Task.solver_defaults`` (the inverse of ``_solver_defaults``)."""
+    d = SolverSpec()
+    out = {"name": sd["solver"]} if "solver" in sd else {}
+    out |= {
+        "representation": sd.get("representation", d.representation),
+        "max_iterations": sd.get("max_iterations", d.max_iterations),
+        "tolerance": sd.get("tolerance", d.tolerance),
+    }
+    return out | ({"compile": True} if sd.get("compile") else {})
 
 
 def _timing_entries(task) -> dict:

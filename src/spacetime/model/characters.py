@@ -9,15 +9,6 @@ from spacetime.model.character import Character, Particle
 from spacetime.model.load import load_character
 from spacetime.model.tree import Body, Joint, Tree, rod_inertia
 
-BUILTINS = {
-    "particle": "a point mass with a jet force, planar (x, z) or 3D",
-    "arm3": "P2: a three-link planar arm on a fixed base, rods of 0.5 m and 1 kg, three torques",
-    "luxo": "P3: Witkin & Kass's jumping lamp: base, two arms, head; planar root (x, z, pitch)",
-    "biped5": "P4: Kelly's planar five-link biped: torso, femurs, tibias, point feet; planar root at the hip",
-    "biped5-pinned": "P4's biped with the stance foot pinned at the origin and an actuated ankle (the tutorial's model)",
-    "humanoid": "P5: a 3D humanoid of 70 kg (Winter's tables), free root, 30 degrees of freedom, box feet",
-}
-
 
 def particle(mass: float = 1.0, dim: int = 2) -> Particle:
     """A point of ``mass`` kg pushed by a jet force; planar (x, z) when dim = 2, else (x, y, z)."""
@@ -241,7 +232,8 @@ def humanoid() -> Tree:
     return load_character(Path(__file__).resolve().parent / "assets" / "humanoid.xml", name="humanoid")
 
 
-MAKERS = {
+# the built-in characters by name: the scene schema and `builtin = "..."` read it
+BUILTINS = {
     "particle": particle,
     "arm3": arm3,
     "luxo": luxo,
@@ -253,6 +245,6 @@ MAKERS = {
 
 def by_name(name: str, **params) -> Character:
     """The built-in character ``name`` (one of BUILTINS), made with ``params``."""
-    if name not in MAKERS:
-        raise ModelError(f"unknown character {name!r}; built-in characters: " + ", ".join(MAKERS))
-    return MAKERS[name](**params)
+    if name not in BUILTINS:
+        raise ModelError(f"unknown character {name!r}; built-in characters: " + ", ".join(BUILTINS))
+    return BUILTINS[name](**params)

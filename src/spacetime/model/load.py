@@ -7,8 +7,9 @@ from pathlib import Path
 
 import numpy as np
 
+from spacetime.core import quaternion
 from spacetime.core.errors import ModelError
-from spacetime.model.tree import Body, Geom, Joint, Tree, quat_matrix
+from spacetime.model.tree import Body, Geom, Joint, Tree
 
 _TYPES = {0: "free", 1: "ball", 2: "slide", 3: "hinge"}  # mjtJoint
 _GEOMS = {2: "sphere", 3: "capsule", 4: "ellipsoid", 5: "cylinder", 6: "box", 7: "mesh"}  # mjtGeom
@@ -24,6 +25,21 @@ def load_character(path, name: str | None = None, passive: str = "error") -> Tre
     default) refuses joints with damping, stiffness or armature, which spacetime does not model
     yet; "ignore" drops them. Free and ball joints carry unit quaternions (MuJoCo's conventions).
     """
+    m, mujoco = _compiled(path)
+    p = Path(path)
+    driven = {int(m.actuator_trnid[a, 0]) for a in range(m.nu) if m.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT}
+    bodies = [_body(m, i, driven, passive, p.name) for i in range(1, m.nbody)]
+    g = tuple(float(v) for v in m.opt.gravity)
+    planar = all(
+        j.type == "slide" and abs(j.axis[1]) < 1e-12 or j.type == "hinge" and abs(abs(j.axis[1]) - 1) < 1e-12
+        for b in bodies
+        for j in b.joints
+    )
+    return replace(Tree.make(name or p.stem, bodies, planar=planar), gravity=g, source=str(p.resolve()))
+
+
+def _compiled(path):
+    """(MjModel, the mujoco module) of the file, or a ModelError saying why not."""
     try:
         import mujoco
     except ImportError:  # pragma: no cover
@@ -32,78 +48,66 @@ def load_character(path, name: str | None = None, passive: str = "error") -> Tre
     if not p.exists():
         raise ModelError(f"no such model file {str(p)!r}")
     try:
-        m = mujoco.MjModel.from_xml_path(str(p))
+        return mujoco.MjModel.from_xml_path(str(p)), mujoco
     except ValueError as e:
         msg = " ".join(str(e).split())
         raise ModelError(f"{p.name}: MuJoCo cannot load it: {msg}") from None
-    driven = set()
-    for a in range(m.nu):
-        if m.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT:
-            driven.add(int(m.actuator_trnid[a, 0]))
-    bodies = []
-    for i in range(1, m.nbody):
-        bname = m.body(i).name or f"body{i}"
-        joints = []
-        for j in range(m.body_jntadr[i], m.body_jntadr[i] + m.body_jntnum[i]):
-            jname = m.joint(j).name or f"joint{j}"
-            t = int(m.jnt_type[j])
-            dof = int(m.jnt_dofadr[j])
-            nd = {0: 6, 1: 3}.get(t, 1)
-            for what, val in (
-                ("damping", max(m.dof_damping[dof : dof + nd])),
-                ("armature", max(m.dof_armature[dof : dof + nd])),
-                ("stiffness", m.jnt_stiffness[j]),
-            ):
-                if val != 0 and passive == "error":
-                    raise ModelError(
-                        f"{p.name}: joint {jname!r} has {what} {val:g}; spacetime does not model joint "
-                        f'{what} yet — remove it from the file or load with passive="ignore"'
-                    )
-            limits = None
-            if m.jnt_limited[j] and t in (2, 3):
-                limits = tuple(float(v) for v in m.jnt_range[j])
-            elif m.jnt_limited[j] and t == 1:  # a ball joint's range is its largest rotation angle
-                limits = (0.0, float(m.jnt_range[j][1]))
-            joints.append(
-                Joint(
-                    jname,
-                    _TYPES[t],
-                    tuple(float(v) for v in m.jnt_axis[j]),
-                    tuple(float(v) for v in m.jnt_pos[j]),
-                    limits,
-                    actuated=(not driven) or j in driven,
-                )
-            )
-        R = quat_matrix(m.body_iquat[i])
-        inertia = R @ np.diag(m.body_inertia[i]) @ R.T
-        if m.body_mass[i] <= 0:
-            raise ModelError(f"{p.name}: body {bname!r} has no mass; give it an <inertial> or a geom with mass")
-        points = tuple(
-            (m.site(s).name or f"site{s}", tuple(float(v) for v in m.site_pos[s]))
-            for s in range(m.nsite)
-            if m.site_bodyid[s] == i
-        )
-        bodies.append(
-            Body(
-                bname,
-                int(m.body_parentid[i]) - 1,
-                tuple(float(v) for v in m.body_pos[i]),
-                float(m.body_mass[i]),
-                tuple(float(v) for v in m.body_ipos[i]),
-                tuple(tuple(float(v) for v in row) for row in inertia),
-                tuple(joints),
-                tuple(float(v) for v in m.body_quat[i]),
-                points,
-                geoms=geoms_of(m, i),
-            )
-        )
-    g = tuple(float(v) for v in m.opt.gravity)
-    planar = all(
-        j.type == "slide" and abs(j.axis[1]) < 1e-12 or j.type == "hinge" and abs(abs(j.axis[1]) - 1) < 1e-12
-        for b in bodies
-        for j in b.joints
+
+
+def _body(m, i: int, driven: set, passive: str, file: str) -> Body:
+    """Body i of the compiled model: mass, centre of mass, inertia (in the body frame), joints,
+    sites as named points, visual geoms."""
+    bname = m.body(i).name or f"body{i}"
+    joints = tuple(
+        _joint(m, j, driven, passive, file) for j in range(m.body_jntadr[i], m.body_jntadr[i] + m.body_jntnum[i])
     )
-    return replace(Tree.make(name or p.stem, bodies, planar=planar), gravity=g, source=str(p.resolve()))
+    R = quaternion.matrix(m.body_iquat[i])
+    inertia = R @ np.diag(m.body_inertia[i]) @ R.T
+    if m.body_mass[i] <= 0:
+        raise ModelError(f"{file}: body {bname!r} has no mass; give it an <inertial> or a geom with mass")
+    points = tuple(
+        (m.site(s).name or f"site{s}", tuple(float(v) for v in m.site_pos[s]))
+        for s in range(m.nsite)
+        if m.site_bodyid[s] == i
+    )
+    return Body(
+        bname,
+        int(m.body_parentid[i]) - 1,
+        tuple(float(v) for v in m.body_pos[i]),
+        float(m.body_mass[i]),
+        tuple(float(v) for v in m.body_ipos[i]),
+        tuple(tuple(float(v) for v in row) for row in inertia),
+        joints,
+        tuple(float(v) for v in m.body_quat[i]),
+        points,
+        geoms=geoms_of(m, i),
+    )
+
+
+def _joint(m, j: int, driven: set, passive: str, file: str) -> Joint:
+    """Joint j: type, axis, anchor, range; actuated when an actuator drives it (or none exists)."""
+    jname = m.joint(j).name or f"joint{j}"
+    t = int(m.jnt_type[j])
+    dof = int(m.jnt_dofadr[j])
+    nd = {0: 6, 1: 3}.get(t, 1)
+    for what, val in (
+        ("damping", max(m.dof_damping[dof : dof + nd])),
+        ("armature", max(m.dof_armature[dof : dof + nd])),
+        ("stiffness", m.jnt_stiffness[j]),
+    ):
+        if val != 0 and passive == "error":
+            raise ModelError(
+                f"{file}: joint {jname!r} has {what} {val:g}; spacetime does not model joint "
+                f'{what} yet — remove it from the file or load with passive="ignore"'
+            )
+    limits = None
+    if m.jnt_limited[j] and t in (2, 3):
+        limits = tuple(float(v) for v in m.jnt_range[j])
+    elif m.jnt_limited[j] and t == 1:  # a ball joint's range is its largest rotation angle
+        limits = (0.0, float(m.jnt_range[j][1]))
+    axis = tuple(float(v) for v in m.jnt_axis[j])
+    anchor = tuple(float(v) for v in m.jnt_pos[j])
+    return Joint(jname, _TYPES[t], axis, anchor, limits, actuated=(not driven) or j in driven)
 
 
 def geoms_of(m, body: int) -> tuple[Geom, ...]:

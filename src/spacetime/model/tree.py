@@ -247,15 +247,3 @@ def rod_inertia(mass: float, length: float, axis: int = 2, radius: float = 0.0) 
     d = [across, across, across]
     d[axis] = along
     return tuple(tuple(d[i] if i == j else 0.0 for j in range(3)) for i in range(3))
-
-
-def quat_matrix(q) -> np.ndarray:
-    """Rotation matrix of a unit quaternion (w, x, y, z)."""
-    w, x, y, z = np.asarray(q, float) / np.linalg.norm(q)
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )

@@ -5,7 +5,10 @@ from __future__ import annotations
 
 from spacetime.solvers import SOLVERS
 
-SOLVER_CHOICES = (*SOLVERS.names(), "auto")
+
+def solver_choices() -> tuple[str, ...]:
+    """What ``solver=`` accepts: every registered solver, and "auto"."""
+    return (*SOLVERS.names(), "auto")
 
 
 def choose_solver(nlp, steps: int) -> tuple[str, str]:

@@ -9,7 +9,7 @@ from spacetime.core.errors import SolverError, TaskError
 from spacetime.formulation import Problem
 from spacetime.nlp.compiled import Compiler
 from spacetime.pipeline import continuation as cont
-from spacetime.pipeline.choice import SOLVER_CHOICES, choose_solver
+from spacetime.pipeline.choice import choose_solver, solver_choices
 from spacetime.pipeline.result import diagnose, make_motion, needs_diagnosis
 from spacetime.results import Motion
 from spacetime.solvers import get_solver, run_solver
@@ -58,8 +58,8 @@ def solve_task(
       when the direct solve fails): solve with every joint actuated, the root's "residual" forces penalized
       (RESIDUAL_WEIGHT × their effort), then from that motion without them. The humanoid's jump
       stalls from keyframes alone and converges this way."""
-    if solver not in SOLVER_CHOICES:
-        raise TaskError(f"unknown solver {solver!r}; choose one of " + ", ".join(SOLVER_CHOICES), "solver")
+    if solver not in solver_choices():
+        raise TaskError(f"unknown solver {solver!r}; choose one of " + ", ".join(solver_choices()), "solver")
     if not task.objectives:
         raise TaskError("the task has no objective; add one, e.g. task.minimize(spacetime.effort())", "objective")
     opts = _Options(solver, representation, max_iterations, tolerance, progress, solver_options, compile, {})
@@ -124,7 +124,7 @@ def _solve(task, opts: _Options, guess, refine, residuals) -> Motion:
         motion = _solve_once(task, opts, guess)
     if helped is not None and (motion is None or (not motion.solved and residuals is not False)):
         if motion is not None:
-            stages.append(("direct", motion))
+            stages.append(("without root residuals", motion))
         start = _solve_once(helped, opts, guess)
         stages.append(("root residuals", start))
         motion = _solve_once(task, opts, start)

@@ -43,6 +43,7 @@ class Solver(ABC):
     """
 
     name: ClassVar[str] = ""
+    summary: ClassVar[str] = ""  # one line for `spacetime solvers`
     stage_local: ClassVar[bool] = False
     diagnose: ClassVar[bool] = True
 

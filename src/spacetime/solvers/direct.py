@@ -21,6 +21,7 @@ DIRECT_FROM = 5000
 @solver
 class Direct(Solver):
     name = "direct"
+    summary = "one exact KKT step of an equality-constrained convex QP (P1); never builds the NLP graph"
     diagnose = False  # its one step fails only on a singular KKT matrix, which its message names
 
     def accepts(self, nlp) -> str | None:
@@ -93,7 +94,7 @@ def _solve(problem, w0) -> SolverResult:
     J = num.jac_coo(w0)
     Hu = num.hess(w0, 1.0, np.zeros(nlp.ng))
     t_fn = time.perf_counter() - t1
-    _require_convex(num)
+    _require_convex(nlp)
     resid = g0 - nlp.lbg
     dw, lam_g, lam_x = _superlu_step(nlp, Hu, J, grad0, resid, fixed)
     # the KKT residual of the step, unscaled: H Δw + ∇f + Jᵀλ + λ_x (a QP's ∇f(w0 + Δw) + Jᵀλ + λ_x)
@@ -193,27 +194,26 @@ def _sym_times(Hu, x: np.ndarray) -> np.ndarray:
     return Hu @ x + Hu.T @ x - Hu.diagonal() * x
 
 
-def _require_convex(num) -> None:
+def _require_convex(nlp) -> None:
     """Raise unless every stage block of the objective's Hessian is positive semidefinite (their
     sum, the Hessian, then is too). A QP's blocks depend only on the stage's parameters (its
     quadrature weight …): one block per distinct parameter vector is checked."""
-    nz = num.nlp.nz
-    for grp, kernels in zip(num.groups, num.nlp._kernels):
-        if not grp["has"]["hess"] or not grp["env"]["objs"]:
+    nz = nlp.nz
+    for grp in nlp.groups:
+        if not grp.places["h_rows"].size or not grp.objs:
             continue
-        env = grp["env"]
-        params = grp["params"]
+        params = np.ascontiguousarray(grp.params.T)
         reps = _distinct_rows(params) if params.shape[1] else np.zeros((1, 0))
         n = reps.shape[0]
-        vals = kernels[3](np.zeros((nz, n)), np.zeros((nz, n)), reps.T, np.zeros((grp["m"], n)), np.ones((1, n)))
-        r, c = env["places"]["h_local"]
+        vals = grp.hess(np.zeros((nz, n)), np.zeros((nz, n)), reps.T, np.zeros((grp.m, n)), np.ones((1, n)))
+        r, c = grp.places["h_local"]
         for v in np.asarray(vals).reshape(-1, n).T:
             M = np.zeros((2 * nz, 2 * nz))
             M[r, c] = v
             M = M + M.T - np.diag(np.diag(M))
             ev = np.linalg.eigvalsh(M)
             if ev.size and ev[0] < -1e-9 * max(1.0, float(np.abs(ev).max())):
-                name = ", ".join(b.name for b in env["objs"])
+                name = ", ".join(b.name for b in grp.objs)
                 raise SolverError(
                     f'solver "direct" needs a convex objective; the Hessian of {name} has a negative '
                     f'eigenvalue ({ev[0]:.3g}): use "ipopt"'

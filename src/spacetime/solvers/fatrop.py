@@ -10,6 +10,7 @@ from spacetime.solvers.nlpsol import note_no_progress, run_nlpsol
 @solver
 class Fatrop(Solver):
     name = "fatrop"
+    summary = "a structure-exploiting interior point (Riccati over the stages); one-stage constraints only"
     stage_local = True
 
     def accepts(self, nlp) -> str | None:

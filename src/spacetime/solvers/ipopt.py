@@ -26,6 +26,7 @@ def problem_kind(nlp) -> str:
 @solver
 class Ipopt(Solver):
     name = "ipopt"
+    summary = "interior point with MUMPS, for any NLP (the Python API's default)"
 
     def auto_choice(self, nlp, steps: int) -> tuple[bool, str]:
         kind = problem_kind(nlp)

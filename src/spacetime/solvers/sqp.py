@@ -10,6 +10,7 @@ from spacetime.solvers.nlpsol import run_nlpsol
 @solver
 class Sqp(Solver):
     name = "sqp"
+    summary = "sequential QP (CasADi's sqpmethod, qrqp); small problems, warm starts with multipliers"
 
     def solve(self, problem, w0, lam_g0, lam_x0, max_iterations, tolerance, printer, solver_options):
         nlp = problem.nlp

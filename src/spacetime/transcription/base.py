@@ -48,6 +48,7 @@ class Representation:
     """The stage-wise chain for one representation, grid and coordinate count."""
 
     name: ClassVar[str] = ""
+    summary: ClassVar[str] = ""  # one line for `spacetime solvers`
     nq: int
     steps: int
     duration: float
@@ -74,9 +75,25 @@ class Representation:
             else Manifold(self.nq, self.nq, tuple((i, i) for i in range(self.nq)), ())
         )
 
+    # the chain's part of a stage's variables: coordinates c, velocities v, scaled accelerations ā
+    @property
+    def coords(self) -> slice:
+        return slice(0, self.nq)
+
+    @property
+    def velocities(self) -> slice:
+        return slice(self.nq, self.nq + self.nv)
+
+    @property
+    def accelerations(self) -> slice:
+        return slice(self.nq + self.nv, self.nq + 2 * self.nv)
+
+    @property
+    def chain_size(self) -> int:
+        return self.nq + 2 * self.nv
+
     def _split(self, z):
-        nq, nv = self.nq, self.nv
-        return z[0:nq], z[nq : nq + nv], z[nq + nv : nq + 2 * nv]
+        return z[self.coords], z[self.velocities], z[self.accelerations]
 
     @property
     def h(self) -> float:
@@ -154,7 +171,7 @@ class Representation:
         c, v, ab = self._split(z)
         return ca.vertcat(self._m.integrate(c, h * (v + ab)), z[nq:])
 
-    def gap(self, z, zn):
+    def link_defect(self, z, zn):
         """SX residual x_{k+1} − F(x_k, u_k) of the chain link from stage k to k + 1 (2 nq,),
         written in the sign and form that FATROP's structure detection expects."""
         nq, nv = self.nq, self.nv

@@ -16,6 +16,7 @@ from spacetime.transcription.base import Representation, representation
 @representation
 class BSpline(Representation):
     name = "bspline"
+    summary = "uniform cubic B-splines (Cohen): defined at every time, Simpson integrals"
 
     @classmethod
     def refuse(cls, manifold, time_index) -> str | None:

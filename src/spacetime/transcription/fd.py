@@ -10,3 +10,4 @@ from spacetime.transcription.base import Representation, representation
 @representation
 class FiniteDifferences(Representation):
     name = "fd"
+    summary = "finite differences, central at the ends too: dynamics at every sample, O(h²) (default)"

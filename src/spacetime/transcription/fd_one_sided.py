@@ -13,6 +13,7 @@ from spacetime.transcription.base import Representation, representation
 @representation
 class OneSidedFiniteDifferences(Representation):
     name = "fd-one-sided"
+    summary = "the seed's finite differences, one-sided at the ends: O(h)"
 
     def sample_params(self) -> np.ndarray:
         p = super().sample_params()
