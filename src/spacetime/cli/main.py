@@ -144,6 +144,7 @@ def check(
     from spacetime.io.scene import load_scene
     from spacetime.results import Motion
     from spacetime.results.check import mujoco_residuals
+    from spacetime.results.replay import replay
 
     for name in ("motion.npz", "model.xml", "summary.json", "task.toml"):
         if not (out / name).exists():
@@ -174,7 +175,21 @@ def check(
         f"{'passed' if ok else 'FAILED'}: largest residual {max(v for _, v, _ in rows):.3e} (tolerance {tolerance:g}); "
         f"{physics['samples_checked']} samples checked against MuJoCo"
     )
+    print(_replay_line(replay(motion.model_xml, motion), motion))
     raise typer.Exit(0 if ok else 1)
+
+
+def _replay_line(r: dict, motion) -> str:
+    """The replay's worst interval, in one line."""
+    if r["interval"] is None:
+        return f"replay: {r['intervals']} intervals, none off (MuJoCo, each from its own start)"
+    k = r["interval"]
+    t0, t1 = float(motion.t[k]), float(motion.t[k + 1])
+    return (
+        f"replay: worst interval [{t0:.4g}, {t1:.4g}] s: {r['dof']} lands {r['max_defect']:.3e} off "
+        f"({100 * r['max_relative_defect']:.3g} % of the interval's own displacement; tolerance "
+        f"{100 * r['tolerance']:g} %), {r['intervals']} intervals replayed by MuJoCo from their own starts"
+    )
 
 
 def _load(out: Path):

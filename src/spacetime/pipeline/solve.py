@@ -12,6 +12,7 @@ from spacetime.pipeline import continuation as cont
 from spacetime.pipeline.choice import choose_solver, solver_choices
 from spacetime.pipeline.result import diagnose, make_motion, needs_diagnosis
 from spacetime.results import Motion
+from spacetime.results.replay import replay
 from spacetime.solvers import get_solver, run_solver
 
 
@@ -64,10 +65,14 @@ def solve_task(
         raise TaskError("the task has no objective; add one, e.g. task.minimize(spacetime.effort())", "objective")
     opts = _Options(solver, representation, max_iterations, tolerance, progress, solver_options, compile, {})
     if solver == "auto":
-        return _solve_auto(task, opts, guess, refine, residuals, announce)
-    if announce is not None:
-        announce(solver)
-    return _solve(task, opts, guess, refine, residuals)
+        motion = _solve_auto(task, opts, guess, refine, residuals, announce)
+    else:
+        if announce is not None:
+            announce(solver)
+        motion = _solve(task, opts, guess, refine, residuals)
+    # between the samples: each interval replayed by MuJoCo from the motion's state at its start
+    motion.summary["replay"] = replay(motion.model_xml, motion)
+    return motion
 
 
 def _solve_auto(task, opts: _Options, guess, refine, residuals, announce) -> Motion:

@@ -1,0 +1,110 @@
+"""The replay check: is a motion physically valid *between* its samples?
+
+Each interval [t_k, t_{k+1}] is integrated on its own by MuJoCo — not by our equations — from the
+motion's state (q_k, q̇_k), with the motion's generalized forces and contact forces applied as the
+representations define them between the samples (linear in time: finite differences' forces are
+sample values joined linearly, the B-spline's are linear B-splines), MuJoCo's own contacts, joint
+limits and other constraints off. Where it lands is compared with the motion's q_{k+1}.
+
+The defect of an interval is measured in the coordinates' own units (m or rad; a quaternion's
+in rad, as MuJoCo's ``mj_differentiatePos`` gives it) and relative to the interval's own
+displacement, floored at 1 mm / 1 mrad (an interval that hardly moves is judged in absolute terms).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from spacetime.core.errors import ModelError
+
+TOLERANCE = 0.01  # relative to the interval's displacement
+FLOOR = 1e-3  # m or rad: displacements below it count as this much
+SUBSTEPS = 20  # RK4 steps an interval (luxo-jump: its worst defect within 1e-4 of 160 steps', in 0.1 s)
+
+
+def replay(model_xml: str, motion, substeps: int = SUBSTEPS) -> dict:
+    """The worst interval of the motion replayed by MuJoCo: {"max_relative_defect", "max_defect"
+    (m or rad), "interval", "time" (s, its start), "dof" (its worst coordinate), "velocity_defect"
+    (m/s or rad/s, the same interval's), "per_dof" (the worst defect of each velocity coordinate),
+    "intervals", "substeps", "tolerance"}."""
+    mujoco, m = _model(model_xml, motion)
+    d = mujoco.MjData(m)
+    sites = _sites(mujoco, m, motion)
+    t = np.asarray(motion.t, float)
+    worst = {"max_relative_defect": 0.0, "max_defect": 0.0, "interval": None, "time": None, "dof": None}
+    worst["velocity_defect"] = 0.0
+    per_dof = np.zeros(m.nv)
+    for k in range(t.size - 1):
+        q_end, v_end = _integrate(mujoco, m, d, motion, sites, k, substeps)
+        defect = np.zeros(m.nv)
+        mujoco.mj_differentiatePos(m, defect, 1.0, np.asarray(motion.q[k + 1], float), q_end)
+        moved = np.zeros(m.nv)
+        mujoco.mj_differentiatePos(m, moved, 1.0, np.asarray(motion.q[k], float), np.asarray(motion.q[k + 1], float))
+        per_dof = np.maximum(per_dof, np.abs(defect))
+        rel = float(np.max(np.abs(defect)) / max(float(np.max(np.abs(moved))), FLOOR))
+        if rel > worst["max_relative_defect"]:
+            j = int(np.argmax(np.abs(defect)))
+            worst.update(
+                max_relative_defect=rel,
+                max_defect=float(np.abs(defect[j])),
+                interval=k,
+                time=float(t[k]),
+                dof=str(motion.dof_names[j]),
+                velocity_defect=float(np.max(np.abs(v_end - np.asarray(motion.qd[k + 1], float)))),
+            )
+    worst["per_dof"] = {str(n): float(v) for n, v in zip(motion.dof_names, per_dof)}
+    worst.update(intervals=int(t.size - 1), substeps=int(substeps), tolerance=TOLERANCE)
+    return worst
+
+
+def _model(model_xml: str, motion):
+    try:
+        import mujoco
+    except ImportError:  # pragma: no cover - mujoco is a dependency
+        raise ModelError("the replay check needs the mujoco package: pip install mujoco") from None
+    try:
+        m = mujoco.MjModel.from_xml_string(model_xml)
+    except ValueError as e:
+        raise ModelError(f"model.xml does not load in MuJoCo: {e}") from None
+    if m.nq != motion.q.shape[1] or m.nv != motion.qd.shape[1]:
+        raise ModelError(
+            f"model.xml has nq = {m.nq}, nv = {m.nv} but the motion has {motion.q.shape[1]} and {motion.qd.shape[1]}"
+        )
+    # the motion's own forces only: no contacts, limits or equality constraints of MuJoCo's
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+    m.opt.integrator = int(mujoco.mjtIntegrator.mjINT_RK4)
+    return mujoco, m
+
+
+def _sites(mujoco, m, motion) -> list[int]:
+    out = []
+    for name in motion.contact_name:
+        sid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, str(name))
+        if sid < 0:
+            raise ModelError(f"model.xml has no site {str(name)!r} for the contact point of that name")
+        out.append(sid)
+    return out
+
+
+def _integrate(mujoco, m, d, motion, sites, k: int, substeps: int):
+    """(q, q̇) at t_{k+1} from the motion's state at t_k, its forces linear in time across the interval."""
+    h = float(motion.t[k + 1] - motion.t[k])
+    m.opt.timestep = h / substeps
+    d.qpos[:] = motion.q[k]
+    d.qvel[:] = motion.qd[k]
+    d.time = 0.0
+    tau0, tau1 = np.asarray(motion.tau[k], float), np.asarray(motion.tau[k + 1], float)
+    f0, f1 = np.asarray(motion.contact_force[k], float), np.asarray(motion.contact_force[k + 1], float)
+    jac = np.zeros((3, m.nv))
+    for j in range(substeps):
+        s = (j + 0.5) / substeps  # the step's midpoint: linear forces integrated to second order
+        qfrc = (1 - s) * tau0 + s * tau1
+        if sites:
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_comPos(m, d)
+            for c, sid in enumerate(sites):
+                mujoco.mj_jacSite(m, d, jac, None, sid)
+                qfrc = qfrc + jac.T @ ((1 - s) * f0[c] + s * f1[c])
+        d.qfrc_applied[:] = qfrc
+        mujoco.mj_step(m, d)
+    return d.qpos.copy(), d.qvel.copy()
