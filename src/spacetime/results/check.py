@@ -7,12 +7,11 @@ import numpy as np
 from spacetime.core.errors import ModelError
 
 
-def mujoco_residuals(model_xml: str, motion) -> dict:
-    """Largest |MuJoCo's inverse dynamics − (τ + Σ Jᵀ f_contact)| (N or N·m) over the samples where
-    the dynamics were enforced, and where it occurs. Needs the ``mujoco`` package."""
+def mujoco_model(model_xml: str, motion):
+    """(the mujoco module, MjModel of model.xml), checked to have the motion's coordinates."""
     try:
         import mujoco
-    except ImportError:  # pragma: no cover - mujoco is a test dependency
+    except ImportError:  # pragma: no cover - mujoco is a dependency
         raise ModelError("the physics check needs the mujoco package: pip install mujoco") from None
     try:
         model = mujoco.MjModel.from_xml_string(model_xml)
@@ -23,13 +22,26 @@ def mujoco_residuals(model_xml: str, motion) -> dict:
             f"model.xml has nq = {model.nq}, nv = {model.nv} but motion.npz has {motion.q.shape[1]} "
             f"and {motion.qd.shape[1]} columns"
         )
-    data = mujoco.MjData(model)
-    sites = []
+    return mujoco, model
+
+
+def contact_sites(mujoco, model, motion) -> list[int]:
+    """The site id of each of the motion's contact points (its name in model.xml)."""
+    out = []
     for name in motion.contact_name:
         sid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, str(name))
         if sid < 0:
             raise ModelError(f"model.xml has no site {str(name)!r} for the contact point of that name")
-        sites.append(sid)
+        out.append(sid)
+    return out
+
+
+def mujoco_residuals(model_xml: str, motion) -> dict:
+    """Largest |MuJoCo's inverse dynamics − (τ + Σ Jᵀ f_contact)| (N or N·m) over the samples where
+    the dynamics were enforced, and where it occurs. Needs the ``mujoco`` package."""
+    mujoco, model = mujoco_model(model_xml, motion)
+    data = mujoco.MjData(model)
+    sites = contact_sites(mujoco, model, motion)
     jac = np.zeros((3, model.nv))
     worst, where, per_dof = 0.0, None, np.zeros(model.nv)
     samples = np.flatnonzero(motion.dynamics_enforced)

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from spacetime.core.errors import ModelError
+from spacetime.results.check import contact_sites, mujoco_model
 
 TOLERANCE = 0.01  # relative to the interval's displacement
 FLOOR = 1e-3  # m or rad: displacements below it count as this much
@@ -29,7 +29,7 @@ def replay(model_xml: str, motion, substeps: int = SUBSTEPS) -> dict:
     "intervals", "substeps", "tolerance"}."""
     mujoco, m = _model(model_xml, motion)
     d = mujoco.MjData(m)
-    sites = _sites(mujoco, m, motion)
+    sites = contact_sites(mujoco, m, motion)
     t = np.asarray(motion.t, float)
     worst = {"max_relative_defect": 0.0, "max_defect": 0.0, "interval": None, "time": None, "dof": None}
     worst["velocity_defect"] = 0.0
@@ -58,32 +58,11 @@ def replay(model_xml: str, motion, substeps: int = SUBSTEPS) -> dict:
 
 
 def _model(model_xml: str, motion):
-    try:
-        import mujoco
-    except ImportError:  # pragma: no cover - mujoco is a dependency
-        raise ModelError("the replay check needs the mujoco package: pip install mujoco") from None
-    try:
-        m = mujoco.MjModel.from_xml_string(model_xml)
-    except ValueError as e:
-        raise ModelError(f"model.xml does not load in MuJoCo: {e}") from None
-    if m.nq != motion.q.shape[1] or m.nv != motion.qd.shape[1]:
-        raise ModelError(
-            f"model.xml has nq = {m.nq}, nv = {m.nv} but the motion has {motion.q.shape[1]} and {motion.qd.shape[1]}"
-        )
+    mujoco, m = mujoco_model(model_xml, motion)
     # the motion's own forces only: no contacts, limits or equality constraints of MuJoCo's
     m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
     m.opt.integrator = int(mujoco.mjtIntegrator.mjINT_RK4)
     return mujoco, m
-
-
-def _sites(mujoco, m, motion) -> list[int]:
-    out = []
-    for name in motion.contact_name:
-        sid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, str(name))
-        if sid < 0:
-            raise ModelError(f"model.xml has no site {str(name)!r} for the contact point of that name")
-        out.append(sid)
-    return out
 
 
 def _integrate(mujoco, m, d, motion, sites, k: int, substeps: int):
