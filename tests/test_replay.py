@@ -73,3 +73,16 @@ def test_a_far_jump_does_not_replay(tmp_path):
     motion.save(tmp_path / "far", viewer=False)
     saved = json.loads((tmp_path / "far" / "summary.json").read_text())["replay"]
     assert saved["interval"] == r["interval"] and saved["max_defect"] == pytest.approx(r["max_defect"])
+
+
+def test_a_motion_that_blows_up_is_infinitely_off_and_says_where():
+    m = analytic_p1()
+    m.tau = m.tau.copy()
+    m.tau[70, 0] = 1e30  # MuJoCo's integration cannot survive this interval's force
+    r = replay(m.model_xml, m)
+    assert r["max_relative_defect"] == float("inf") and r["interval"] == 69
+    m = analytic_p1()
+    m.q = m.q.copy()
+    m.q[50] = np.nan  # a diverged solve's last iterate
+    r = replay(m.model_xml, m)
+    assert r["max_defect"] == float("inf") and r["interval"] == 49

@@ -34,24 +34,20 @@ def replay(model_xml: str, motion, substeps: int = SUBSTEPS) -> dict:
     worst = {"max_relative_defect": 0.0, "max_defect": 0.0, "interval": None, "time": None, "dof": None}
     worst["velocity_defect"] = 0.0
     per_dof = np.zeros(m.nv)
-    for k in range(t.size - 1):
-        q_end, v_end = _integrate(mujoco, m, d, motion, sites, k, substeps)
-        defect = np.zeros(m.nv)
-        mujoco.mj_differentiatePos(m, defect, 1.0, np.asarray(motion.q[k + 1], float), q_end)
-        moved = np.zeros(m.nv)
-        mujoco.mj_differentiatePos(m, moved, 1.0, np.asarray(motion.q[k], float), np.asarray(motion.q[k + 1], float))
-        per_dof = np.maximum(per_dof, np.abs(defect))
-        rel = float(np.max(np.abs(defect)) / max(float(np.max(np.abs(moved))), FLOOR))
-        if rel > worst["max_relative_defect"]:
-            j = int(np.argmax(np.abs(defect)))
-            worst.update(
-                max_relative_defect=rel,
-                max_defect=float(np.abs(defect[j])),
-                interval=k,
-                time=float(t[k]),
-                dof=str(motion.dof_names[j]),
-                velocity_defect=float(np.max(np.abs(v_end - np.asarray(motion.qd[k + 1], float)))),
-            )
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(lambda text: None)  # a blow-up is reported as an infinite defect
+    try:
+        for k in range(t.size - 1):
+            defect, moved, v_defect = _interval(mujoco, m, d, motion, sites, k, substeps)
+            per_dof = np.maximum(per_dof, np.abs(defect))
+            rel = float(np.max(np.abs(defect)) / max(float(np.max(np.abs(moved))), FLOOR))
+            if rel > worst["max_relative_defect"]:
+                j = int(np.argmax(np.abs(defect)))
+                dof = str(motion.dof_names[j])
+                worst.update(max_relative_defect=rel, max_defect=float(abs(defect[j])), interval=k, time=float(t[k]))
+                worst.update(dof=dof, velocity_defect=v_defect)
+    finally:
+        mujoco.set_mju_user_warning(previous)
     worst["per_dof"] = {str(n): float(v) for n, v in zip(motion.dof_names, per_dof)}
     worst.update(intervals=int(t.size - 1), substeps=int(substeps), tolerance=TOLERANCE)
     return worst
@@ -63,6 +59,26 @@ def _model(model_xml: str, motion):
     m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
     m.opt.integrator = int(mujoco.mjtIntegrator.mjINT_RK4)
     return mujoco, m
+
+
+def _interval(mujoco, m, d, motion, sites, k: int, substeps: int):
+    """(defect (nv,), displacement (nv,), velocity defect) of interval k; infinite where the motion
+    holds non-finite values or MuJoCo's integration blew up."""
+    arrays = (motion.q[k : k + 2], motion.qd[k : k + 2], motion.tau[k : k + 2], motion.contact_force[k : k + 2])
+    if not all(np.all(np.isfinite(a)) for a in arrays):
+        inf = np.full(m.nv, np.inf)
+        return inf, np.zeros(m.nv), float("inf")
+    bad = [int(getattr(mujoco.mjtWarning, w)) for w in ("mjWARN_BADQPOS", "mjWARN_BADQVEL", "mjWARN_BADQACC")]
+    before = sum(d.warning[w].number for w in bad)
+    q_end, v_end = _integrate(mujoco, m, d, motion, sites, k, substeps)
+    q0, q1 = np.asarray(motion.q[k], float), np.asarray(motion.q[k + 1], float)
+    moved = np.zeros(m.nv)
+    mujoco.mj_differentiatePos(m, moved, 1.0, q0, q1)
+    if sum(d.warning[w].number for w in bad) > before:
+        return np.full(m.nv, np.inf), moved, float("inf")
+    defect = np.zeros(m.nv)
+    mujoco.mj_differentiatePos(m, defect, 1.0, q1, q_end)
+    return defect, moved, float(np.max(np.abs(v_end - np.asarray(motion.qd[k + 1], float))))
 
 
 def _integrate(mujoco, m, d, motion, sites, k: int, substeps: int):
