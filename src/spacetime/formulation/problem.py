@@ -24,7 +24,7 @@ from spacetime.formulation.timing import add_timing
 from spacetime.nlp.numeric import Batch
 from spacetime.nlp.stage_nlp import Block, StageNLP
 from spacetime.task import Task
-from spacetime.transcription import make_transcription
+from spacetime.transcription import REPRESENTATIONS, make_transcription
 
 
 class Problem:
@@ -65,7 +65,8 @@ class Problem:
         self.nq, self.nv, self.nu = nq, nv, nu = ch.nq, ch.nv, ch.nu
         # every point that is ever in contact carries a world force (3,) at every stage
         self.contact_points = list(dict.fromkeys(p for ph in task.contacts for p in ph.points))
-        n_forces = nq + 2 * nv + nu + 3 * len(self.contact_points)
+        chain = REPRESENTATIONS.get(self.representation, "representation").chain_size_for(nq, nv)
+        n_forces = chain + nu + 3 * len(self.contact_points)
         # free timing: (t_k, h_{k−1}, h_k) after the forces
         self.time_index = n_forces if task.timing is not None else None
         self.nz = n_forces + (3 if task.timing is not None else 0)

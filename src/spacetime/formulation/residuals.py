@@ -40,35 +40,18 @@ def stages_of_motion(problem, motion) -> np.ndarray:
             f"the motion has {motion.q.shape[0]} samples of {motion.q.shape[1]} coordinates, the task {K} of {nq}",
             "motion",
         )
-    h = problem.tr.h
-    p = problem.sample_params
     t = np.asarray(motion.t, float)
-    hp = np.append(np.diff(t), t[-1] - t[-2])  # h_k; the last sample's step is its segment's
-    hm = np.insert(hp[:-1], 0, hp[0])  # h_{k−1}; before sample 0, the first step
-    if problem.time_index is not None:
-        ab = np.asarray(motion.qdd, float).T * (hm + hp) / 2
-        p = np.vstack([hm / (hm + hp), p[1]])  # q̇ = v + h₋/(h₋ + h₊) ā
-        h = hp[-1]
-    else:
-        ab = np.asarray(motion.qdd, float).T * h
-    for k in problem.tr.free_end_samples():  # the reported one-sided q̈ is not a variable there
-        ab[:, k] = 0.0
     Z = np.zeros((problem.nz, problem.S))
-    tr = problem.tr
-    Z[tr.coords, :K] = motion.q.T - (p[1] * ab if problem.manifold.flat else 0.0)
-    Z[tr.velocities, :K] = motion.qd.T - p[0] * ab
-    Z[tr.accelerations, :K] = ab
+    Z[: problem.tr.chain_size] = problem.tr.chain_of_samples(motion.q, motion.qd, motion.qdd, t)
     Z[problem.tau_slice, :K] = motion_controls(problem.character, motion.tau, motion.muscle_rest).T
     if problem.contact_points:
         order = [list(motion.contact_name).index(n) for n in problem.contact_points]
         Z[problem.lam_slice, :K] = np.asarray(motion.contact_force, float)[:, order, :].reshape(K, -1).T
     for k in problem.tr.free_end_samples():  # nor are the forces reported there
         Z[problem.tau_slice, k] = 0.0
-    if problem.time_index is not None:
+    if problem.time_index is not None:  # (t_k, h_{k−1}, h_k), the last sample's step its segment's
+        hp = np.append(np.diff(t), t[-1] - t[-2])
         Z[problem.time_index, :K] = t
-        Z[problem.time_index + 1, :K] = hm
+        Z[problem.time_index + 1, :K] = np.insert(hp[:-1], 0, hp[0])
         Z[problem.time_index + 2, :K] = hp
-    v_last = Z[tr.velocities, K - 1] + ab[:, K - 1]
-    Z[tr.coords, K] = problem.manifold.integrate_np(Z[tr.coords, K - 1], h * v_last)
-    Z[tr.velocities, K] = v_last
     return Z

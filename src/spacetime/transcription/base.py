@@ -88,9 +88,14 @@ class Representation:
     def accelerations(self) -> slice:
         return slice(self.nq + self.nv, self.nq + 2 * self.nv)
 
+    @classmethod
+    def chain_size_for(cls, nq: int, nv: int) -> int:
+        """How many of a stage's variables the chain takes (the problem's controls and forces follow)."""
+        return nq + 2 * nv
+
     @property
     def chain_size(self) -> int:
-        return self.nq + 2 * self.nv
+        return self.chain_size_for(self.nq, self.nv)
 
     def _split(self, z):
         return z[self.coords], z[self.velocities], z[self.accelerations]
@@ -211,7 +216,34 @@ class Representation:
         representation's own rule when ``sample_weights`` is None."""
         return None
 
-    # ----------------------------------------------------------------- guess
+    # ----------------------------------------------------------------- pack and unpack
+    def chain_of_samples(self, q, qd, qdd, t) -> np.ndarray:
+        """The chain's stage variables (chain_size, K + 1) whose readings at the samples are the
+        given q (K, nq), q̇ and q̈ (K, nv) at the times t (K,): the inverse of ``kinematics``, which
+        puts a motion's arrays back into the representation (to evaluate its residuals). Where the
+        representation fixes ā (ends without dynamics) the reported one-sided q̈ is not used."""
+        K, h = self.K, self.h
+        p = self.sample_params()
+        t = np.asarray(t, float)
+        hp = np.append(np.diff(t), t[-1] - t[-2])  # h_k; the last sample's step is its segment's
+        hm = np.insert(hp[:-1], 0, hp[0])  # h_{k−1}; before sample 0, the first step
+        if self.time_index is not None:
+            ab = np.asarray(qdd, float).T * (hm + hp) / 2
+            p = np.vstack([hm / (hm + hp), p[1]])  # q̇ = v + h₋/(h₋ + h₊) ā
+            h = hp[-1]
+        else:
+            ab = np.asarray(qdd, float).T * h
+        for k in self.free_end_samples():
+            ab[:, k] = 0.0
+        out = np.zeros((self.chain_size, K + 1))
+        out[self.coords, :K] = np.asarray(q, float).T - (p[1] * ab if self._m.flat else 0.0)
+        out[self.velocities, :K] = np.asarray(qd, float).T - p[0] * ab
+        out[self.accelerations, :K] = ab
+        v_last = out[self.velocities, K - 1] + ab[:, K - 1]
+        out[self.coords, K] = self._m.integrate_np(out[self.coords, K - 1], h * v_last)
+        out[self.velocities, K] = v_last
+        return out
+
     def chain_from_samples(self, q: np.ndarray, qd0: np.ndarray, qdN: np.ndarray, central: bool = False) -> np.ndarray:
         """Stage variables (nq + 2 nv, K + 1) whose chain links hold exactly, with c_k = q_k and
         end velocities qd0, qdN (nv,) — the start of an initial guess. The ghost points
