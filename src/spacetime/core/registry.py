@@ -38,17 +38,11 @@ class Registry:
     def items(self):
         return self._items.items()
 
-    def values(self):
-        return self._items.values()
-
     def __contains__(self, name) -> bool:
         return name in self._items
 
     def __iter__(self):
         return iter(self._items)
-
-    def __len__(self) -> int:
-        return len(self._items)
 
 
 def import_modules(package: str, path) -> None:

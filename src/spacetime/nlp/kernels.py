@@ -85,7 +85,7 @@ def _nonzeros(x: ca.SX) -> ca.SX:
     return ca.vertcat(*x.nonzeros()) if x.nnz() else ca.SX(0, 1)
 
 
-class StageSymbols:
+class KernelSymbols:
     """The symbols of one stage and its partner that every group's kernels are written in."""
 
     def __init__(self, nz: int):
@@ -97,7 +97,7 @@ class StageSymbols:
         self.zz_names = self.zn_names | {self.zs[i].name() for i in range(nz)}
 
 
-def derive(gi: int, blocks: list, syms: StageSymbols, nw: int) -> tuple[KernelGroup, dict]:
+def derive(gi: int, blocks: list, syms: KernelSymbols, nw: int) -> tuple[KernelGroup, dict]:
     """The group's kernels by exact differentiation, and what they say of the NLP:
     {"coupling": block names that tie stages together, "linear": the constraints' Jacobian is
     constant, "constant_hessian": the Lagrangian's Hessian is}."""

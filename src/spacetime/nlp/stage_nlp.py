@@ -21,7 +21,7 @@ import casadi as ca
 import numpy as np
 
 from spacetime.nlp.graph import GRAPH_NAMES, build_graph
-from spacetime.nlp.kernels import KernelGroup, StageSymbols, derive
+from spacetime.nlp.kernels import KernelGroup, KernelSymbols, derive
 from spacetime.nlp.numeric import NumericNLP
 
 
@@ -151,7 +151,7 @@ class StageNLP:
         vectors and matrices. The CasADi graph of the whole NLP (``fg_fn``, ``jac_g_fn``, … for
         IPOPT, FATROP and sqpmethod) is made on first use; ``numeric`` evaluates without it."""
         self._layout()
-        syms = StageSymbols(self.nz)
+        syms = KernelSymbols(self.nz)
         self.linear_constraints = True
         self.constant_hessian = True
         self.coupling: set[str] = set()
