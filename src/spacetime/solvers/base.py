@@ -54,7 +54,8 @@ class Solver(ABC):
     def auto_choice(self, nlp, steps: int) -> tuple[bool, str] | None:
         """What ``solver="auto"`` should know of this solver for the NLP: (True, why) to pick it,
         (False, why) when it could take the NLP but is measured slower here, None when it has
-        nothing to say. The first solver (in registry order) that says True is picked."""
+        nothing to say. Asked only of solvers that accept the NLP; the first one (in registry
+        order) that says True is picked."""
         return None
 
     def start(self, problem) -> np.ndarray:

@@ -30,9 +30,7 @@ class Direct(Solver):
             return None
         return f'solver "direct" solves equality-constrained QPs; this task\'s NLP is not one ({why}): use "ipopt"'
 
-    def auto_choice(self, nlp, steps: int) -> tuple[bool, str] | None:
-        if direct_refusal(nlp) is not None:
-            return None
+    def auto_choice(self, nlp, steps: int) -> tuple[bool, str]:
         if steps >= DIRECT_FROM:
             return True, (
                 "an equality-constrained QP (the particle with quadratic objectives and no inequalities): "
