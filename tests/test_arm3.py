@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import spacetime as st
+from conftest import converged
 from spacetime.results.check import mujoco_residuals
 
 pytest.importorskip("mujoco")
@@ -13,7 +14,7 @@ pytest.importorskip("mujoco")
 def test_arm3_reach_solves_and_passes_mujoco(rep):
     task = st.load_scene("arm3-reach")
     m = task.solve(representation=rep)
-    assert m.solved, m.summary.get("reason")
+    assert converged(m), m.summary.get("reason")
     assert np.abs(m.q[0]).max() < 1e-9 and np.abs(m.qd[0]).max() < 1e-9
     np.testing.assert_allclose(m.q[-1], [np.pi, 0, 0], atol=1e-9)
     assert np.abs(m.qd[-1]).max() < 1e-9
@@ -27,7 +28,7 @@ def test_arm3_work_equals_potential_energy_gained(rep):
     # whose centres rise by 0.5, 1.5 and 2.5 m. At N = 100 the whip-like optimum (joint speeds near
     # 40 rad/s) is under-resolved and the balance is off by up to 8 %; at N = 200 within 2 %.
     m = st.load_scene("arm3-reach").with_steps(200).solve(representation=rep)
-    assert m.solved
+    assert converged(m)
     work = float(np.trapezoid((m.tau * m.qd).sum(axis=1), m.t))
     assert work == pytest.approx(9.81 * (0.5 + 1.5 + 2.5), rel=0.02)
 
@@ -46,7 +47,7 @@ def test_joint_range_and_torque_limit_of_the_model_are_respected():
     task.at(2.0).pose([np.pi, 0, 0], velocity=0)
     task.minimize(st.effort())
     m = task.solve()
-    assert m.solved, m.summary.get("reason")
+    assert converged(m), m.summary.get("reason")
     assert m.q[:, 1].min() >= -0.2 - 1e-7 and m.q[:, 1].max() <= 0.2 + 1e-7
     assert np.abs(m.tau[:, 0]).max() <= 12.0 + 1e-7
 
@@ -60,7 +61,7 @@ def test_point_constraint_puts_the_tip_where_asked(rep):
     task.at(1.0).rest([0.0, 0.0, 0.0])
     task.minimize(st.effort())
     m = task.solve(representation=rep)
-    assert m.solved, m.summary.get("reason")
+    assert converged(m), m.summary.get("reason")
     tip = st.forward_kinematics(arm, m.q[20])["point"]["tip3"]
     np.testing.assert_allclose(tip[[0, 2]], [0.8, -0.6], atol=1e-8)
     with pytest.raises(st.TaskError, match="no named point 'hand'"):

@@ -5,13 +5,14 @@ import numpy as np
 import pytest
 
 import spacetime as st
+from conftest import converged
 from spacetime.results.check import mujoco_residuals
 
 
 @pytest.fixture(scope="module")
 def walk():
     m = st.load_scene("biped5-walk").solve()
-    assert m.solved, m.summary.get("reason")
+    assert converged(m), m.summary.get("reason")
     return m
 
 
@@ -80,13 +81,13 @@ def test_walk_scene_round_trips(walk, tmp_path):
     assert t.periodic_map is not None and t.periodic_map.impact == "foot_right"
     assert len(t.point_velocities) == 2 and len(t.hint_points) == 3
     again = t.solve()
-    assert again.solved and again.summary["objective"] == pytest.approx(walk.summary["objective"], rel=1e-6)
+    assert converged(again) and again.summary["objective"] == pytest.approx(walk.summary["objective"], rel=1e-6)
 
 
 @pytest.fixture(scope="module")
 def ankle_walk():
     m = st.load_scene("biped5-walk-ankle").solve()
-    assert m.solved, m.summary.get("reason")
+    assert converged(m), m.summary.get("reason")
     return m
 
 

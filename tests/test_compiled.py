@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import spacetime as st
+from conftest import converged
 from spacetime.formulation.problem import Problem
 from spacetime.nlp.compiled import Compiler
 
@@ -42,7 +43,7 @@ def test_compiled_solve_equals_the_interpreted_one(tmp_path, monkeypatch):
     task = st.load_scene("luxo-jump")
     m0 = task.solve()
     m1 = task.solve(compile=True)
-    assert m1.solved and m1.summary["compiled_kernels"]["compiled"] > 0
+    assert converged(m1) and m1.summary["compiled_kernels"]["compiled"] > 0
     assert m1.summary["iterations"] == m0.summary["iterations"]
     assert m1.objective == pytest.approx(m0.objective, rel=1e-9)
     np.testing.assert_allclose(m1.q, m0.q, atol=1e-7)

@@ -8,6 +8,7 @@ import pygltflib
 import pytest
 
 import spacetime as st
+from conftest import converged
 from spacetime.dynamics import forward_kinematics
 from spacetime.io.export import C, euler_zyx
 from spacetime.io.scene import load_scene
@@ -18,7 +19,7 @@ from spacetime.results import Motion
 @pytest.fixture(scope="module")
 def luxo(tmp_path_factory):
     m = load_scene("luxo-jump").solve()
-    assert m.solved
+    assert converged(m)
     out = m.save(tmp_path_factory.mktemp("luxo"), viewer=False)
     return Motion.load(out), m
 

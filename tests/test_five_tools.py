@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import spacetime as st
+from conftest import converged
 
 mujoco = pytest.importorskip("mujoco")
 
@@ -82,7 +83,7 @@ def test_simulate_reproduces_a_solved_motion_over_a_short_horizon(rep):
     # N = 100 P2 is under-resolved (docs/problems.md), at N = 800 the drift over 0.25 s is < 1e-3 rad
     task = st.load_scene("arm3-reach").with_steps(800)
     m = task.solve(representation=rep)
-    assert m.solved
+    assert converged(m)
     arm = task.character
     T = 0.25
     sim = st.simulate(arm, m.q[0], m.qd[0], (m.t, m.tau), duration=T, dt=m.t[1] / 10)

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import spacetime as st
+from conftest import converged
 from spacetime.model import Body, Joint, Tree
 from spacetime.results.check import mujoco_residuals
 
@@ -37,7 +38,7 @@ def test_a_tossed_box_turns_a_full_circle_about_a_principal_axis(axis, index):
     task.at(0.0).pose([0, 0, 1, 1, 0, 0, 0], velocity=w)
     task.minimize(st.acceleration())
     m = task.solve()
-    assert m.solved, m.summary.get("reason")
+    assert converged(m), m.summary.get("reason")
     np.testing.assert_allclose(np.linalg.norm(m.q[:, 3:7], axis=1), 1.0, atol=1e-12)
     for k in (25, 50, 100):  # a quarter turn at a quarter of the time, …, back round at the end
         assert abs(abs(np.dot(m.q[k, 3:7], _quat(axis, spin * m.t[k]))) - 1) < 1e-9
@@ -58,7 +59,7 @@ def test_a_driven_box_turns_through_gimbal_lock(axis):
     task.at(1.0).pose([0.3, 0.0, 1.2, *goal], velocity=0)
     task.minimize(st.effort())
     m = task.solve()
-    assert m.solved, m.summary.get("reason")
+    assert converged(m), m.summary.get("reason")
     assert abs(abs(np.dot(m.q[-1, 3:7], goal)) - 1) < 1e-9
     np.testing.assert_allclose(m.q[-1, :3], [0.3, 0.0, 1.2], atol=1e-9)
     np.testing.assert_allclose(np.linalg.norm(m.q[:, 3:7], axis=1), 1.0, atol=1e-12)
@@ -97,7 +98,7 @@ def test_humanoid_in_free_flight_needs_no_torque():
     task.at(0.0).pose(h.rest, velocity=v)
     task.minimize(st.effort())
     m = task.solve()
-    assert m.solved, m.summary.get("reason")
+    assert converged(m), m.summary.get("reason")
     assert np.abs(m.tau).max() < 1e-3
     np.testing.assert_allclose(m.q[:, 2], h.rest[2] + v[2] * m.t - 9.81 / 2 * m.t**2, atol=1e-6)
     assert mujoco_residuals(m.model_xml, m)["max_dynamics_residual"] < 1e-6
@@ -120,7 +121,9 @@ def test_resampling_a_turning_motion_keeps_its_chain_and_dynamics():
     q[1::2, 3:7] *= -1
     qd = np.array([[0.4, 0, 2 * t, 0, 0, spin] for t in tc])
     zeros = np.zeros((21, 6))
-    coarse = SimpleNamespace(q=q, qd=qd, qdd=zeros, t=tc, tau=zeros, contact_name=[], muscle_rest=np.zeros((21, 0)))
+    qdd = zeros.copy()
+    qdd[:, 2] = 2.0  # z = 1 + t²
+    coarse = SimpleNamespace(q=q, qd=qd, qdd=qdd, t=tc, tau=zeros, contact_name=[], muscle_rest=np.zeros((21, 0)))
     p = Problem(task, "fd")
     w = p.guess_from_motion(coarse)
     Z = np.zeros(p.nz * p.nlp.S)

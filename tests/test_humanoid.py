@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import spacetime as st
+from conftest import converged
 from spacetime.results.check import mujoco_residuals
 
 SCENE = "humanoid-jump"
@@ -15,7 +16,7 @@ SCENE = "humanoid-jump"
 def jump(request):
     task = st.load_scene(SCENE)
     m = (task if request.param == task.steps else task.with_steps(request.param)).solve()
-    assert m.solved, m.summary.get("reason")
+    assert converged(m), m.summary.get("reason")
     return m
 
 

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import spacetime as st
+from conftest import converged
 from spacetime.results.check import mujoco_residuals
 
 pytest.importorskip("mujoco")
@@ -12,7 +13,7 @@ pytest.importorskip("mujoco")
 @pytest.fixture(scope="module")
 def jump():
     m = st.load_scene("luxo-jump").solve()
-    assert m.solved, m.summary.get("reason")
+    assert converged(m), m.summary.get("reason")
     return m
 
 
@@ -56,7 +57,7 @@ def test_luxo_jump_has_the_classic_features(jump):
 
 def test_luxo_jump_with_muscles(jump):
     m = st.load_scene("luxo-jump-muscles").solve()  # the built-in muscle scene
-    assert m.solved, m.summary.get("reason")
+    assert converged(m), m.summary.get("reason")
     assert m.muscle_rest.shape == (101, 3) and list(m.muscle_name) == ["theta1", "theta2", "theta3"]
     assert mujoco_residuals(m.model_xml, m)["max_dynamics_residual"] < 1e-6
     # the muscle law at every sample: τ = k_s (θ̄ − θ) − k_d θ̇ (docs/problems.md: 50 N·m/rad, 0.5 N·m·s/rad)
@@ -78,7 +79,7 @@ def test_contact_phase_errors_name_the_field():
 @pytest.mark.parametrize("name", ["luxo-long", "luxo-ski", "luxo-no-tilt", "luxo-heavy-head"])
 def test_luxo_variants_meet_their_tasks(name, jump):
     m = st.load_scene(name).solve()
-    assert m.solved, m.summary.get("reason")
+    assert converged(m), m.summary.get("reason")
     assert mujoco_residuals(m.model_xml, m)["max_dynamics_residual"] < 1e-6
     if name == "luxo-long":
         np.testing.assert_allclose(m.q[-1, :2], [1.0, 0.0], atol=1e-9)
@@ -97,7 +98,7 @@ def test_luxo_variants_meet_their_tasks(name, jump):
 
 def test_luxo_hurdle_clears_it(jump):
     m = st.load_scene("luxo-hurdle").solve()
-    assert m.solved, m.summary.get("reason")
+    assert converged(m), m.summary.get("reason")
     assert m.contact_point[50, :, 2].min() >= 0.15 - 1e-7  # it clears the hurdle
     assert mujoco_residuals(m.model_xml, m)["max_dynamics_residual"] < 1e-6
     assert m.objective > jump.objective
@@ -119,7 +120,7 @@ def _head_motion(m):
 
 def test_luxo_soup_keeps_the_head_level(jump):
     m = st.load_scene("luxo-soup").solve()
-    assert m.solved, m.summary.get("reason")
+    assert converged(m), m.summary.get("reason")
     assert mujoco_residuals(m.model_xml, m)["max_dynamics_residual"] < 1e-6
     angle, sloshing = _head_motion(m)
     angle0, sloshing0 = _head_motion(jump)
@@ -165,7 +166,7 @@ def test_luxo_jump_is_grid_independent():
     out = {}
     for n in (200, 400, 1000):
         m = st.load_scene("luxo-jump").with_steps(n).solve()
-        assert m.solved, (n, m.summary.get("reason"))
+        assert converged(m), (n, m.summary.get("reason"))
         assert m.summary["continuation"][0]["steps"] == 100  # the coarse stage ran and counts
         assert m.summary["iterations"] > m.summary["continuation"][0]["iterations"]
         out[n] = (m.objective, m.contact_point[:, :, 2].min(axis=1).max())

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from conftest import p1_task, p1b_task
+from conftest import CONVERGED, converged, p1_task, p1b_task
 
 mujoco = pytest.importorskip("mujoco")
 
@@ -13,7 +13,7 @@ mujoco = pytest.importorskip("mujoco")
 def test_mujoco_inverse_dynamics_equals_tau(tmp_path, rep, dim):
     task = p1b_task(40) if dim == 2 else p1_task(40, dim=3)
     m = task.solve(representation=rep)
-    assert m.solved
+    assert converged(m)
     out = m.save(tmp_path / "o")
     model = mujoco.MjModel.from_xml_path(str(out / "model.xml"))
     data = mujoco.MjData(model)
@@ -40,4 +40,4 @@ def test_motion_load_round_trip(tmp_path):
     for k in ("t", "q", "qd", "qdd", "tau"):
         np.testing.assert_array_equal(getattr(back, k), getattr(m, k))
     assert back.summary["objective"] == m.summary["objective"]
-    assert back.status == "solved"
+    assert back.status in CONVERGED

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import spacetime as st
+from conftest import converged
 from spacetime.results.check import mujoco_residuals
 
 
@@ -22,7 +23,7 @@ def test_muscles_without_damping_reach_the_torque_motion(rep):
     # with k_d = 0, τ = k_s (θ̄ − θ) is one-to-one at every sample: the same NLP in other variables
     torque = _reach(st.characters.arm3()).solve(representation=rep)
     muscle = _reach(st.characters.arm3().with_muscles(stiffness=50.0, damping=0.0)).solve(representation=rep)
-    assert torque.solved and muscle.solved
+    assert converged(torque) and converged(muscle)
     np.testing.assert_allclose(muscle.q, torque.q, atol=1e-5)
     np.testing.assert_allclose(muscle.tau, torque.tau, atol=1e-4)
     assert muscle.objective == pytest.approx(torque.objective, rel=1e-6)
@@ -34,7 +35,7 @@ def test_muscles_without_damping_reach_the_torque_motion(rep):
 def test_damped_muscles_pass_the_mujoco_check():
     arm = st.characters.arm3().with_muscles(stiffness=50.0, damping=0.5)
     m = _reach(arm).solve()
-    assert m.solved
+    assert converged(m)
     assert m.muscle_rest.shape == (61, 3)
     np.testing.assert_allclose(50.0 * (m.muscle_rest - m.q) - 0.5 * m.qd, m.tau, atol=1e-6)
     pytest.importorskip("mujoco")

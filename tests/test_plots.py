@@ -11,7 +11,7 @@ import pytest
 from rich.console import Console
 
 import spacetime as st
-from conftest import p1_task
+from conftest import converged, p1_task
 from spacetime.cli.progress import LiveProgress
 from spacetime.io.scene import load_scene
 from spacetime.results import Motion
@@ -88,7 +88,7 @@ def test_live_progress_shows_each_iteration_and_the_dual_infeasibility():
             live(row)
 
         m = p1_task(50).solve(progress=printer)
-    assert m.solved
+    assert converged(m)
     text = buf.getvalue()
     assert "objective" in text and "inf_du" in text
     assert f"{rows[-1]['objective']:.7g}" in text

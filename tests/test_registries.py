@@ -7,7 +7,7 @@ import tomllib
 import pytest
 
 import spacetime as st
-from conftest import J_STAR
+from conftest import J_STAR, converged
 from spacetime.io.scene import parse_scene, task_to_toml
 from spacetime.pipeline import choose_solver
 from spacetime.solvers import SOLVERS
@@ -43,7 +43,7 @@ def test_a_new_representation_is_found_by_name(registered):
 
     registered(REPRESENTATIONS, Copy.name, Copy)
     m = p1().solve(representation="test-copy")
-    assert m.solved and m.summary["representation"] == "test-copy"
+    assert converged(m) and m.summary["representation"] == "test-copy"
     assert m.objective == pytest.approx(J_STAR, rel=1e-4)  # fd's O(h²) at N = 200
     assert m.objective == pytest.approx(p1().solve(representation="fd").objective, rel=1e-12)
     # and a scene naming it loads and round-trips
@@ -62,7 +62,7 @@ def test_a_new_solver_is_found_by_name_and_auto_reads_its_choice(registered):
 
     registered(SOLVERS, Chosen.name, Chosen())
     m = p1().solve(solver="test-chosen")
-    assert m.solved and m.summary["solver"] == "test-chosen"
+    assert converged(m) and m.summary["solver"] == "test-chosen"
     assert m.objective == pytest.approx(J_STAR, rel=1e-3)
     # auto asks the registry in order: the built-in "direct" declines below 5 000 steps, and the
     # new solver (registered after ipopt) is never reached because ipopt picks itself first

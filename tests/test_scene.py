@@ -5,6 +5,7 @@ import textwrap
 import pytest
 
 import spacetime as st
+from conftest import converged
 from spacetime.io.scene import examples, load_scene, parse_scene, task_to_toml
 
 BASE = textwrap.dedent(
@@ -38,7 +39,7 @@ def _parse(text):
 def test_base_scene_parses():
     task = _parse(BASE)
     assert task.steps == 10 and len(task.poses) == 2
-    assert task.solve().solved
+    assert converged(task.solve())
 
 
 MALFORMED = [
@@ -100,7 +101,7 @@ def test_examples_listed_and_solvable():
     assert {"particle", "particle-waypoint"} <= set(names)
     for name in names:
         assert names[name], f"{name} has no description"
-        assert load_scene(name).solve().solved
+        assert converged(load_scene(name).solve())
 
 
 def test_every_example_states_its_goal_on_line_one():
@@ -119,7 +120,7 @@ def test_task_round_trips_through_toml(tmp_path):
     p.write_text(task_to_toml(task))
     again = load_scene(p)
     a, b = task.solve(), again.solve()
-    assert a.solved and b.solved
+    assert converged(a) and converged(b)
     assert a.objective == pytest.approx(b.objective, rel=1e-12)
     assert [(c.time, c.coords, c.velocity) for c in again.poses] == [(c.time, c.coords, c.velocity) for c in task.poses]
 

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import spacetime as st
+from conftest import converged
 from spacetime.core.errors import SolverError, TaskError
 from spacetime.formulation.problem import constraint_residuals
 from spacetime.results.check import mujoco_residuals
@@ -12,14 +13,14 @@ from spacetime.results.check import mujoco_residuals
 @pytest.fixture(scope="module")
 def plain():
     m = st.load_scene("biped5-walk").solve()
-    assert m.solved, m.summary.get("reason")
+    assert converged(m), m.summary.get("reason")
     return m
 
 
 def _solved(name):
     task = st.load_scene(name)
     m = task.solve()
-    assert m.solved, m.summary.get("reason")
+    assert converged(m), m.summary.get("reason")
     assert mujoco_residuals(m.model_xml, m)["max_dynamics_residual"] < 1e-6
     # the task's own constraints, re-evaluated from the written arrays (what `spacetime check` does)
     res = constraint_residuals(task, m, "fd")
@@ -76,7 +77,7 @@ def test_free_final_time_matches_the_analytic_optimum():
     task.free_duration(0.2, 5.0)
     task.minimize(st.effort()).minimize(st.duration(), 50.0)
     m = task.solve()
-    assert m.solved
+    assert converged(m)
     T = (36 * 4.0 / (9.81**2 + 50.0)) ** 0.25
     assert m.t[-1] == pytest.approx(T, rel=1e-4)
     assert task.check_derivatives().ok

@@ -69,7 +69,55 @@ def scene(
         if s.get("function_seconds") is not None and s["solve_seconds"] > 0
         else None,
         "objective": s["objective"],
+        # the replay's verdict and what refinement did (docs/theory.md, mesh refinement)
+        "replay_pct": 100 * s["replay"]["max_relative_defect"],
+        "replay_s": s["replay"].get("seconds"),
+        "final": f"{s['representation']} {s['steps']}",
+        "grids": [
+            (g["representation"], g["steps"], g["status"], 100 * g["max_relative_defect"], g["seconds"])
+            for g in s.get("refinements", [])
+        ],
     }
+
+
+def validity() -> list[dict]:
+    """Every built-in scene as `spacetime solve` runs it (solver and representation auto, refinement
+    on), issue 17's far jump, and arm3-reach and luxo-jump on 40 steps: status, worst replayed
+    interval, the grids refinement tried, wall seconds."""
+    import tomllib
+
+    from spacetime.io.scene import EXAMPLES, examples, parse_scene
+
+    rows = []
+    for name, _ in examples():
+        rows.append(scene(name, solver="auto", representation="auto"))
+        print(_validity_row(rows[-1]), flush=True)
+    for name in ("arm3-reach", "luxo-jump"):
+        rows.append(scene(name, 40, solver="auto", representation="auto", label=f"{name} --steps 40"))
+        print(_validity_row(rows[-1]), flush=True)
+    text = (EXAMPLES / "luxo-jump.toml").read_text().replace("pose = [0.5, 0.0, 0.0", "pose = [10.0, 0.0, 0.0")
+    far = parse_scene(tomllib.loads(text)).with_steps(40)
+    rows.append(scene("luxo-jump", solver="auto", representation="auto", label="far jump (10 m), 40 steps", task=far))
+    print(_validity_row(rows[-1]), flush=True)
+    return rows
+
+
+def validity_table(rows: list[dict]) -> str:
+    out = [
+        "| scene | status | worst replayed interval | final grid | grids tried (representation, N: defect) | "
+        "replay s | wall s |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    return "\n".join(out + [_validity_row(r) for r in rows])
+
+
+def _validity_row(r: dict) -> str:
+    grids = ", ".join(f"{g[0]} {g[1]}: {g[3]:.3g} %" for g in r["grids"]) or "–"
+    rs = "–" if r.get("replay_s") is None else f"{r['replay_s']:.2f}"
+    return (
+        f"| {r['problem']} | {r['status']} | {r['replay_pct']:.3g} % | {r['final']} | {grids} | {rs} | "
+        f"{r['wall_s']:.1f} |"
+    )
 
 
 def dynamics_eval(name: str, states: int = 2000) -> dict:
@@ -194,11 +242,23 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--compare", type=Path, help="a previous results JSON to compare with")
     ap.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"results JSON [default: {DEFAULT_OUT}]")
     ap.add_argument(
+        "--validity",
+        action="store_true",
+        help="only the replay figures: every built-in scene as `spacetime solve` runs it, the far jump, 40-step grids",
+    )
+    ap.add_argument(
         "--viewer-only",
         action="store_true",
         help="only the viewer figures (luxo-jump solved again; other scenes' motions reused from " + str(SAVED) + ")",
     )
     a = ap.parse_args(argv)
+    if a.validity:
+        rows = validity()
+        a.out.parent.mkdir(parents=True, exist_ok=True)
+        a.out.write_text(json.dumps({"validity": rows, "when": time.strftime("%Y-%m-%d %H:%M:%S")}, indent=2) + "\n")
+        print()
+        print(validity_table(rows))
+        return
     if a.viewer_only:
         _viewer_only()
         return

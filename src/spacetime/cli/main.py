@@ -48,7 +48,9 @@ def solve(
     representation: Annotated[
         Optional[str],
         typer.Option(
-            "--representation", help="a representation by name (`spacetime solvers` lists them) [default: fd]"
+            "--representation",
+            help="auto (finite differences, then Hermite–Simpson where the motion does not replay), or a "
+            "representation by name (`spacetime solvers` lists them) [default: the scene's, else auto]",
         ),
     ] = None,
     max_iterations: Annotated[Optional[int], typer.Option("--max-iterations", help="iteration limit")] = None,
@@ -57,6 +59,14 @@ def solve(
     compile: Annotated[
         bool, typer.Option("--compile", help="compile the stage derivatives to C (cached on disk for the next solve)")
     ] = False,
+    refinements: Annotated[
+        Optional[int],
+        typer.Option(
+            "--refinements",
+            help="how many times a motion that does not replay is re-solved on twice the steps; 0: off, "
+            "the first grid's verdict [default: the scene's, else 3]",
+        ),
+    ] = None,
 ) -> None:
     """Solve a scene and write summary.json, motion.npz, model.xml, task.toml and viewer.html into OUT."""
     from spacetime.cli.progress import progress_printer
@@ -69,7 +79,9 @@ def solve(
             if steps < 2:
                 _fail_input(f"--steps: must be at least 2, got {steps}")
             task = task.with_steps(steps)
-        opts = _solve_options(task, solver, representation, max_iterations, compile)
+        if refinements is not None and refinements < 0:
+            _fail_input(f"--refinements: must be 0 (off) or more, got {refinements}")
+        opts = _solve_options(task, solver, representation, max_iterations, compile, refinements)
         out = out or Path("out") / task.name
         display, printer = progress_printer(task.name, quiet)
 
@@ -79,7 +91,7 @@ def solve(
             if not quiet:
                 print(
                     f"solving {task.name}: {task.character.name}, N = {task.steps}, T = {task.duration} s, "
-                    f"{name} on {opts.get('representation', 'fd')}",
+                    f"{name} on {opts.get('representation', 'auto')}",
                     file=sys.stderr,
                 )
 
@@ -92,7 +104,7 @@ def solve(
     raise typer.Exit(0 if motion.solved else 1)
 
 
-def _solve_options(task, solver, representation, max_iterations, compile) -> dict:
+def _solve_options(task, solver, representation, max_iterations, compile, refinements=None) -> dict:
     """The task's solver defaults with the command's options on top; written back into the task
     (so task.toml says what ran). The command's default solver is "auto": the one measured fastest
     for the task's kind (the same motion); the Python API's stays IPOPT."""
@@ -101,13 +113,16 @@ def _solve_options(task, solver, representation, max_iterations, compile) -> dic
 
     if solver is not None and solver not in solver_choices():
         _fail_input(f"--solver: unknown solver {solver!r}; choose one of {', '.join(solver_choices())}")
-    if representation is not None and representation not in REPRESENTATIONS:
+    if representation is not None and representation not in [*REPRESENTATIONS, "auto"]:
         _fail_input(
-            f"--representation: unknown representation {representation!r}; choose one of {', '.join(REPRESENTATIONS)}"
+            f"--representation: unknown representation {representation!r}; choose one of "
+            f"{', '.join([*REPRESENTATIONS, 'auto'])}"
         )
     opts = dict(task.solver_defaults)
     given = {"solver": solver, "representation": representation, "max_iterations": max_iterations}
     opts |= {k: v for k, v in given.items() if v}
+    if refinements is not None:
+        opts["refinements"] = refinements
     if compile:
         opts["compile"] = True
     opts.setdefault("solver", "auto")
@@ -127,6 +142,12 @@ def _report(motion, out: Path, viewer: bool, quiet: bool) -> None:
     try:  # (the results are written: a closed stderr pipe changes nothing but these lines)
         if not motion.solved or not quiet:
             print(line, file=sys.stderr)
+        for g in s.get("refinements", []):
+            print(
+                f"  {g['representation']}, {g['steps']} steps: {g['status']}, worst replayed interval "
+                f"{100 * g['max_relative_defect']:.3g} % off ({g['dof']}, t = {g['time']:.4g} s), {g['seconds']:.2f} s",
+                file=sys.stderr,
+            )
         if not motion.solved:
             print(f"error: {s.get('reason', s['status'])}", file=sys.stderr)
     except BrokenPipeError:
@@ -138,13 +159,14 @@ def check(
     out: Annotated[Path, typer.Argument(help="a folder written by `spacetime solve`")],
     tolerance: Annotated[float, typer.Option("--tolerance", help="largest residual accepted (N, N·m, m, rad)")] = 1e-6,
 ) -> None:
-    """Recompute OUT's dynamics with MuJoCo and its task's constraints; exit 0 only within tolerance."""
+    """Recompute OUT's dynamics with MuJoCo and its task's constraints, and replay each interval in
+    MuJoCo; exit 0 only when both are within tolerance."""
     from spacetime.core.errors import SpacetimeError
     from spacetime.formulation import constraint_residuals
     from spacetime.io.scene import load_scene
     from spacetime.results import Motion
     from spacetime.results.check import mujoco_residuals
-    from spacetime.results.replay import replay
+    from spacetime.results.replay import replay, replays
 
     for name in ("motion.npz", "model.xml", "summary.json", "task.toml"):
         if not (out / name).exists():
@@ -175,8 +197,9 @@ def check(
         f"{'passed' if ok else 'FAILED'}: largest residual {max(v for _, v, _ in rows):.3e} (tolerance {tolerance:g}); "
         f"{physics['samples_checked']} samples checked against MuJoCo"
     )
-    print(_replay_line(replay(motion.model_xml, motion), motion))
-    raise typer.Exit(0 if ok else 1)
+    r = replay(motion.model_xml, motion)
+    print(("ok  " if replays(r) else "BAD ") + _replay_line(r, motion))
+    raise typer.Exit(0 if ok and replays(r) else 1)
 
 
 def _replay_line(r: dict, motion) -> str:

@@ -108,6 +108,31 @@ class Manifold:
         delta = h10 * dt[:, None] * V[i] + h01 * D[i] + h11 * dt[:, None] * V[i + 1]
         return np.stack([self.integrate_np(P[ik], dk) for ik, dk in zip(i, delta)])
 
+    def quintic_np(self, t: np.ndarray, times, poses, velocities, accelerations) -> np.ndarray:
+        """Poses (K, nq) at times t on the quintic Hermite curve through poses, velocities and
+        accelerations given at ``times``: C², so the second difference on a finer grid keeps the
+        motion's own accelerations (the cubic one's jump at every node: arm3-reach's 160 → 320-step
+        refinement started 13 N·m off its dynamics); local, so a stuck point stays stuck."""
+        times = np.asarray(times, dtype=float)
+        P = self.aligned_np(poses)
+        V, A = np.asarray(velocities, dtype=float), np.asarray(accelerations, dtype=float)
+        t = np.clip(np.asarray(t, dtype=float), times[0], times[-1])
+        i = np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(times) - 2)
+        dt = (times[i + 1] - times[i])[:, None]
+        x = ((t - times[i]) / dt[:, 0])[:, None]
+        x3, x4, x5 = x**3, x**4, x**5
+        h1 = x - 6 * x3 + 8 * x4 - 3 * x5
+        h2 = (x**2 - 3 * x3 + 3 * x4 - x5) / 2
+        h3 = (x3 - 2 * x4 + x5) / 2
+        h4 = -4 * x3 + 7 * x4 - 3 * x5
+        h5 = 10 * x3 - 15 * x4 + 6 * x5
+        slope = h1 * dt * V[i] + h2 * dt**2 * A[i] + h3 * dt**2 * A[i + 1] + h4 * dt * V[i + 1]
+        if self.flat:
+            return P[i] + slope + h5 * (P[i + 1] - P[i])
+        D = np.stack([self.difference_np(P[k + 1], P[k]) for k in range(len(P) - 1)])
+        delta = slope + h5 * D[i]
+        return np.stack([self.integrate_np(P[ik], dk) for ik, dk in zip(i, delta)])
+
 
 def manifold_of(ch: Character) -> Manifold:
     if not isinstance(ch, Tree) or ch.nq == ch.nv:

@@ -1,5 +1,5 @@
 """Contact phases: stuck points, unilateral bounded forces in the friction cone, zero force and
-no penetration outside. Points that pin one rigid body more than once get only the independent
+no penetration outside; a point arrives on the ground and leaves it at rest. Points that pin one rigid body more than once get only the independent
 rows (heel and toe on a planar sole: both heights, one horizontal position), so the constraint
 Jacobian keeps full rank."""
 
@@ -10,6 +10,7 @@ import numpy as np
 
 from spacetime.core.errors import TaskError
 from spacetime.dynamics import forward_kinematics
+from spacetime.dynamics.tree import points_sx
 from spacetime.nlp.stage_nlp import Block
 
 
@@ -27,18 +28,22 @@ def add_contacts(problem, s) -> None:
     ptn = problem.pts_fn(z_next if z_next is not None else s.zn, s.p2)
     posed = _posed_samples(problem)
     for ph in task.contacts:
-        ks = [k for k in task.contact_samples(ph) if 0 <= k < K]
+        ks = [k for k in problem.tr.samples_in(ph.start, ph.end) if 0 <= k < K]
         if not ks:
             continue
         _check_posed(problem, ph, [posed[k] for k in ks if k in posed])
-        _stick(problem, s, ph, [idx[n] for n in ph.points], ks, [k for k in ks if k not in posed], ptn)
+        if problem.tr.velocity_unknowns:
+            _held(problem, s, ph, [idx[n] for n in ph.points], ks, posed)
+        else:
+            _stick(problem, s, ph, [idx[n] for n in ph.points], ks, [k for k in ks if k not in posed], ptn)
+            _rest_at_edges(problem, s, ph, ks)
         for n in ph.points:
             i = idx[n]
             in_contact[i, ks] = True
             ground_min[n] = min(ground_min[n], ph.ground)
             _force_bounds(lo, hi, i, ks, ph, problem.character.planar)
             _friction_cone(problem, s, n, i, ks, ph.friction)
-    _halve_edges(in_contact, hi)
+    _zero_at_edges(in_contact, hi)
     problem.nlp.lbx[problem.lam_slice, :K] = lo
     problem.nlp.ubx[problem.lam_slice, :K] = hi
     for n, i in idx.items():  # above the ground whenever not in contact
@@ -89,6 +94,69 @@ def _stick(problem, s, ph, cols, ks, kz, ptn) -> None:
         nlp.add(Block(f"contact_stick:{names}", s.function("stick", ca.vertcat(*slide)), kk, sp[:, kk], 0.0, 0.0))
 
 
+def _held(problem, s, ph, cols, ks, posed) -> None:
+    """Where velocities and accelerations are unknowns at every sample (Hermite–Simpson, whose
+    samples alternate knots and midpoints): the phase's points do not accelerate at any of its
+    samples (J q̈ + J̇ q̇ = 0), and are on the ground and at rest at one sample — one whose pose
+    prescribes every coordinate and velocity, else the phase's first. The collocation's links then
+    hold them still over every step (exactly for points whose position is linear in q, to the
+    links' O(h⁴) otherwise). Positions and velocities at every knot instead were measured to make
+    the Jacobian near-singular (luxo-jump: two singular values of 1e-8 a step of the stance)."""
+    if ks[0] % 2 or ks[-1] % 2:
+        raise TaskError(
+            f"the contact phase {ph.start:g}–{ph.end:g} s begins or ends at a midpoint of the Hermite–Simpson grid; "
+            "its first and last samples must be knots: choose a number of steps with a knot at both times",
+            ph.field,
+        )
+    heights, horizontal = pinning_rows(problem.character, ph.points)
+    rows = [(n, 2) for n in heights] + list(horizontal)
+    col = dict(zip(ph.points, cols))
+    sp, nlp, names = problem.sample_params, problem.nlp, "+".join(ph.points)
+    still = {
+        k
+        for c in problem.task.poses
+        if len(c.coords) == problem.nq and len(c.velocity) == problem.nv
+        for k in [int(round(c.time / problem.tr.dt))]
+        if abs(problem.tr.times[k] - c.time) < 1e-9
+    }
+    if not still & set(ks):  # the anchor: the first sample on the ground and at rest
+        k0 = ks[0]
+        if k0 not in posed:
+            fz = s.function("contact", ca.vertcat(*[s.pts[col[n]][2] for n in heights]))
+            nlp.add(Block(f"contact_height:{names}", fz, [k0], sp[:, [k0]], ph.ground, ph.ground))
+        pts = dict(zip(ph.points, points_sx(problem.character, s.q, ph.points)))
+        vel = ca.vertcat(*[(pts[n][1] @ s.qd)[a] for n, a in rows])
+        nlp.add(Block(f"contact_velocity:{names}", s.function("held", vel), [k0], sp[:, [k0]], 0.0, 0.0))
+    pts = dict(zip(ph.points, points_sx(problem.character, s.q, ph.points)))
+    vel = ca.vertcat(*[(pts[n][1] @ s.qd)[a] for n, a in rows])
+    flow = ca.vertcat(s.qd, s.qdd, ca.SX.zeros(problem.nz - problem.nq - problem.nv))  # d/dt of (q, q̇, …)
+    acc = ca.jtimes(vel, s.z, flow)
+    nlp.add(Block(f"contact_acceleration:{names}", s.function("still", acc), ks, sp[:, ks], 0.0, 0.0))
+
+
+def _rest_at_edges(problem, s, ph, ks) -> None:
+    """A point touches down and lifts off at rest: its velocity, one-sided from the side off the
+    ground, is zero at the phase's first and last samples (where they are not the motion's ends).
+    A body's velocity cannot jump under finite forces; without these rows the grid lands (or takes
+    off) with a velocity jump inside one cell, which no finite force delivers and which the replay
+    measured as luxo-jump's worst interval (13.6 %) and biped5-hot-coals' (a 7 400 N push-off)."""
+    heights, horizontal = pinning_rows(problem.character, ph.points)
+    rows = [(n, 2) for n in heights] + list(horizontal)
+    names = "+".join(ph.points)
+    K = problem.K
+    for side, k in (("arrival", ks[0]), ("departure", ks[-1])):
+        if (side == "arrival" and k == 0) or (side == "departure" and k == K - 1):
+            continue  # the motion begins or ends in contact
+        j = k + problem.tr.edge_offset(side)
+        if not (j == k or 1 <= j <= K - 2):
+            continue  # too near an end for a one-sided difference (documented in docs/theory.md)
+        q, qd = problem.tr.edge_velocity(s.z, side)
+        pts = dict(zip(ph.points, points_sx(problem.character, q, ph.points)))
+        vel = ca.vertcat(*[(pts[n][1] @ qd)[a] for n, a in rows])
+        fn = s.function(f"rest_{side}", vel)
+        problem.nlp.add(Block(f"contact_{side}:{names}", fn, [j], problem.sample_params[:, [j]], 0.0, 0.0))
+
+
 def _force_bounds(lo, hi, i: int, ks, ph, planar: bool) -> None:
     """Point i's force during the phase: 0 ≤ normal ≤ max_force, tangential free (the cone
     bounds it; planar characters have no y force)."""
@@ -108,16 +176,18 @@ def _friction_cone(problem, s, name: str, i: int, ks, mu: float) -> None:
     problem.nlp.add(Block(f"friction_cone:{name}", fc, ks, problem.sample_params[:, ks], -np.inf, 0.0))
 
 
-def _halve_edges(in_contact, hi) -> None:
-    """A sample where contact begins or ends stands for a time cell of which only half is in
-    contact: its force is the cell's average, so half the bound (else the last sample of a
-    take-off delivers a bounded kick over a whole cell: an O(h) artifact, measured as a 15 %
-    drift of luxo-jump's objective from N = 400 to 1 000)."""
+def _zero_at_edges(in_contact, hi) -> None:
+    """A contact's force is zero at the first and last samples of its phase (where they are not
+    the motion's ends): it builds up from zero after touchdown and falls to zero before lift-off,
+    continuous in time, so that the edge sample's dynamics are the flight's on both sides of it.
+    (A non-zero force there stands for a cell only half in contact; the replay measured that as
+    an O(h) defect in the interval before the touchdown: luxo-jump 17, 8.6, 3.9 % at N = 100,
+    200, 400 with half the bound there.)"""
     inside = np.pad(in_contact, ((0, 0), (1, 1)), constant_values=True)
     edge = in_contact & ~(inside[:, :-2] & inside[:, 2:])
     for i in range(in_contact.shape[0]):
         ks = np.flatnonzero(edge[i])
-        hi[3 * i + 2, ks] = hi[3 * i + 2, ks] / 2
+        hi[3 * i + 2, ks] = 0.0
 
 
 def pinning_rows(ch, names) -> tuple[list[str], list[tuple[str, int]]]:

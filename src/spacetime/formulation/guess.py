@@ -51,7 +51,7 @@ def keyframe_poses(problem) -> np.ndarray:
     for c in points:
         by_time.setdefault(c.time, []).append(c)
     for time_, cs in sorted(by_time.items()):
-        k = int(np.clip(round(time_ / problem.tr.h), 0, problem.K - 1))
+        k = int(np.clip(round(time_ / problem.tr.dt), 0, problem.K - 1))
         sol = _placed(problem, q[k], time_, cs)
         for j in range(problem.nq):
             if not any(abs(tk - time_) < 1e-12 for tk, _ in keys[j]):
@@ -127,12 +127,13 @@ def guess_from_motion(problem, motion) -> np.ndarray:
         return np.stack([np.interp(s, idx, a[:, j]) for j in range(a.shape[1])], axis=1)
 
     qd = res(motion.qd)
-    # a cubic through the motion's positions and velocities (index time: the coarse velocity
-    # times the coarse step is its derivative per index); not linear, whose second
-    # difference on the fine grid would be all spikes (the humanoid's 30 → 60-step refine
-    # started 479 N·m off its dynamics that way)
-    per_index = np.asarray(motion.qd, float) * np.gradient(np.asarray(motion.t, float))[:, None]
-    q = problem.manifold.hermite_np(s, idx, motion.q, per_index)
+    # a quintic through the motion's positions, velocities and accelerations (index time: the
+    # coarse velocity times the coarse step is its derivative per index); not linear, whose
+    # second difference on the fine grid would be all spikes (the humanoid's 30 → 60-step refine
+    # started 479 N·m off its dynamics that way), nor cubic, whose acceleration jumps at nodes
+    step = np.gradient(np.asarray(motion.t, float))[:, None]
+    per_index = np.asarray(motion.qd, float) * step
+    q = problem.manifold.quintic_np(s, idx, motion.q, per_index, np.asarray(motion.qdd, float) * step**2)
     Z = np.zeros((problem.nz, problem.S))
     Z[: problem.tr.chain_size] = problem.tr.chain_from_samples(q, qd[0], qd[-1], central=True)
     if ch.nu:

@@ -102,7 +102,7 @@ def _duration(problem, o, z, zn, p2) -> None:
 def _contact_time(problem, o, z, zn, p2) -> None:
     _needs_timing(problem, "contact_time", "free_phases")
     for ph in problem.task.contacts:
-        ks = [k for k in problem.task.contact_samples(ph) if 0 <= k < problem.K][:-1]
+        ks = [k for k in problem.tr.samples_in(ph.start, ph.end) if 0 <= k < problem.K][:-1]
         if ks:
             fn = ca.Function(function_name(o.name), [z, zn, _NONE], [o.weight * problem.tr.steps_of(z)[1]])
             problem.nlp.add(Block(o.name, fn, ks, np.zeros((0, len(ks))), objective=True))
@@ -124,7 +124,7 @@ def _touchdown_speed(problem, o, z, zn, p2) -> None:
     q, qd, _ = problem.tr.kinematics(z, p2)
     where = []  # (sample, point names)
     for ph in task.contacts:
-        k0 = task.contact_samples(ph)[0]
+        k0 = problem.tr.samples_in(ph.start, ph.end)[0]
         if 0 < k0 < K:
             where.append((k0 - 1, list(ph.points)))
     per = task.periodic_map

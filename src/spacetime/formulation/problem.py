@@ -91,18 +91,13 @@ class Problem:
     def _chain(self, s: StageSymbols) -> None:
         """The chain's links, the ends without unknown accelerations, free timing, and unit
         quaternions turned at most a quarter turn a step."""
-        nlp, K, tr, nq = self.nlp, self.K, self.tr, self.nq
-        nlp.add(
-            Block(
-                "chain",
-                ca.Function("chain", [s.z, s.zn, s.none], [tr.link_defect(s.z, s.zn)]),
-                np.arange(K),
-                np.zeros((0, K)),
-                0.0,
-                0.0,
-                chain=True,
-            )
-        )
+        nlp, tr, nq = self.nlp, self.tr, self.nq
+        for name, defect, stages, chain in tr.link_blocks(s.z, s.zn):
+            fn = ca.Function(name, [s.z, s.zn, s.none], [defect])
+            nlp.add(Block(name, fn, stages, np.zeros((0, len(stages))), 0.0, 0.0, chain=chain))
+        for part, stages in tr.unused():
+            nlp.lbx[part, stages] = 0.0
+            nlp.ubx[part, stages] = 0.0
         for k in tr.free_end_samples():
             nlp.lbx[self.controls, k] = 0.0
             nlp.ubx[self.controls, k] = 0.0

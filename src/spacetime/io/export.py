@@ -105,6 +105,7 @@ def resample(motion, fps: float):
         tau=interp(motion.tau),
         contact_point=interp(motion.contact_point),
         contact_force=interp(motion.contact_force),
+        contact_active=interp(motion.contact_active.astype(float)) > 0.5,
         muscle_rest=interp(motion.muscle_rest),
         dynamics_enforced=enforced,
         summary=summary,

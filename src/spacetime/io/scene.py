@@ -136,7 +136,7 @@ class LevelSpec(_Strict):
 class SolverSpec(_Strict):
     # unset: the Python API runs IPOPT, `spacetime solve` runs "auto"
     name: str | None = None
-    representation: str = "fd"
+    representation: str = "auto"
 
     @field_validator("name")
     @classmethod
@@ -146,11 +146,13 @@ class SolverSpec(_Strict):
     @field_validator("representation")
     @classmethod
     def _representation(cls, v):
-        return _one_of(v, REPRESENTATIONS.names())
+        return _one_of(v, [*REPRESENTATIONS.names(), "auto"])
 
     max_iterations: int = Field(1000, ge=1)
     tolerance: float = Field(1e-9, gt=0)
     compile: bool = False  # the stage derivatives as compiled C, cached on disk
+    # grid refinements after a solve that does not replay (each doubles the steps); unset: the default
+    refinements: int | None = Field(None, ge=0)
 
 
 class Scene(_Strict):
@@ -357,6 +359,7 @@ def _solver_defaults(spec: SolverSpec) -> dict:
     """The [solver] table as ``Task.solve``'s defaults (no name: the API's IPOPT, the CLI's auto)."""
     out = {} if spec.name is None else {"solver": spec.name}
     out |= {"representation": spec.representation, "max_iterations": spec.max_iterations, "tolerance": spec.tolerance}
+    out |= {} if spec.refinements is None else {"refinements": spec.refinements}
     return out | ({"compile": True} if spec.compile else {})
 
 
@@ -549,6 +552,7 @@ def _solver_entry(sd: dict) -> dict:
         "max_iterations": sd.get("max_iterations", d.max_iterations),
         "tolerance": sd.get("tolerance", d.tolerance),
     }
+    out |= {"refinements": sd["refinements"]} if sd.get("refinements") is not None else {}
     return out | ({"compile": True} if sd.get("compile") else {})
 
 

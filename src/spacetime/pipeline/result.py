@@ -69,11 +69,13 @@ def _contacts(problem, Z) -> dict:
         "contact_body": np.array([ch.bodies[ch.point(n)[0]].name for n in problem.contact_points], dtype=str),
         "contact_point": np.zeros((K, C, 3)),
         "contact_force": np.zeros((K, C, 3)),
+        "contact_active": np.zeros((K, C), dtype=bool),
     }
     if C:
         pts = np.asarray(problem.pts_fn.map(K)(Z[:, :K], problem.sample_params))  # (3, C·K)
         out["contact_point"] = pts.reshape(3, C, K, order="F").transpose(2, 1, 0)
         out["contact_force"] = Z[problem.lam_slice, :K].T.reshape(K, C, 3)
+        out["contact_active"] = np.asarray(problem.in_contact, dtype=bool).T.copy()
     return out
 
 
@@ -155,7 +157,7 @@ def diagnose(problem, res, motion: Motion) -> None:
             kinds[b.rows] = b.name
             stage[b.rows] = b.stages[None, :]
         worst = int(np.argmax(per_row))
-        t_worst = min(stage[worst], problem.K - 1) * problem.tr.h
+        t_worst = problem.tr.times[min(stage[worst], problem.K - 1)]
         motion.summary["status"] = "infeasible"
         motion.summary["least_violation"] = total
         motion.summary["reason"] = (

@@ -9,10 +9,10 @@ from spacetime.core.errors import SolverError, TaskError
 from spacetime.formulation import Problem
 from spacetime.nlp.compiled import Compiler
 from spacetime.pipeline import continuation as cont
+from spacetime.pipeline import refinement as mesh
 from spacetime.pipeline.choice import choose_solver, solver_choices
 from spacetime.pipeline.result import diagnose, make_motion, needs_diagnosis
 from spacetime.results import Motion
-from spacetime.results.replay import replay
 from spacetime.solvers import get_solver, run_solver
 
 
@@ -33,7 +33,7 @@ class _Options:
 def solve_task(
     task,
     solver: str = "ipopt",
-    representation: str = "fd",
+    representation: str = "auto",
     max_iterations: int = 1000,
     tolerance: float = 1e-9,
     guess: Motion | None = None,
@@ -43,6 +43,7 @@ def solve_task(
     residuals: bool | None = None,
     compile: bool = False,
     announce=None,
+    refinements: int | None = None,
 ) -> Motion:
     """Solve a task; see ``Task.solve``. Never raises for a failed solve: the Motion's status
     says why, and its arrays hold the solver's last iterate. ``announce``: called with the name
@@ -58,20 +59,87 @@ def solve_task(
     * ``residuals`` (default: first for free-floating 3D characters with contacts, else only
       when the direct solve fails): solve with every joint actuated, the root's "residual" forces penalized
       (RESIDUAL_WEIGHT × their effort), then from that motion without them. The humanoid's jump
-      stalls from keyframes alone and converges this way."""
+      stalls from keyframes alone and converges this way.
+
+    Then the replay (``pipeline.refinement``): a motion that does not replay is "unresolved", and
+    is re-solved on twice the steps, warm, up to ``refinements`` times (default REFINEMENTS; 0:
+    the first grid's verdict)."""
     if solver not in solver_choices():
         raise TaskError(f"unknown solver {solver!r}; choose one of " + ", ".join(solver_choices()), "solver")
     if not task.objectives:
         raise TaskError("the task has no objective; add one, e.g. task.minimize(spacetime.effort())", "objective")
-    opts = _Options(solver, representation, max_iterations, tolerance, progress, solver_options, compile, {})
-    if solver == "auto":
+    limit = mesh.REFINEMENTS if refinements is None else int(refinements)
+    if limit < 0:
+        raise TaskError(f"refinements must be 0 (off) or more, got {refinements!r}", "refinements")
+    first_rep = mesh.first_representation(representation)
+    opts = _Options(solver, first_rep, max_iterations, tolerance, progress, solver_options, compile, {})
+    t0 = time.perf_counter()
+    motion = _solve_grid(task, opts, guess, refine, residuals, announce)
+    grids = [mesh.entry(motion, time.perf_counter() - t0)]
+    first = motion
+    while nexts := mesh.next_grids(motion, representation, limit, len(grids) - 1):
+        t0 = time.perf_counter()
+        opts.solver = solver
+        finer_task = _takes(task, nexts, opts)
+        if finer_task is None:
+            break
+        finer = _solve_grid(finer_task, opts, motion, False, residuals, None)
+        grids.append(mesh.entry(finer, time.perf_counter() - t0))
+        if finer.status not in ("solved", "unresolved") and motion.status == "unresolved":
+            # the finer grid's solve failed: keep the coarser motion, which met its equations
+            motion.summary["reason"] += (
+                f"; on {finer.summary['steps']} steps ({finer.summary['representation']}) the solve ended "
+                f"{finer.status}: {finer.summary.get('reason')}"
+            )
+            motion.summary["iterations"] += finer.summary["iterations"]
+            break
+        finer.summary["iterations"] += motion.summary["iterations"]
+        motion = finer
+    if len(grids) > 1 or first.status == "unresolved":
+        motion.summary["refinements"] = grids
+    if representation == "auto":
+        motion.summary["representation_choice"] = {
+            "requested": "auto",
+            "chosen": motion.summary["representation"],
+            "reason": "finite differences first; where their motion did not replay, Hermite–Simpson on the same "
+            "steps, then twice the steps"
+            if len(grids) > 1
+            else "finite differences: the motion replays",
+        }
+    return motion
+
+
+def _takes(task, nexts, opts: _Options):
+    """The task of the first (representation, steps) in ``nexts`` whose problem builds (it is kept
+    for the solve), with ``opts.representation`` set to it; None when none does."""
+    for rep, n in nexts:
+        finer = task.with_steps(n)
+        if rep == opts.representation:
+            return finer
+        if opts.solver != "auto" and get_solver(opts.solver).stage_local:
+            continue  # (FATROP takes only explicit chain links)
+        t0 = time.perf_counter()
+        compiler = Compiler() if opts.compile else None
+        try:
+            built = Problem(finer, rep, compile_kernels=compiler)
+        except TaskError:  # it does not take this task (rotations, free timing, a phase at a midpoint)
+            continue
+        opts.representation = rep
+        opts.built[id(finer)] = (built, compiler, time.perf_counter() - t0)
+        return finer
+    return None
+
+
+def _solve_grid(task, opts: _Options, guess, refine, residuals, announce) -> Motion:
+    """One grid's solve, judged by the replay (between the samples: each interval replayed by
+    MuJoCo from the motion's state at its start)."""
+    if opts.solver == "auto":
         motion = _solve_auto(task, opts, guess, refine, residuals, announce)
     else:
         if announce is not None:
-            announce(solver)
+            announce(opts.solver)
         motion = _solve(task, opts, guess, refine, residuals)
-    # between the samples: each interval replayed by MuJoCo from the motion's state at its start
-    motion.summary["replay"] = replay(motion.model_xml, motion)
+    mesh.judge(motion)
     return motion
 
 
@@ -80,8 +148,12 @@ def _solve_auto(task, opts: _Options, guess, refine, residuals, announce) -> Mot
     the chosen solver takes that form); IPOPT when the pick fails (the direct step of a QP on a
     singular KKT system: IPOPT, which regularizes, solves the task)."""
     t0 = time.perf_counter()
-    compiler = Compiler() if opts.compile else None
-    problem = Problem(task, opts.representation, compile_kernels=compiler)
+    if id(task) in opts.built:  # built already (a refinement that changed the representation)
+        problem, compiler, seconds = opts.built.pop(id(task))
+        t0 -= seconds
+    else:
+        compiler = Compiler() if opts.compile else None
+        problem = Problem(task, opts.representation, compile_kernels=compiler)
     chosen, reason = choose_solver(problem.nlp, task.steps)
     if not get_solver(chosen).stage_local:
         opts.built[id(task)] = (problem, compiler, time.perf_counter() - t0)

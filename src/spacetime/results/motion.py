@@ -11,7 +11,7 @@ import numpy as np
 from spacetime.core.errors import SpacetimeError
 from spacetime.core.hooks import implementation
 
-STATUSES = ("solved", "infeasible", "iteration_limit", "diverged", "not_converged")
+STATUSES = ("solved", "unresolved", "infeasible", "iteration_limit", "diverged", "not_converged")
 
 ARRAY_KEYS = (
     "t",
@@ -25,6 +25,7 @@ ARRAY_KEYS = (
     "contact_body",
     "contact_point",
     "contact_force",
+    "contact_active",
     "dynamics_enforced",
     "muscle_name",
     "muscle_rest",
@@ -37,7 +38,7 @@ class Motion:
 
     t (K,) s; q (K, nq) m or rad; qd (K, nv) m/s or rad/s; qdd (K, nv) m/s² or rad/s²;
     tau (K, nv) N or N·m (zero on unactuated coordinates); contact_point and contact_force
-    (K, C, 3) m and N, world frame. ``summary`` holds status, solver statistics and residuals.
+    (K, C, 3) m and N, world frame; contact_active (K, C) where each point is held on the ground. ``summary`` holds status, solver statistics and residuals.
     """
 
     t: np.ndarray
@@ -55,6 +56,9 @@ class Motion:
     contact_body: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=str))
     contact_point: np.ndarray | None = None
     contact_force: np.ndarray | None = None
+    # (K, C) bool: the contact schedule, True where the point is held on the ground (None: where
+    # its force is non-zero, for files written before it existed)
+    contact_active: np.ndarray | None = None
     model_xml: str | None = None
     task: object | None = field(default=None, repr=False)
     solution: dict | None = field(default=None, repr=False)  # decision vector and multipliers
@@ -66,6 +70,8 @@ class Motion:
             self.contact_point = np.zeros((K, 0, 3))
         if self.contact_force is None:
             self.contact_force = np.zeros((K, 0, 3))
+        if self.contact_active is None:
+            self.contact_active = np.any(np.asarray(self.contact_force) != 0.0, axis=2)
         if self.muscle_rest is None:
             self.muscle_rest = np.zeros((K, 0))
         if self.dynamics_enforced is None:

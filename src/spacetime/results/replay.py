@@ -53,6 +53,11 @@ def replay(model_xml: str, motion, substeps: int = SUBSTEPS) -> dict:
     return worst
 
 
+def replays(r: dict) -> bool:
+    """Whether a replay (``replay``'s dict) holds: its worst interval within the tolerance."""
+    return r["max_relative_defect"] <= r["tolerance"]
+
+
 def _model(model_xml: str, motion):
     mujoco, m = mujoco_model(model_xml, motion)
     # the motion's own forces only: no contacts, limits or equality constraints of MuJoCo's

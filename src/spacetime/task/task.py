@@ -500,8 +500,10 @@ class Task:
 
         solver: "ipopt" (default), "sqp", "fatrop", "direct" (an equality-constrained QP in one
         KKT solve) or "auto" (the one measured fastest for the task's kind; summary["solver"] says
-        which ran, summary["solver_choice"] why). representation: "fd" (default),
-        "fd-one-sided" or "bspline". options: max_iterations, tolerance, guess (a Motion of the same
+        which ran, summary["solver_choice"] why). representation: "auto" (default: finite
+        differences first, Hermite–Simpson where their motion does not replay; see
+        pipeline/refinement.py), "fd", "fd-one-sided", "bspline" or "hermite-simpson". refinements:
+        how many times a motion that does not replay is re-solved on a finer grid (default 3; 0: off). options: max_iterations, tolerance, guess (a Motion of the same
         task to start from: on the same grid its decision vector is the start — and its
         multipliers for SQP; IPOPT's own multiplier warm start was measured worse (luxo-jump, the
         landing 2 cm further: 39–1 000 iterations for the pushes and first barriers tried, against
@@ -518,7 +520,7 @@ class Task:
         return implementation("solve")(
             self,
             solver=solver or opts.pop("solver", "ipopt"),
-            representation=representation or opts.pop("representation", "fd"),
+            representation=representation or opts.pop("representation", "auto"),
             **{k: v for k, v in opts.items() if k not in ("solver", "representation")},
         )
 

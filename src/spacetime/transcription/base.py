@@ -49,6 +49,8 @@ class Representation:
 
     name: ClassVar[str] = ""
     summary: ClassVar[str] = ""  # one line for `spacetime solvers`
+    samples_per_step: ClassVar[int] = 1  # samples a step adds (Hermite–Simpson: its knot and midpoint)
+    velocity_unknowns: ClassVar[bool] = False  # q̇ is a variable at every sample (not a difference)
     nq: int
     steps: int
     duration: float
@@ -106,8 +108,13 @@ class Representation:
 
     @property
     def K(self) -> int:
-        """Number of samples where the dynamics hold (N + 1)."""
-        return self.steps + 1
+        """Number of samples where the dynamics hold (N + 1; 2 N + 1 with midpoints)."""
+        return self.steps * self.samples_per_step + 1
+
+    @property
+    def dt(self) -> float:
+        """The time between two samples (the step h, or its half with midpoints)."""
+        return self.h / self.samples_per_step
 
     @property
     def nx(self) -> int:
@@ -115,7 +122,12 @@ class Representation:
 
     @property
     def times(self) -> np.ndarray:
-        return np.arange(self.K) * self.h
+        return np.arange(self.K) * self.dt
+
+    def samples_in(self, start: float, end: float) -> range:
+        """The samples k with start ≤ t_k ≤ end (to 1e-6 of a sample spacing), by index."""
+        dt = self.dt
+        return range(int(np.ceil(start / dt - 1e-6)), int(np.floor(end / dt + 1e-6)) + 1)
 
     # ----------------------------------------------------------- per-sample reading
     def sample_params(self) -> np.ndarray:
@@ -146,7 +158,7 @@ class Representation:
     def where(self, time: float, field: str) -> tuple[int, float]:
         """(k, u): a constraint at ``time`` acts at sample k (u = 0) or, where the representation
         is defined between samples, at t = (k + u) h inside interval k."""
-        s = time / self.h
+        s = time / self.dt
         k = int(round(s))
         if abs(s - k) <= 1e-6:
             return k, 0.0
@@ -176,6 +188,15 @@ class Representation:
         c, v, ab = self._split(z)
         return ca.vertcat(self._m.integrate(c, h * (v + ab)), z[nq:])
 
+    def link_blocks(self, z, zn) -> list:
+        """The chain's links as blocks: (name, SX defect of (z, zn), stages, chain) — one block over
+        every stage, x_{k+1} = F(x_k, u_k), for FATROP's structure (``chain`` True)."""
+        return [("chain", self.link_defect(z, zn), np.arange(self.K), True)]
+
+    def unused(self) -> list:
+        """(slice of the chain's part, stages) of variables a stage does not use (fixed to zero)."""
+        return []
+
     def link_defect(self, z, zn):
         """SX residual x_{k+1} − F(x_k, u_k) of the chain link from stage k to k + 1 (2 nq,),
         written in the sign and form that FATROP's structure detection expects."""
@@ -183,6 +204,24 @@ class Representation:
         h = self.steps_of(z)[1]
         c, v, ab = self._split(z)
         return ca.vertcat(zn[0:nq] - self._m.integrate(c, h * (v + ab)), zn[nq : nq + nv] - (v + ab))
+
+    # a contact's edges: the motion there is one-sided (see formulation/contacts.py)
+    def edge_offset(self, side: str) -> int:
+        """Which stage, relative to the sample where a contact begins ("arrival") or ends
+        ("departure"), writes that sample's one-sided velocity (``edge_velocity``)."""
+        return -1 if side == "arrival" else 1
+
+    def edge_velocity(self, z, side: str):
+        """SX (q, q̇) at a contact's edge sample from the stage ``edge_offset`` away: q̇ the
+        second-order one-sided difference from the side off the ground — backward at an arrival
+        (stage j = k − 1: q̇⁻_{j+1} = v_{j+1} + b/(a + b) ā_j), forward at a departure (stage
+        j = k + 1: q̇⁺_{j−1} = v_j − a/(a + b) ā_j), with a = h_{j−1}, b = h_j. A central
+        difference there would average the flight's velocity with the stance's."""
+        a, b = self.steps_of(z)
+        c, v, ab = self._split(z)
+        if side == "arrival":
+            return self._m.integrate(c, b * (v + ab)), v + ab + b / (a + b) * ab
+        return self._m.integrate(c, -a * v), v - a / (a + b) * ab
 
     def dynamics_samples(self) -> np.ndarray:
         """Indices of the samples where the equations of motion are enforced."""

@@ -32,6 +32,13 @@ class BSpline(Representation):
             )
         return None
 
+    def edge_offset(self, side: str) -> int:
+        return 0  # a C² spline's velocity is continuous: its own q̇ at the edge sample
+
+    def edge_velocity(self, z, side: str):
+        q, qd, _ = self.kinematics(z, (0.5, self.h / 6.0))
+        return q, qd
+
     def sample_params(self) -> np.ndarray:
         p = super().sample_params()
         p[1, :] = self.h / 6.0  # q_k = c_k + h/6 ā_k = (c_{k−1} + 4 c_k + c_{k+1}) / 6

@@ -203,9 +203,11 @@ def _grounds(motion) -> dict:
     task = getattr(motion, "task", None)
     if task is not None and getattr(task, "contacts", None):
         names = [str(n) for n in motion.contact_name]
+        dt = task.duration / max(motion.t.size - 1, 1)  # the samples' nominal spacing (any representation)
         for ph in task.contacts:
-            ks = [k for k in task.contact_samples(ph) if 0 <= k < motion.t.size]
+            ks = range(int(np.ceil(ph.start / dt - 1e-6)), min(int(np.floor(ph.end / dt + 1e-6)) + 1, motion.t.size))
             cols = [names.index(n) for n in ph.points if n in names]
+            ks = list(ks)
             add(float(ph.ground), cp[np.ix_(ks, cols)].reshape(-1, 3) if ks and cols else np.zeros((0, 3)))
     elif cf.size:
         on = cf[:, :, 2] > 1e-6

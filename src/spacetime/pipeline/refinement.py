@@ -1,0 +1,85 @@
+"""A solved motion must replay: the replay's verdict on a motion's status, and mesh refinement.
+
+After a solve, each interval is replayed by MuJoCo (``results.replay``). A motion whose equations
+hold at the samples but whose worst interval lands further than the replay's tolerance from its
+next sample is not "solved" but "unresolved": the grid is too coarse for that motion. Refinement
+then re-solves, warm-started from the motion resampled, until the replay holds, a solve fails, or
+the number of refinements allowed is used; ``summary["refinements"]`` lists every grid tried.
+
+Under ``representation="auto"`` the first grid is finite differences (the cheapest per step, and
+enough where the motion is gentle: the walks replay to 0.2–0.5 % at 80 steps) and the first
+refinement raises the order instead — Hermite–Simpson on the same steps, where it takes the task —
+(measured: arm3-reach at 100 steps, fd 17 %, Hermite–Simpson 0.6 %; fd reached 1.7 % only at 800);
+after that, or with a representation named, each refinement doubles the steps (uniformly: our
+grids are uniform)."""
+
+from __future__ import annotations
+
+import time
+
+from spacetime.results.replay import replay, replays
+
+REFINEMENTS = 3  # default: at most 8× the task's steps
+MAX_STEPS = 6400  # no refinement beyond this many steps (memory, minutes)
+FIRST = "fd"  # auto's first grid
+HIGHER = "hermite-simpson"  # auto's first refinement, where it takes the task
+
+
+def first_representation(requested: str) -> str:
+    return FIRST if requested == "auto" else requested
+
+
+def judge(motion) -> dict:
+    """Replay the motion, record it in the summary, and turn "solved" into "unresolved" (with the
+    reason) when the replay does not hold; returns the replay."""
+    t0 = time.perf_counter()
+    r = replay(motion.model_xml, motion)
+    r["seconds"] = time.perf_counter() - t0
+    motion.summary["replay"] = r
+    if motion.status == "solved" and not replays(r):
+        motion.summary["status"] = "unresolved"
+        motion.summary["reason"] = unresolved_reason(r, motion)
+    return r
+
+
+def unresolved_reason(r: dict, motion) -> str:
+    k = r["interval"]
+    t0, t1 = float(motion.t[k]), float(motion.t[k + 1])
+    n = motion.summary["steps"]
+    return (
+        f"the equations hold at the samples, but replayed by MuJoCo the interval [{t0:.4g}, {t1:.4g}] s lands "
+        f"{r['max_defect']:.3g} ({r['dof']}) off the next sample, {100 * r['max_relative_defect']:.3g} % of its "
+        f"own displacement (tolerance {100 * r['tolerance']:g} %): {n} steps are too coarse for this motion. "
+        f"Give more steps (--steps {2 * n}), a higher-order representation (--representation hermite-simpson), "
+        "more refinements (--refinements), or ask for a gentler motion (more time, a shorter jump, a higher "
+        "force limit)"
+    )
+
+
+def entry(motion, seconds: float) -> dict:
+    """One grid tried, as ``summary["refinements"]`` lists it."""
+    r = motion.summary["replay"]
+    return {
+        "steps": motion.summary["steps"],
+        "representation": motion.summary["representation"],
+        "status": motion.status,
+        "max_relative_defect": r["max_relative_defect"],
+        "max_defect": r["max_defect"],
+        "time": r["time"],
+        "dof": r["dof"],
+        "iterations": motion.summary["iterations"],
+        "seconds": seconds,
+    }
+
+
+def next_grids(motion, requested: str, refinements: int, done: int) -> list[tuple[str, int]]:
+    """The next grid to try, (representation, steps), with what to fall back on when the first
+    does not take the task; empty when refinement stops here: the motion replays, is not an
+    unresolved one (a failed solve is not refined), or the limits are reached."""
+    if motion.status != "unresolved" or done >= refinements:
+        return []
+    rep, n = motion.summary["representation"], motion.summary["steps"]
+    doubled = [(rep, 2 * n)] if 2 * n <= MAX_STEPS else []
+    if requested == "auto" and rep != HIGHER:
+        return [(HIGHER, n), *doubled]
+    return doubled

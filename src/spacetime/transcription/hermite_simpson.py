@@ -1,0 +1,134 @@
+"""``hermite-simpson`` — Hermite–Simpson collocation (Hargraves & Paris 1987; Betts 2010, §4.6) in
+its separated form, for the second-order system (q, q̇) with q̈ from the dynamics.
+
+Each of the N steps [t_k, t_k+1] has a knot at each end and a midpoint m, and every knot and
+midpoint is a sample (K = 2 N + 1) with its own q, q̇, q̈, controls and contact forces: the
+dynamics hold at all of them. The motion in a step is the cubic Hermite curve of its knots' q and
+q̇, the velocity the cubic of their q̇ and q̈, so that
+
+    q_m = (q_k + q_k+1) / 2 + h/8 (q̇_k − q̇_k+1),     q_k+1 = q_k + h/6 (q̇_k + 4 q̇_m + q̇_k+1)
+    q̇_m = (q̇_k + q̇_k+1) / 2 + h/8 (q̈_k − q̈_k+1),    q̇_k+1 = q̇_k + h/6 (q̈_k + 4 q̈_m + q̈_k+1)
+
+(Simpson's rule on both): local error O(h⁵), against O(h³) for central differences. Integrals
+are Simpson's rule over the samples. The links leave one mode free: accelerations 2ε at the knots
+and −ε at the midpoints change no knot's state; a point held on the ground is therefore held at
+the acceleration level at every sample (formulation/contacts.py), where the mode would otherwise
+move it between the samples (measured: luxo-jump's base, 90 % off in the replay). Velocities are unknowns at every sample, so the odd-even
+mode of central differences (a coordinate alternating ± on every sample with zero velocity)
+cannot occur, and contact points are held by zero velocity at every sample of a phase.
+
+The equations tie three samples; the stages are the samples, so the midpoint's stage also
+carries a copy (Q, Q̇, Q̈) of the next knot's values, and each equation is written between two
+neighbouring stages: knot → midpoint (the four equations, with the copy) and midpoint → knot
+(the copy is the knot). A knot's copy is unused (fixed to zero). The links are not of the form
+x_k+1 = F(x_k, u_k), so FATROP does not take this representation."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from spacetime.core.errors import TaskError
+from spacetime.transcription.base import Representation, representation
+
+
+@representation
+class HermiteSimpson(Representation):
+    name = "hermite-simpson"
+    summary = "Hermite–Simpson collocation: knots and midpoints, velocities as unknowns, O(h⁴)"
+    samples_per_step = 2
+    velocity_unknowns = True
+
+    @classmethod
+    def refuse(cls, manifold, time_index) -> str | None:
+        if manifold is not None and not manifold.flat:
+            return (
+                "Hermite–Simpson on rotations (free or ball joints) is not supported yet; use representation "
+                '"fd", whose finite differences step along the rotation manifold'
+            )
+        if time_index is not None:
+            return 'free timing (an unknown duration or phase durations) needs representation "fd" or "fd-one-sided"'
+        return None
+
+    @classmethod
+    def chain_size_for(cls, nq: int, nv: int) -> int:
+        return 2 * (nq + 2 * nv)  # (q, q̇, q̈), then the midpoint's copy of the next knot's
+
+    @property
+    def _copy(self) -> slice:
+        n = self.nq + 2 * self.nv
+        return slice(n, 2 * n)
+
+    def steps_of(self, z):
+        return self.dt, self.dt  # between neighbouring samples
+
+    def kinematics(self, z, params):
+        return z[self.coords], z[self.velocities], z[self.accelerations]
+
+    def _between(self, s: float, time: float, field: str) -> tuple[int, float]:
+        raise TaskError(
+            f"time {time!r} s is neither a knot nor a midpoint of a grid with {self.steps} steps of {self.h:.6g} s; "
+            f"choose a number of steps that puts a knot or a midpoint at {time!r} s",
+            field,
+        )
+
+    def next_stage_local(self, z):
+        return None
+
+    def link_blocks(self, z, zn) -> list:
+        h, nq, nv, K = self.h, self.nq, self.nv, self.K
+        q0, v0, a0 = z[self.coords], z[self.velocities], z[self.accelerations]
+        qm, vm, am = zn[self.coords], zn[self.velocities], zn[self.accelerations]
+        cp = zn[self._copy]
+        Q, V, A = cp[0:nq], cp[nq : nq + nv], cp[nq + nv :]
+        step = ca.vertcat(
+            qm - ((q0 + Q) / 2 + h / 8 * (v0 - V)),
+            vm - ((v0 + V) / 2 + h / 8 * (a0 - A)),
+            Q - (q0 + h / 6 * (v0 + 4 * vm + V)),
+            V - (v0 + h / 6 * (a0 + 4 * am + A)),
+        )
+        knot = zn[0 : nq + 2 * nv] - z[self._copy]
+        end = zn[0 : nq + nv] - z[0 : nq + nv]  # the last stage holds x only
+        return [
+            ("chain", step, np.arange(0, K - 1, 2), False),
+            ("chain_knot", knot, np.arange(1, K - 1, 2), False),
+            ("chain_end", end, np.array([K - 1]), False),
+        ]
+
+    def link_defect(self, z, zn):
+        raise TaskError("Hermite–Simpson's links are three blocks (link_blocks), not one chain", "representation")
+
+    def unused(self) -> list:
+        return [(self._copy, np.arange(0, self.K, 2))]
+
+    def edge_offset(self, side: str) -> int:
+        return 0  # the velocity is a variable at every sample
+
+    def edge_velocity(self, z, side: str):
+        return z[self.coords], z[self.velocities]
+
+    def sample_weights(self) -> np.ndarray:
+        """Simpson's rule: h/6 at each step's knots, 4 h/6 at its midpoint."""
+        w = np.full(self.K, self.h / 3)
+        w[1::2] = 2 * self.h / 3
+        w[0] = w[-1] = self.h / 6
+        return w
+
+    def chain_of_samples(self, q, qd, qdd, t) -> np.ndarray:
+        K, nq, nv = self.K, self.nq, self.nv
+        x = np.hstack([np.asarray(q, float), np.asarray(qd, float), np.asarray(qdd, float)]).T  # (nq + 2nv, K)
+        out = np.zeros((self.chain_size, K + 1))
+        out[0 : nq + 2 * nv, :K] = x
+        out[self._copy, 1 : K - 1 : 2] = x[:, 2:K:2]
+        out[0 : nq + nv, K] = x[0 : nq + nv, K - 1]
+        return out
+
+    def chain_from_samples(self, q: np.ndarray, qd0: np.ndarray, qdN: np.ndarray, central: bool = False) -> np.ndarray:
+        """Stage variables whose samples are q, with velocities and accelerations the second-order
+        differences of q (qd0 and qdN at the ends): a start, whose links hold to O(h²)."""
+        q = np.asarray(q, float)
+        t = self.times
+        qd = np.gradient(q, t, axis=0, edge_order=2) if len(q) > 2 else np.zeros_like(q)
+        qd[0], qd[-1] = qd0, qdN
+        qdd = np.gradient(qd, t, axis=0, edge_order=2) if len(q) > 2 else np.zeros_like(q)
+        return self.chain_of_samples(q, qd, qdd, t)
