@@ -1,6 +1,7 @@
-"""P5: the 3D humanoid's jump, on a coarse grid (15 steps: the root-residual continuation) and as
-the scene ships it (60 steps: refined from the 15-step solve), checked with MuJoCo and on the
-task's own numbers."""
+"""P5: the 3D humanoid's jump as the scene ships it (60 steps: refined from a 15-step solve with
+root residuals), checked with MuJoCo and on the task's own numbers. (The 15-step motion itself is
+no longer a jump since touchdown and lift-off are at rest: on steps of 80 ms its pelvis stays
+below standing height.)"""
 
 import numpy as np
 import pytest
@@ -12,7 +13,7 @@ from spacetime.results.check import mujoco_residuals
 SCENE = "humanoid-jump"
 
 
-@pytest.fixture(scope="module", params=[15, 60], ids=["15 steps", "the scene, 60 steps"])
+@pytest.fixture(scope="module", params=[60], ids=["the scene, 60 steps"])
 def jump(request):
     task = st.load_scene(SCENE)
     m = (task if request.param == task.steps else task.with_steps(request.param)).solve()

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import spacetime as st
-from conftest import J_STAR, p1_force, p1_position, p1_task, p1b_force, p1b_objective, p1b_task
+from conftest import J_STAR, converged, p1_force, p1_position, p1_task, p1b_force, p1b_objective, p1b_task
 
 SOLVERS = ["ipopt", "sqp", "fatrop", "direct"]
 NLP_SOLVERS = ["ipopt", "sqp", "fatrop"]  # the ones that take inequalities
@@ -15,7 +15,7 @@ REPS = ["fd", "fd-one-sided", "bspline"]
 @pytest.mark.parametrize("rep", REPS)
 def test_p1_solves_near_analytic(solver, rep):
     m = p1_task(100).solve(solver=solver, representation=rep)
-    assert m.status == "solved", m.summary.get("reason")
+    assert converged(m), m.summary.get("reason")
     assert m.summary["solver"] == solver
     assert m.summary["max_dynamics_residual"] < 1e-6
     err = np.abs(m.tau - p1_force(m.t)).max()
@@ -38,7 +38,7 @@ def test_finite_difference_convergence_rate(solver, rep, order):
     errs, jerr = [], []
     for n in steps:
         m = p1_task(n).solve(solver=solver, representation=rep)
-        assert m.solved
+        assert converged(m)
         errs.append(np.abs(m.tau - p1_force(m.t)).max())
         jerr.append(abs(m.objective - J_STAR))
     assert order - 0.2 < _rate(errs, steps) < order + 0.2
@@ -50,7 +50,7 @@ def test_finite_difference_convergence_rate(solver, rep, order):
 @pytest.mark.parametrize("steps", [3, 7, 40])
 def test_bspline_reproduces_p1_at_any_grid(solver, steps):
     m = p1_task(steps).solve(solver=solver, representation="bspline")
-    assert m.solved
+    assert converged(m)
     assert np.abs(m.tau - p1_force(m.t)).max() < 1e-7
     assert np.abs(m.q - p1_position(m.t)).max() < 1e-9
     assert m.objective == pytest.approx(J_STAR, abs=1e-7)
@@ -63,7 +63,7 @@ def test_bspline_rate_on_p1b_without_knot_at_waypoint():
     ferr, jerr = [], []
     for n in steps:
         m = p1b_task(n).solve(representation="bspline")
-        assert m.solved
+        assert converged(m)
         ferr.append(np.abs(m.tau - p1b_force(m.t)).max())
         jerr.append(abs(m.objective - jstar))
     # a kink inside a knot interval: the force is first order in max norm, the objective third
@@ -75,7 +75,7 @@ def test_bspline_rate_on_p1b_without_knot_at_waypoint():
 @pytest.mark.parametrize("rep", REPS)
 def test_p1b_passes_through_waypoint(solver, rep):
     m = p1b_task(100).solve(solver=solver, representation=rep)
-    assert m.solved
+    assert converged(m)
     k = 50
     assert m.t[k] == pytest.approx(0.5)
     assert np.abs(m.q[k] - [0.5, 0.5]).max() < 1e-8
@@ -91,7 +91,7 @@ def test_p1b_fd_converges_to_exact():
 def test_3d_particle_matches_planar():
     m3 = p1_task(50, dim=3).solve()
     m2 = p1_task(50).solve()
-    assert m3.solved and m3.q.shape == (51, 3)
+    assert converged(m3) and m3.q.shape == (51, 3)
     assert np.abs(m3.tau[:, [0, 2]] - m2.tau).max() < 1e-8
     assert np.abs(m3.tau[:, 1]).max() < 1e-8
 
@@ -118,10 +118,10 @@ def test_feasible_force_limit_is_respected():
     task = p1_task(100)
     task.limit_force(13.0)  # the unconstrained optimum peaks at |f| = sqrt(36 + 9.81²) ≈ 11.5 N
     m = task.solve()
-    assert m.solved
+    assert converged(m)
     task.limit_force(11.0)
     m2 = task.solve()
-    assert m2.solved
+    assert converged(m2)
     assert np.linalg.norm(m2.tau, axis=1).max() <= 11.0 + 1e-6
     assert m2.objective > m.objective
 
@@ -131,7 +131,7 @@ def test_bounds_on_coordinate_and_force():
     task.bound("z", lower=-0.05)
     task.bound_force("x", lower=-5.0, upper=5.0)
     m = task.solve()
-    assert m.solved
+    assert converged(m)
     assert m.q[:, 1].min() >= -0.05 - 1e-7
     assert np.abs(m.tau[:, 0]).max() <= 5.0 + 1e-7
     assert m.objective > J_STAR
@@ -144,7 +144,7 @@ def test_weight_scales_objective_terms():
     task.minimize(st.effort(), weight=2.0, name="fuel")
     task.minimize(st.acceleration(), weight=0.0, name="smooth")
     m = task.solve()
-    assert m.solved
+    assert converged(m)
     assert m.summary["objective_terms"]["fuel"] == pytest.approx(2 * p1_task(50).solve().objective, rel=1e-8)
     assert m.summary["objective_terms"]["smooth"] == 0.0
 
@@ -153,7 +153,7 @@ def test_warm_start_from_previous_motion_takes_no_more_iterations():
     task = p1b_task(100)
     cold = task.solve()
     warm = task.solve(guess=cold)
-    assert warm.solved
+    assert converged(warm)
     assert warm.summary["iterations"] <= cold.summary["iterations"]
     assert warm.objective == pytest.approx(cold.objective, rel=1e-9)
 
@@ -169,7 +169,7 @@ def test_direct_solver_is_one_exact_kkt_step_and_refuses_inequalities():
     # the same motion and multipliers as IPOPT, in one factorization
     a = p1b_task(60).solve(solver="direct")
     b = p1b_task(60).solve(solver="ipopt")
-    assert a.solved and a.summary["iterations"] == 1 and a.summary["solver"] == "direct"
+    assert converged(a) and a.summary["iterations"] == 1 and a.summary["solver"] == "direct"
     np.testing.assert_allclose(a.q, b.q, atol=1e-9)
     np.testing.assert_allclose(a.tau, b.tau, atol=1e-7)
     np.testing.assert_allclose(a.solution["lam_g"], b.solution["lam_g"], rtol=1e-6, atol=1e-6)
@@ -185,7 +185,7 @@ def test_direct_solver_is_one_exact_kkt_step_and_refuses_inequalities():
         task.solve(solver="direct")
     # and auto leaves such a task to IPOPT
     m = task.solve(solver="auto")
-    assert m.solved and m.summary["solver"] == "ipopt"
+    assert converged(m) and m.summary["solver"] == "ipopt"
 
 
 def test_auto_falls_back_to_ipopt_when_the_direct_step_fails():
@@ -197,7 +197,7 @@ def test_auto_falls_back_to_ipopt_when_the_direct_step_fails():
     direct = task.solve(solver="direct")
     assert direct.status == "not_converged" and "singular KKT" in direct.summary["reason"]
     m = task.solve(solver="auto")
-    assert m.solved and m.summary["solver"] == "ipopt"
+    assert converged(m) and m.summary["solver"] == "ipopt"
     choice = m.summary["solver_choice"]
     assert choice["chosen"] == "direct" and choice["fallback"]["solver"] == "ipopt"
     assert "singular KKT" in choice["fallback"]["because"]

@@ -21,6 +21,9 @@ from spacetime.results.replay import replay, replays
 
 REFINEMENTS = 3  # default: at most 8× the task's steps
 MAX_STEPS = 6400  # no refinement beyond this many steps (memory, minutes)
+BUDGET = 3.0  # refinement stops before a grid that would take the whole solve past this × the first grid's
+MIN_BUDGET = 120.0  # s: … or past this, whichever is larger
+GROWTH = 2.5  # a grid of twice the steps (or Hermite–Simpson on the same) takes about this × the last one
 FIRST = "fd"  # auto's first grid
 HIGHER = "hermite-simpson"  # auto's first refinement, where it takes the task
 
@@ -70,6 +73,13 @@ def entry(motion, seconds: float) -> dict:
         "iterations": motion.summary["iterations"],
         "seconds": seconds,
     }
+
+
+def within_budget(grids: list[dict]) -> bool:
+    """Whether one more grid fits the time budget (measured: the humanoid's jump takes 160 s on its
+    60 steps; finite differences doubled three times would take most of an hour)."""
+    spent = sum(g["seconds"] for g in grids)
+    return spent + GROWTH * grids[-1]["seconds"] <= max(MIN_BUDGET, BUDGET * grids[0]["seconds"])
 
 
 def next_grids(motion, requested: str, refinements: int, done: int) -> list[tuple[str, int]]:

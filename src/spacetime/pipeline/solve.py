@@ -78,6 +78,12 @@ def solve_task(
     grids = [mesh.entry(motion, time.perf_counter() - t0)]
     first = motion
     while nexts := mesh.next_grids(motion, representation, limit, len(grids) - 1):
+        if not mesh.within_budget(grids):
+            motion.summary["reason"] += (
+                f"; refinement stopped after {len(grids) - 1} of {limit}: the next grid would take the solve past "
+                f"{max(mesh.MIN_BUDGET, mesh.BUDGET * grids[0]['seconds']):.0f} s (give --steps to start finer)"
+            )
+            break
         t0 = time.perf_counter()
         opts.solver = solver
         finer_task = _takes(task, nexts, opts)
