@@ -84,30 +84,6 @@ class Manifold:
             out[:, iq : iq + 4] /= np.linalg.norm(out[:, iq : iq + 4], axis=1, keepdims=True)
         return out
 
-    def hermite_np(self, t: np.ndarray, times, poses, velocities) -> np.ndarray:
-        """Poses (K, nq) at times t on the cubic Hermite curve through (poses, velocities) given
-        at ``times`` (v in the manifold's velocity coordinates): on each interval
-        q(τ) = q_i ⊕ δ(τ) with δ the cubic in the tangent space that leaves q_i with velocity v_i
-        and reaches q_{i+1} with v_{i+1} — exactly the cubic Hermite spline on plain coordinates.
-        A motion resampled this way keeps a smooth second difference (linear interpolation puts
-        all of an interval's curvature at its ends, and the dynamics residual with it)."""
-        times = np.asarray(times, dtype=float)
-        P = self.aligned_np(poses)
-        V = np.asarray(velocities, dtype=float)
-        t = np.clip(np.asarray(t, dtype=float), times[0], times[-1])
-        i = np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(times) - 2)
-        dt = times[i + 1] - times[i]
-        x = (t - times[i]) / dt
-        h10 = (x**3 - 2 * x**2 + x)[:, None]
-        h01 = (-2 * x**3 + 3 * x**2)[:, None]
-        h11 = (x**3 - x**2)[:, None]
-        if self.flat:
-            d = P[i + 1] - P[i]
-            return P[i] + h10 * dt[:, None] * V[i] + h01 * d + h11 * dt[:, None] * V[i + 1]
-        D = np.stack([self.difference_np(P[k + 1], P[k]) for k in range(len(P) - 1)])
-        delta = h10 * dt[:, None] * V[i] + h01 * D[i] + h11 * dt[:, None] * V[i + 1]
-        return np.stack([self.integrate_np(P[ik], dk) for ik, dk in zip(i, delta)])
-
     def quintic_np(self, t: np.ndarray, times, poses, velocities, accelerations) -> np.ndarray:
         """Poses (K, nq) at times t on the quintic Hermite curve through poses, velocities and
         accelerations given at ``times``: C², so the second difference on a finer grid keeps the

@@ -119,16 +119,14 @@ def _held(problem, s, ph, cols, ks, posed) -> None:
         for k in [int(round(c.time / problem.tr.dt))]
         if abs(problem.tr.times[k] - c.time) < 1e-9
     }
+    pts = dict(zip(ph.points, points_sx(problem.character, s.q, ph.points)))
+    vel = ca.vertcat(*[(pts[n][1] @ s.qd)[a] for n, a in rows])
     if not still & set(ks):  # the anchor: the first sample on the ground and at rest
         k0 = ks[0]
         if k0 not in posed:
             fz = s.function("contact", ca.vertcat(*[s.pts[col[n]][2] for n in heights]))
             nlp.add(Block(f"contact_height:{names}", fz, [k0], sp[:, [k0]], ph.ground, ph.ground))
-        pts = dict(zip(ph.points, points_sx(problem.character, s.q, ph.points)))
-        vel = ca.vertcat(*[(pts[n][1] @ s.qd)[a] for n, a in rows])
         nlp.add(Block(f"contact_velocity:{names}", s.function("held", vel), [k0], sp[:, [k0]], 0.0, 0.0))
-    pts = dict(zip(ph.points, points_sx(problem.character, s.q, ph.points)))
-    vel = ca.vertcat(*[(pts[n][1] @ s.qd)[a] for n, a in rows])
     flow = ca.vertcat(s.qd, s.qdd, ca.SX.zeros(problem.nz - problem.nq - problem.nv))  # d/dt of (q, q̇, …)
     acc = ca.jtimes(vel, s.z, flow)
     nlp.add(Block(f"contact_acceleration:{names}", s.function("still", acc), ks, sp[:, ks], 0.0, 0.0))

@@ -101,12 +101,6 @@ class HermiteSimpson(Representation):
     def unused(self) -> list:
         return [(self._copy, np.arange(0, self.K, 2))]
 
-    def edge_offset(self, side: str) -> int:
-        return 0  # the velocity is a variable at every sample
-
-    def edge_velocity(self, z, side: str):
-        return z[self.coords], z[self.velocities]
-
     def sample_weights(self) -> np.ndarray:
         """Simpson's rule: h/6 at each step's knots, 4 h/6 at its midpoint."""
         w = np.full(self.K, self.h / 3)
