@@ -102,7 +102,8 @@ def test_luxo_hurdle_clears_it(jump):
     assert converged(m), m.summary.get("reason")
     assert m.contact_point[50, :, 2].min() >= 0.15 - 1e-7  # it clears the hurdle
     assert mujoco_residuals(m.model_xml, m)["max_dynamics_residual"] < 1e-6
-    assert m.objective > jump.objective
+    # clearing it costs no less (within its joint ranges the plain jump may clear it already)
+    assert m.objective >= jump.objective * (1 - 1e-6)
 
 
 def _head_motion(m):
@@ -129,7 +130,8 @@ def test_luxo_soup_keeps_the_head_level(jump):
     assert np.abs(angle - rest).max() <= 0.05 + 1e-7
     assert np.abs(angle0 - rest).max() > 0.2  # the plain jump swings its head far more
     assert sloshing < 0.5 * sloshing0
-    assert m.contact_point[50, :, 2].min() > 0.0 and m.q[50, 1] > 0.05  # and it still jumps
+    k = int(np.argmin(np.abs(m.t - 0.5)))  # (the scene is Hermite–Simpson's: knots and midpoints)
+    assert m.contact_point[k, :, 2].min() > 0.0 and m.q[k, 1] > 0.05  # and it still jumps
 
 
 def test_body_acceleration_term_is_the_second_derivative_of_forward_kinematics():

@@ -86,3 +86,32 @@ def test_a_motion_that_blows_up_is_infinitely_off_and_says_where():
     m.q[50] = np.nan  # a diverged solve's last iterate
     r = replay(m.model_xml, m)
     assert r["max_defect"] == float("inf") and r["interval"] == 49
+
+
+@pytest.mark.parametrize("between,defect", [("quadratic", 0.0), ("linear", 12 * 0.1**4 / 12)])
+def test_forces_run_between_the_samples_as_the_representation_says(between, defect):
+    """One Hermite–Simpson step (knot, midpoint, knot, h = 0.2 s) of a 1 kg particle pushed along
+    x by f = 12 t² N: x = t⁴. Replayed with the parabola through the three samples' forces (as
+    Simpson's rule integrates them) both intervals land on x(t) but for the substeps' own error;
+    with the forces joined linearly, f = 1.2 t in the first, it overshoots by
+    ∫₀ᵃ (a − s)(1.2 s − 12 s²) ds = 1.2 a³/6 − a⁴ = 1e-4 m (a = 0.1 s)."""
+    t = np.array([0.0, 0.1, 0.2])
+    p = st.characters.particle()
+    zero = np.zeros(3)
+    m = Motion(
+        t=t,
+        q=np.stack([t**4, zero], axis=1),
+        qd=np.stack([4 * t**3, zero], axis=1),
+        qdd=np.stack([12 * t**2, zero], axis=1),
+        tau=np.stack([12 * t**2, np.full(3, G)], axis=1),  # z: the weight held
+        coord_names=np.array(p.coord_names),
+        dof_names=np.array(p.dof_names),
+        summary={"status": "solved", "forces_between_samples": between},
+        model_xml=to_mjcf(p),
+    )
+    r = replay(m.model_xml, m)
+    if defect:
+        assert r["interval"] == 0 and r["dof"] == "x"
+        assert r["max_defect"] == pytest.approx(defect, rel=0.01)  # (the substeps' error: 2.5e-7 m)
+    else:  # each substep holds its midpoint's force: dt²/12 (f(t₁) − f(t₀)) − dt² a²/2 = 6.25e-7 m at most
+        assert r["max_defect"] < 1e-6

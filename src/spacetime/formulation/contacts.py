@@ -10,6 +10,7 @@ import numpy as np
 
 from spacetime.core.errors import TaskError
 from spacetime.dynamics import forward_kinematics
+from spacetime.dynamics.manifold import quaternion_rate
 from spacetime.dynamics.tree import points_sx
 from spacetime.nlp.stage_nlp import Block
 
@@ -127,7 +128,9 @@ def _held(problem, s, ph, cols, ks, posed) -> None:
             fz = s.function("contact", ca.vertcat(*[s.pts[col[n]][2] for n in heights]))
             nlp.add(Block(f"contact_height:{names}", fz, [k0], sp[:, [k0]], ph.ground, ph.ground))
         nlp.add(Block(f"contact_velocity:{names}", s.function("held", vel), [k0], sp[:, [k0]], 0.0, 0.0))
-    flow = ca.vertcat(s.qd, s.qdd, ca.SX.zeros(problem.nz - problem.nq - problem.nv))  # d/dt of (q, q̇, …)
+    # d/dt of (q, q̇, …): on a quaternion dq/dt = ½ q ⊗ (0, ω)
+    rate = quaternion_rate(problem.manifold, s.q, s.qd)
+    flow = ca.vertcat(rate, s.qdd, ca.SX.zeros(problem.nz - problem.nq - problem.nv))
     acc = ca.jtimes(vel, s.z, flow)
     nlp.add(Block(f"contact_acceleration:{names}", s.function("still", acc), ks, sp[:, ks], 0.0, 0.0))
 

@@ -26,6 +26,7 @@ def initial_guess(problem) -> np.ndarray:
     need = inverse_dynamics(problem.character, kin["q"], kin["qd"], np.zeros_like(kin["qdd"]), forces=forces)
     act = np.array(problem.character.actuated)
     Z[problem.tau_slice, :K] = actuator_controls(problem.character, kin["q"], kin["qd"], need[:, act]).T
+    problem.tr.complete(Z)
     return problem.nlp.flat(np.clip(Z, problem.nlp.lbx, problem.nlp.ubx))
 
 
@@ -152,6 +153,7 @@ def guess_from_motion(problem, motion) -> np.ndarray:
         Z[problem.time_index + 2, :K] = np.append(steps, steps[-1])
     for k in problem.tr.free_end_samples():
         Z[problem.controls, k] = 0.0
+    problem.tr.complete(Z)
     return problem.nlp.flat(np.clip(Z, problem.nlp.lbx, problem.nlp.ubx))
 
 

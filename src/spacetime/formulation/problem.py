@@ -65,13 +65,13 @@ class Problem:
         self.nq, self.nv, self.nu = nq, nv, nu = ch.nq, ch.nv, ch.nu
         # every point that is ever in contact carries a world force (3,) at every stage
         self.contact_points = list(dict.fromkeys(p for ph in task.contacts for p in ph.points))
-        chain = REPRESENTATIONS.get(self.representation, "representation").chain_size_for(nq, nv)
+        chain = REPRESENTATIONS.get(self.representation, "representation").chain_size_for(nq, nv, nu)
         n_forces = chain + nu + 3 * len(self.contact_points)
         # free timing: (t_k, h_{k−1}, h_k) after the forces
         self.time_index = n_forces if task.timing is not None else None
         self.nz = n_forces + (3 if task.timing is not None else 0)
         self.tr = make_transcription(
-            self.representation, nq, task.steps, task.duration, self.manifold, time_index=self.time_index
+            self.representation, nq, task.steps, task.duration, self.manifold, time_index=self.time_index, nu=nu
         )
         self.K = self.tr.K
         self.S = self.K + 1

@@ -79,7 +79,7 @@ def luxo(head_mass: float = 0.5) -> Tree:
             0.3,
             (0.0, 0.0, arm / 2),
             rod,
-            joints=(Joint("theta1", "hinge", hinge),),
+            joints=(Joint("theta1", "hinge", hinge, limits=(-1.42, 1.42)),),
             shape=("capsule", (0.015, 0, 0, 0, 0, 0, arm)),
         ),
         Body(
@@ -89,7 +89,7 @@ def luxo(head_mass: float = 0.5) -> Tree:
             0.3,
             (0.0, 0.0, arm / 2),
             rod,
-            joints=(Joint("theta2", "hinge", hinge),),
+            joints=(Joint("theta2", "hinge", hinge, limits=(-3.07, 3.07)),),
             shape=("capsule", (0.015, 0, 0, 0, 0, 0, arm)),
         ),
         Body(
@@ -99,7 +99,7 @@ def luxo(head_mass: float = 0.5) -> Tree:
             head_mass,
             (0.0, 0.0, 0.1),
             _diag(0.005, 0.005, 0.005),
-            joints=(Joint("theta3", "hinge", hinge),),
+            joints=(Joint("theta3", "hinge", hinge, limits=(-1.88, 1.88)),),
             points=(("head_tip", (0.0, 0.0, 0.2)),),
             shape=("sphere", (0.08, 0.0, 0.0, 0.1)),
         ),

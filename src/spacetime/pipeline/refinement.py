@@ -53,8 +53,13 @@ def unresolved_reason(r: dict, motion) -> str:
         f"the equations hold at the samples, but replayed by MuJoCo the interval [{t0:.4g}, {t1:.4g}] s lands "
         f"{r['max_defect']:.3g} ({r['dof']}) off the next sample, {100 * r['max_relative_defect']:.3g} % of its "
         f"own displacement (tolerance {100 * r['tolerance']:g} %): {n} steps are too coarse for this motion. "
-        f"Give more steps (--steps {2 * n}), a higher-order representation (--representation hermite-simpson), "
-        "more refinements (--refinements), or ask for a gentler motion (more time, a shorter jump, a higher "
+        f"Give more steps (--steps {2 * n}), "
+        + (
+            ""
+            if motion.summary.get("representation") == HIGHER
+            else f"a higher-order representation (--representation {HIGHER}), "
+        )
+        + "more refinements (--refinements), or ask for a gentler motion (more time, a shorter jump, a higher "
         "force limit)"
     )
 

@@ -88,6 +88,7 @@ def _summary(problem, res, solver: str, build_seconds: float, resid: dict, kin: 
         "solver": solver,
         "solver_status": res.message,
         "representation": problem.representation,
+        "forces_between_samples": problem.tr.forces_between,
         "iterations": res.iterations,
         "objective": resid["objective"],
         "objective_terms": resid["objective_terms"],

@@ -40,6 +40,8 @@ def mujoco_residuals(model_xml: str, motion) -> dict:
     """Largest |MuJoCo's inverse dynamics − (τ + Σ Jᵀ f_contact)| (N or N·m) over the samples where
     the dynamics were enforced, and where it occurs. Needs the ``mujoco`` package."""
     mujoco, model = mujoco_model(model_xml, motion)
+    # the motion's own forces only: MuJoCo's contacts and joint limits would add forces of their own
+    model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
     data = mujoco.MjData(model)
     sites = contact_sites(mujoco, model, motion)
     jac = np.zeros((3, model.nv))

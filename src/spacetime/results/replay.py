@@ -2,9 +2,12 @@
 
 Each interval [t_k, t_{k+1}] is integrated on its own by MuJoCo — not by our equations — from the
 motion's state (q_k, q̇_k), with the motion's generalized forces and contact forces applied as the
-representations define them between the samples (linear in time: finite differences' forces are
-sample values joined linearly, the B-spline's are linear B-splines), MuJoCo's own contacts, joint
-limits and other constraints off. Where it lands is compared with the motion's q_{k+1}.
+representations define them between the samples (``summary["forces_between_samples"]``):
+"linear" — finite differences' forces are sample values joined linearly, the B-spline's are linear
+B-splines — or "quadratic" — Hermite–Simpson's are the parabola through each step's knot, midpoint
+and knot (samples 2j, 2j + 1, 2j + 2), as its Simpson rule integrates them —, MuJoCo's own
+contacts, joint limits and other constraints off. Where it lands is compared with the motion's
+q_{k+1}.
 
 The defect of an interval is measured in the coordinates' own units (m or rad; a quaternion's
 in rad, as MuJoCo's ``mj_differentiatePos`` gives it) and relative to the interval's own
@@ -86,25 +89,54 @@ def _interval(mujoco, m, d, motion, sites, k: int, substeps: int):
     return defect, moved, float(np.max(np.abs(v_end - np.asarray(motion.qd[k + 1], float))))
 
 
+def forces_between(motion) -> str:
+    """How the motion's forces run between its samples: "linear" or "quadratic" (per step of
+    two intervals); motions written before this was recorded are linear."""
+    return str(motion.summary.get("forces_between_samples", "linear"))
+
+
+def _force_samples(motion, k: int) -> np.ndarray:
+    """The samples whose forces define them in interval k: its ends (linear) or its step's knot,
+    midpoint and knot (quadratic)."""
+    if forces_between(motion) == "quadratic":
+        j = 2 * (k // 2)
+        return np.arange(j, j + 3)
+    return np.array([k, k + 1])
+
+
+def _lagrange(ts: np.ndarray, t: float) -> np.ndarray:
+    """Weights of the polynomial through the samples at times ts, evaluated at t."""
+    w = np.ones(ts.size)
+    for i in range(ts.size):
+        for j in range(ts.size):
+            if j != i:
+                w[i] *= (t - ts[j]) / (ts[i] - ts[j])
+    return w
+
+
 def _integrate(mujoco, m, d, motion, sites, k: int, substeps: int):
     """(q, q̇) at t_{k+1} from the motion's state at t_k, its forces linear in time across the interval."""
-    h = float(motion.t[k + 1] - motion.t[k])
+    t = np.asarray(motion.t, float)
+    h = float(t[k + 1] - t[k])
     m.opt.timestep = h / substeps
     d.qpos[:] = motion.q[k]
     d.qvel[:] = motion.qd[k]
     d.time = 0.0
-    tau0, tau1 = np.asarray(motion.tau[k], float), np.asarray(motion.tau[k + 1], float)
-    f0, f1 = np.asarray(motion.contact_force[k], float), np.asarray(motion.contact_force[k + 1], float)
+    samples = _force_samples(motion, k)
+    tau = np.asarray(motion.tau[samples], float)
+    force = np.asarray(motion.contact_force[samples], float)
     jac = np.zeros((3, m.nv))
     for j in range(substeps):
-        s = (j + 0.5) / substeps  # the step's midpoint: linear forces integrated to second order
-        qfrc = (1 - s) * tau0 + s * tau1
+        # the substep's midpoint: the forces, smooth in the interval, integrated to second order
+        w = _lagrange(t[samples], t[k] + (j + 0.5) / substeps * h)
+        qfrc = w @ tau
         if sites:
+            f = np.tensordot(w, force, axes=1)
             mujoco.mj_kinematics(m, d)
             mujoco.mj_comPos(m, d)
             for c, sid in enumerate(sites):
                 mujoco.mj_jacSite(m, d, jac, None, sid)
-                qfrc = qfrc + jac.T @ ((1 - s) * f0[c] + s * f1[c])
+                qfrc = qfrc + jac.T @ f[c]
         d.qfrc_applied[:] = qfrc
         mujoco.mj_step(m, d)
     return d.qpos.copy(), d.qvel.copy()

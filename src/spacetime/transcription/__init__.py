@@ -16,13 +16,14 @@ def make_transcription(
     duration: float,
     manifold: Manifold | None = None,
     time_index: int | None = None,
+    nu: int = 0,
 ) -> Representation:
     """The representation ``name`` on a grid of ``steps`` steps over ``duration`` s."""
     cls = REPRESENTATIONS.get(name, "representation")
     why = cls.refuse(manifold, time_index)
     if why is not None:
         raise TaskError(why, "representation")
-    return cls(nq, steps, duration, manifold, time_index)
+    return cls(nq, steps, duration, manifold, time_index, nu)
 
 
 __all__ = ["REPRESENTATIONS", "Representation", "make_transcription", "representation"]

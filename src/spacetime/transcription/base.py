@@ -51,6 +51,9 @@ class Representation:
     summary: ClassVar[str] = ""  # one line for `spacetime solvers`
     samples_per_step: ClassVar[int] = 1  # samples a step adds (Hermite–Simpson: its knot and midpoint)
     velocity_unknowns: ClassVar[bool] = False  # q̇ is a variable at every sample (not a difference)
+    # how forces and torques run between the samples (the replay applies them so): "linear" between
+    # neighbouring samples, or "quadratic" through each step's samples 2j, 2j + 1, 2j + 2
+    forces_between: ClassVar[str] = "linear"
     nq: int
     steps: int
     duration: float
@@ -58,6 +61,7 @@ class Representation:
     # free timing: stage variables (t_k, h_{k−1}, h_k) at z[time_index : time_index + 3] (see
     # ``kinematics``); None: the steps are all duration / steps
     time_index: int | None = None
+    nu: int = 0  # the controls that follow the chain in a stage's variables (z[chain_size : chain_size + nu])
 
     @classmethod
     def refuse(cls, manifold: Manifold | None, time_index: int | None) -> str | None:
@@ -91,13 +95,18 @@ class Representation:
         return slice(self.nq + self.nv, self.nq + 2 * self.nv)
 
     @classmethod
-    def chain_size_for(cls, nq: int, nv: int) -> int:
-        """How many of a stage's variables the chain takes (the problem's controls and forces follow)."""
+    def chain_size_for(cls, nq: int, nv: int, nu: int = 0) -> int:
+        """How many of a stage's variables the chain takes (the problem's nu controls, then its
+        forces, follow)."""
         return nq + 2 * nv
 
     @property
     def chain_size(self) -> int:
-        return self.chain_size_for(self.nq, self.nv)
+        return self.chain_size_for(self.nq, self.nv, self.nu)
+
+    def complete(self, Z: np.ndarray) -> None:
+        """Fill, in a stage matrix (nz, S) whose chain and controls are set, the variables that
+        copy other stages' (none here)."""
 
     def _split(self, z):
         return z[self.coords], z[self.velocities], z[self.accelerations]

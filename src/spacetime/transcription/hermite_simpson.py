@@ -10,17 +10,27 @@ q̇, the velocity the cubic of their q̇ and q̈, so that
     q̇_m = (q̇_k + q̇_k+1) / 2 + h/8 (q̈_k − q̈_k+1),    q̇_k+1 = q̇_k + h/6 (q̈_k + 4 q̈_m + q̈_k+1)
 
 (Simpson's rule on both): local error O(h⁵), against O(h³) for central differences. Integrals
-are Simpson's rule over the samples. The links leave one mode free: accelerations 2ε at the knots
-and −ε at the midpoints change no knot's state; a point held on the ground is therefore held at
-the acceleration level at every sample (formulation/contacts.py), where the mode would otherwise
-move it between the samples (measured: luxo-jump's base, 90 % off in the replay). Velocities are unknowns at every sample, so the odd-even
+are Simpson's rule over the samples. Velocities are unknowns at every sample, so the odd-even
 mode of central differences (a coordinate alternating ± on every sample with zero velocity)
-cannot occur, and contact points are held by zero velocity at every sample of a phase.
+cannot occur.
+
+The links leave one mode free: accelerations 2ε at the knots and −ε at the midpoints change no
+sample's q or q̇ (Simpson's rule weighs them 1, 4, 1), yet between the samples the body would move
+differently. Two things close it. The controls are linear over each step (the midpoint's are the
+mean of its knots'), so in flight the dynamics tie every acceleration to the states; and a point
+held on the ground is held at the acceleration level at every sample (formulation/contacts.py),
+which fixes the mode where contact forces could carry it. Measured without them: luxo-jump's base
+90 % off in the replay; with free midpoint controls the optimum rang on that mode at a contact's
+edges (torques 6 → 27 → −3 N·m on three samples at luxo-hurdle's take-off, replayed 3.6 % off at
+200 steps; linear controls: 0.26 %). The replay applies the forces as Simpson's rule integrates
+them: the parabola through each step's three samples ("quadratic"; for the controls, a line).
 
 The equations tie three samples; the stages are the samples, so the midpoint's stage also
-carries a copy (Q, Q̇, Q̈) of the next knot's values, and each equation is written between two
-neighbouring stages: knot → midpoint (the four equations, with the copy) and midpoint → knot
-(the copy is the knot). A knot's copy is unused (fixed to zero). The links are not of the form
+carries a copy (Q, Q̇, Q̈, U) of the next knot's values and controls, and each equation is written
+between two neighbouring stages: knot → midpoint (the four equations and the controls' mean,
+with the copy) and midpoint → knot (the copy is the knot). A knot's copy is unused (fixed to
+zero). On rotations (free and ball joints) both position equations step from the knot along the
+manifold, q ⊗ exp(·), so quaternions stay unit ones. The links are not of the form
 x_k+1 = F(x_k, u_k), so FATROP does not take this representation."""
 
 from __future__ import annotations
@@ -38,26 +48,33 @@ class HermiteSimpson(Representation):
     summary = "Hermite–Simpson collocation: knots and midpoints, velocities as unknowns, O(h⁴)"
     samples_per_step = 2
     velocity_unknowns = True
+    forces_between = "quadratic"  # Simpson's rule integrates the parabola through knot, midpoint, knot
 
     @classmethod
     def refuse(cls, manifold, time_index) -> str | None:
-        if manifold is not None and not manifold.flat:
-            return (
-                "Hermite–Simpson on rotations (free or ball joints) is not supported yet; use representation "
-                '"fd", whose finite differences step along the rotation manifold'
-            )
         if time_index is not None:
             return 'free timing (an unknown duration or phase durations) needs representation "fd" or "fd-one-sided"'
         return None
 
     @classmethod
-    def chain_size_for(cls, nq: int, nv: int) -> int:
-        return 2 * (nq + 2 * nv)  # (q, q̇, q̈), then the midpoint's copy of the next knot's
+    def chain_size_for(cls, nq: int, nv: int, nu: int = 0) -> int:
+        return 2 * (nq + 2 * nv) + nu  # (q, q̇, q̈), then the midpoint's copy of the next knot's and its controls
 
     @property
     def _copy(self) -> slice:
         n = self.nq + 2 * self.nv
         return slice(n, 2 * n)
+
+    @property
+    def _copy_u(self) -> slice:
+        n = 2 * (self.nq + 2 * self.nv)
+        return slice(n, n + self.nu)
+
+    @property
+    def _u(self) -> slice:
+        """The stage's own controls (right after the chain)."""
+        n = self.chain_size
+        return slice(n, n + self.nu)
 
     def steps_of(self, z):
         return self.dt, self.dt  # between neighbouring samples
@@ -81,13 +98,23 @@ class HermiteSimpson(Representation):
         qm, vm, am = zn[self.coords], zn[self.velocities], zn[self.accelerations]
         cp = zn[self._copy]
         Q, V, A = cp[0:nq], cp[nq : nq + nv], cp[nq + nv :]
+        m = self._m
+        if m.flat:
+            q_mid, q_next = (q0 + Q) / 2 + h / 8 * (v0 - V), q0 + h / 6 * (v0 + 4 * vm + V)
+        else:
+            # on rotations, both steps from the knot along the manifold: the midpoint's rule with
+            # (Q − q0) / 2 replaced by its Simpson value h/12 (v0 + 4 vm + V) (the same equations
+            # where q is flat), so each is q0 ⊗ exp(·) on a quaternion and stays a unit one
+            q_mid = m.integrate(q0, h * (5 / 24 * v0 + vm / 3 - V / 24))
+            q_next = m.integrate(q0, h / 6 * (v0 + 4 * vm + V))
         step = ca.vertcat(
-            qm - ((q0 + Q) / 2 + h / 8 * (v0 - V)),
+            qm - q_mid,
             vm - ((v0 + V) / 2 + h / 8 * (a0 - A)),
-            Q - (q0 + h / 6 * (v0 + 4 * vm + V)),
+            Q - q_next,
             V - (v0 + h / 6 * (a0 + 4 * am + A)),
+            zn[self._u] - (z[self._u] + zn[self._copy_u]) / 2,  # the controls linear over the step
         )
-        knot = zn[0 : nq + 2 * nv] - z[self._copy]
+        knot = ca.vertcat(zn[0 : nq + 2 * nv] - z[self._copy], zn[self._u] - z[self._copy_u])
         end = zn[0 : nq + nv] - z[0 : nq + nv]  # the last stage holds x only
         return [
             ("chain", step, np.arange(0, K - 1, 2), False),
@@ -99,7 +126,10 @@ class HermiteSimpson(Representation):
         raise TaskError("Hermite–Simpson's links are three blocks (link_blocks), not one chain", "representation")
 
     def unused(self) -> list:
-        return [(self._copy, np.arange(0, self.K, 2))]
+        return [(slice(self._copy.start, self._copy_u.stop), np.arange(0, self.K, 2))]
+
+    def complete(self, Z: np.ndarray) -> None:
+        Z[self._copy_u, 1 : self.K - 1 : 2] = Z[self._u, 2 : self.K : 2]
 
     def sample_weights(self) -> np.ndarray:
         """Simpson's rule: h/6 at each step's knots, 4 h/6 at its midpoint."""
@@ -110,6 +140,7 @@ class HermiteSimpson(Representation):
 
     def chain_of_samples(self, q, qd, qdd, t) -> np.ndarray:
         K, nq, nv = self.K, self.nq, self.nv
+        q = self._m.aligned_np(q)  # the links step q ⊗ exp(·): q and −q, one rotation, are not theirs
         x = np.hstack([np.asarray(q, float), np.asarray(qd, float), np.asarray(qdd, float)]).T  # (nq + 2nv, K)
         out = np.zeros((self.chain_size, K + 1))
         out[0 : nq + 2 * nv, :K] = x
@@ -120,9 +151,12 @@ class HermiteSimpson(Representation):
     def chain_from_samples(self, q: np.ndarray, qd0: np.ndarray, qdN: np.ndarray, central: bool = False) -> np.ndarray:
         """Stage variables whose samples are q, with velocities and accelerations the second-order
         differences of q (qd0 and qdN at the ends): a start, whose links hold to O(h²)."""
-        q = np.asarray(q, float)
-        t = self.times
-        qd = np.gradient(q, t, axis=0, edge_order=2) if len(q) > 2 else np.zeros_like(q)
+        m = self._m
+        q = m.aligned_np(np.asarray(q, float))
+        t, K = self.times, len(q)
+        qd = np.zeros((K, self.nv))
+        for k in range(1, K - 1):  # central differences, along the rotation on a quaternion
+            qd[k] = m.difference_np(q[k + 1], q[k - 1]) / (t[k + 1] - t[k - 1])
         qd[0], qd[-1] = qd0, qdN
-        qdd = np.gradient(qd, t, axis=0, edge_order=2) if len(q) > 2 else np.zeros_like(q)
+        qdd = np.gradient(qd, t, axis=0, edge_order=2) if K > 2 else np.zeros_like(qd)
         return self.chain_of_samples(q, qd, qdd, t)
