@@ -100,10 +100,10 @@ def test_luxo_variants_meet_their_tasks(name, jump):
 def test_luxo_hurdle_clears_it(jump):
     m = st.load_scene("luxo-hurdle").solve()
     assert converged(m), m.summary.get("reason")
-    assert m.contact_point[50, :, 2].min() >= 0.15 - 1e-7  # it clears the hurdle
+    assert m.contact_point[50, :, 2].min() >= 0.3 - 1e-7  # it clears the hurdle
+    assert jump.contact_point[50, :, 2].min() < 0.3 - 1e-3  # which the plain jump would not
     assert mujoco_residuals(m.model_xml, m)["max_dynamics_residual"] < 1e-6
-    # clearing it costs no less (within its joint ranges the plain jump may clear it already)
-    assert m.objective >= jump.objective * (1 - 1e-6)
+    assert m.objective > jump.objective
 
 
 def _head_motion(m):

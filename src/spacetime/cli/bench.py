@@ -1,4 +1,4 @@
-"""Benchmarks: `spacetime bench [--quick] [--compare OLD.json] [--viewer-only]` (`make bench`).
+"""Benchmarks: `spacetime bench [--quick] [--compare OLD.json] [--viewer-only] [--validity] [--representations]` (`make bench`).
 
 Measures P1 (the jet particle) on N = 100 … 100 000 steps for each solver, every built-in scene
 as `spacetime solve` runs it (iterations include continuation stages), luxo-jump at N = 100 …
@@ -35,7 +35,7 @@ def scene(
     name: str,
     steps: int | None = None,
     solver: str = "ipopt",
-    representation: str = "fd",
+    representation: str | None = "fd",  # None: the scene's own, else auto
     save: bool = False,
     label: str | None = None,
     task=None,
@@ -54,7 +54,7 @@ def scene(
     s = m.summary
     return {
         "problem": label or name,
-        "representation": representation,
+        "representation": s["representation"] if representation is None else representation,
         "solver": solver,
         "N": task.steps,
         "status": s["status"],
@@ -89,8 +89,8 @@ def validity() -> list[dict]:
     from spacetime.io.scene import EXAMPLES, examples, parse_scene
 
     rows = []
-    for name, _ in examples():
-        rows.append(scene(name, solver="auto", representation="auto"))
+    for name, _ in examples():  # the scene's own representation where it names one, as `spacetime solve`
+        rows.append(scene(name, solver="auto", representation=None))
         print(_validity_row(rows[-1]), flush=True)
     for name in ("arm3-reach", "luxo-jump"):
         rows.append(scene(name, 40, solver="auto", representation="auto", label=f"{name} --steps 40"))
@@ -100,6 +100,70 @@ def validity() -> list[dict]:
     rows.append(scene("luxo-jump", solver="auto", representation="auto", label="far jump (10 m), 40 steps", task=far))
     print(_validity_row(rows[-1]), flush=True)
     return rows
+
+
+REFERENCE = (
+    ("P1", "particle"),
+    ("P2", "arm3-reach"),
+    ("P3", "luxo-jump"),
+    ("P4", "biped5-walk"),
+    ("P5", "humanoid-jump"),
+)
+
+
+def representations() -> list[dict]:
+    """Each reference problem (docs/problems.md) on each representation that takes it, on its own
+    steps, refinement off: the replay's verdict, objective and cost. The humanoid (quaternions: no
+    B-spline) runs Hermite–Simpson on half its steps — the same samples — started from fd's motion,
+    since from its keyframes alone it takes most of an hour."""
+    import spacetime as st
+
+    rows = []
+    for label, name in REFERENCE:
+        task = st.load_scene(name)
+        fd = None
+        for rep in ("fd", "bspline", "hermite-simpson"):
+            t, opts = task, {}
+            if name == "humanoid-jump" and rep == "bspline":
+                continue
+            if name == "humanoid-jump" and rep == "hermite-simpson":
+                t, opts = task.with_steps(task.steps // 2), {"guess": fd, "refine": False}
+            t0 = time.perf_counter()
+            m = t.solve(solver="ipopt", representation=rep, refinements=0, **opts)
+            if rep == "fd":
+                fd = m
+            s = m.summary
+            rows.append(
+                {
+                    "problem": f"{label} {name}",
+                    "representation": rep,
+                    "steps": s["steps"],
+                    "samples": int(m.t.size),
+                    "status": s["status"],
+                    "replay_pct": 100 * s["replay"]["max_relative_defect"],
+                    "where": f"{s['replay']['dof']}, t = {s['replay']['time']:.3g} s" if s["replay"]["dof"] else "",
+                    "objective": s["objective"],
+                    "iterations": s["iterations"],
+                    "wall_s": time.perf_counter() - t0,
+                }
+            )
+            print(_representation_row(rows[-1]), flush=True)
+    return rows
+
+
+def _representation_row(r: dict) -> str:
+    return (
+        f"| {r['problem']} | {r['representation']} | {r['steps']} ({r['samples']}) | {r['status']} | "
+        f"{r['replay_pct']:.3g} % ({r['where']}) | {r['objective']:.6g} | {r['iterations']} | {r['wall_s']:.1f} |"
+    )
+
+
+def representations_table(rows: list[dict]) -> str:
+    out = [
+        "| problem | representation | steps (samples) | status | worst replayed interval | objective | iterations | wall s |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    return "\n".join(out + [_representation_row(r) for r in rows])
 
 
 def validity_table(rows: list[dict]) -> str:
@@ -251,7 +315,21 @@ def main(argv: list[str] | None = None) -> None:
         action="store_true",
         help="only the viewer figures (luxo-jump solved again; other scenes' motions reused from " + str(SAVED) + ")",
     )
+    ap.add_argument(
+        "--representations",
+        action="store_true",
+        help="only the representations compared: each reference problem on fd, bspline and hermite-simpson",
+    )
     a = ap.parse_args(argv)
+    if a.representations:
+        rows = representations()
+        a.out.parent.mkdir(parents=True, exist_ok=True)
+        a.out.write_text(
+            json.dumps({"representations": rows, "when": time.strftime("%Y-%m-%d %H:%M:%S")}, indent=2) + "\n"
+        )
+        print()
+        print(representations_table(rows))
+        return
     if a.validity:
         rows = validity()
         a.out.parent.mkdir(parents=True, exist_ok=True)

@@ -55,7 +55,8 @@ def luxo(head_mass: float = 0.5) -> Tree:
     """P3's lamp (docs/problems.md, exact parameters). Coordinates q = (x, z, phi, theta1, theta2,
     theta3): the sole centre's position (m) and the base's pitch (rad), then the three relative
     joint angles (rad; 0 continues the parent's axis, the lower arm's axis at 0 is the base's +z).
-    Only the three joints are actuated. Named points: ``heel`` and ``toe`` on the sole (±0.1 m)."""
+    Only the three joints are actuated, within the ranges the bodies allow (|θ1| ≤ 1.42, |θ2| ≤ 3.07,
+    |θ3| ≤ 1.88 rad: docs/problems.md). Named points: ``heel`` and ``toe`` on the sole (±0.1 m)."""
     arm = 0.4
     rod = rod_inertia(0.3, arm, axis=2, radius=0.01)
     planar_root = _planar_root("phi")
