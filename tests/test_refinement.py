@@ -116,3 +116,21 @@ def test_hermite_simpson_says_what_it_cannot_take():
         task.solve(representation="hermite-simpson")
     with pytest.raises(st.SpacetimeError, match="free timing"):
         st.load_scene("biped5-bear").solve(representation="hermite-simpson")
+
+
+def test_luxo_hurdle_replays_on_hermite_simpson_within_its_joint_ranges():
+    """luxo-hurdle on Hermite–Simpson at 200 steps, refinement off: MuJoCo's integration of its
+    own torques and contact forces lands every interval within 1 % (with free midpoint controls the
+    take-off interval was 3.6 % off), MuJoCo's inverse dynamics agree at all 401 samples, and the
+    joints stay inside the ranges the lamp's bodies allow (docs/problems.md: the lower arm meets the
+    base at 1.42 rad, the arms fold to 3.07, the head meets the upper arm at π − asin(0.095/0.1))."""
+    m = st.load_scene("luxo-hurdle").with_steps(200).solve(representation="hermite-simpson", refinements=0)
+    assert m.solved, m.summary.get("reason")
+    r = replay(m.model_xml, m)
+    assert r["max_relative_defect"] < 0.01, r
+    phys = mujoco_residuals(m.model_xml, m)
+    assert phys["max_dynamics_residual"] < 1e-6 and phys["samples_checked"] == 401
+    ranges = np.array([1.42, 3.07, np.pi - np.arcsin(0.095 / 0.1)])
+    assert np.all(np.abs(m.q[:, 3:]) <= np.round(ranges, 2) + 1e-7)
+    k = int(np.argmin(np.abs(m.t - 0.5)))
+    assert m.contact_point[k, :, 2].min() >= 0.3 - 1e-7
