@@ -26,6 +26,15 @@ def _com_height(lamp, q):
     return z / lamp.total_mass
 
 
+def _com_x(lamp, q):
+    fk = st.forward_kinematics(lamp, q)
+    x = 0.0
+    for b in lamp.bodies:
+        R, p = fk["body_rotation"][b.name], fk["body_position"][b.name]
+        x += b.mass * (p[:, 0] + (R @ np.asarray(b.com))[:, 0])
+    return x / lamp.total_mass
+
+
 def test_luxo_jump_obeys_newton_and_the_ground(jump):
     m = jump
     assert mujoco_residuals(m.model_xml, m)["max_dynamics_residual"] < 1e-6
@@ -77,14 +86,26 @@ def test_contact_phase_errors_name_the_field():
         task.during(0.5, 0.3)
 
 
-@pytest.mark.parametrize("name", ["luxo-long", "luxo-ski", "luxo-no-tilt", "luxo-heavy-head"])
+@pytest.mark.parametrize(
+    "name", [pytest.param("luxo-long", marks=pytest.mark.refinement), "luxo-ski", "luxo-no-tilt", "luxo-heavy-head"]
+)
 def test_luxo_variants_meet_their_tasks(name, jump):
     m = st.load_scene(name).solve()
     assert converged(m), m.summary.get("reason")
     assert mujoco_residuals(m.model_xml, m)["max_dynamics_residual"] < 1e-6
     if name == "luxo-long":
         np.testing.assert_allclose(m.q[-1, :2], [1.0, 0.0], atol=1e-9)
-        assert m.objective > jump.objective  # twice as far costs more
+        assert m.solved, m.summary.get("reason")  # refined until it replays
+        # in its 0.4 s flight the centre of mass (forward kinematics of q) falls freely: on a parabola
+        # of curvature −g, at constant horizontal speed (least squares over the flight's samples;
+        # on finite differences' 120 steps, which do not replay, its second differences reach −105 m/s²)
+        lamp = st.characters.luxo()
+        flight = (m.t > 0.4 + 1e-9) & (m.t < 0.8 - 1e-9)
+        t = m.t[flight]
+        z, x = _com_height(lamp, m.q)[flight], _com_x(lamp, m.q)[flight]
+        cz, cx = np.polyfit(t, z, 2), np.polyfit(t, x, 2)
+        assert 2 * cz[0] == pytest.approx(-9.81, rel=1e-3) and abs(2 * cx[0]) < 1e-2
+        assert np.abs(np.polyval(cz, t) - z).max() < 1e-4 and np.abs(np.polyval(cx, t) - x).max() < 1e-4
     if name == "luxo-ski":
         np.testing.assert_allclose(m.q[-1, :2], [0.5, -0.2], atol=1e-9)
         np.testing.assert_allclose(m.contact_point[65:, :, 2], -0.2, atol=1e-9)  # it lands on the lower floor
