@@ -207,7 +207,7 @@ def test_above_constraints_round_trip_and_reject_both(tmp_path):
     assert [(q.point, q.position, q.above) for q in load_scene(p).points] == [
         (q.point, q.position, q.above) for q in task.points
     ]
-    bad = p.read_text().replace("above = 0.15", "above = 0.15\nposition = { z = 0.2 }", 1)
+    bad = p.read_text().replace("above = 0.3", "above = 0.3\nposition = { z = 0.2 }", 1)
     p.write_text(bad)
     with pytest.raises(st.SceneError, match="not both"):
         load_scene(p)
