@@ -107,8 +107,13 @@ def solve_task(
         motion.summary["representation_choice"] = {
             "requested": "auto",
             "chosen": motion.summary["representation"],
-            "reason": "finite differences first; where their motion did not replay, Hermite–Simpson on the same "
-            "steps, then twice the steps"
+            "reason": "finite differences first; their motion did not replay, so "
+            + ", then ".join(f"{g['representation']} on {g['steps']} steps" for g in grids[1:])
+            + (
+                ""
+                if any(g["representation"] == mesh.HIGHER for g in grids)
+                else f" ({mesh.HIGHER} does not take this task)"
+            )
             if len(grids) > 1
             else "finite differences: the motion replays",
         }
