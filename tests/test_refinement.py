@@ -134,3 +134,23 @@ def test_luxo_hurdle_replays_on_hermite_simpson_within_its_joint_ranges():
     assert np.all(np.abs(m.q[:, 3:]) <= np.round(ranges, 2) + 1e-7)
     k = int(np.argmin(np.abs(m.t - 0.5)))
     assert m.contact_point[k, :, 2].min() >= 0.3 - 1e-7
+
+
+def test_auto_tries_hermite_simpson_once_when_finite_differences_do_not_converge():
+    """Under auto, a first fd grid that ended without converging is tried on Hermite–Simpson on
+    the same steps (measured: luxo-soup at 100 steps, fd stops at 1 000 iterations, Hermite–Simpson
+    converges); an infeasible one is not (phase 1 showed no motion meets the constraints), nor is
+    a named representation's, nor with refinement off."""
+    from types import SimpleNamespace
+
+    from spacetime.pipeline.refinement import next_grids
+
+    def motion(status, rep="fd"):
+        return SimpleNamespace(status=status, summary={"representation": rep, "steps": 100})
+
+    assert next_grids(motion("iteration_limit"), "auto", 3, 0) == [("hermite-simpson", 100)]
+    assert next_grids(motion("not_converged"), "auto", 3, 0) == [("hermite-simpson", 100)]
+    assert next_grids(motion("infeasible"), "auto", 3, 0) == []
+    assert next_grids(motion("iteration_limit"), "fd", 3, 0) == []
+    assert next_grids(motion("iteration_limit"), "auto", 0, 0) == []
+    assert next_grids(motion("iteration_limit", "hermite-simpson"), "auto", 3, 1) == []

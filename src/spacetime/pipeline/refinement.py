@@ -26,6 +26,9 @@ MIN_BUDGET = 120.0  # s: … or past this, whichever is larger
 GROWTH = 2.5  # a grid of twice the steps (or Hermite–Simpson on the same) takes about this × the last one
 FIRST = "fd"  # auto's first grid
 HIGHER = "hermite-simpson"  # auto's first refinement, where it takes the task
+# first-grid outcomes after which auto tries HIGHER on the same steps from the task's own start (not
+# "infeasible": phase 1 showed no motion meets the constraints)
+RETRY = ("iteration_limit", "not_converged", "diverged")
 
 
 def first_representation(requested: str) -> str:
@@ -90,10 +93,15 @@ def within_budget(grids: list[dict]) -> bool:
 def next_grids(motion, requested: str, refinements: int, done: int) -> list[tuple[str, int]]:
     """The next grid to try, (representation, steps), with what to fall back on when the first
     does not take the task; empty when refinement stops here: the motion replays, is not an
-    unresolved one (a failed solve is not refined), or the limits are reached."""
-    if motion.status != "unresolved" or done >= refinements:
-        return []
+    unresolved one (a failed solve is not refined — except auto's first fd grid that did not
+    converge, which is tried once on Hermite–Simpson), or the limits are reached."""
     rep, n = motion.summary["representation"], motion.summary["steps"]
+    if done >= refinements:
+        return []
+    if requested == "auto" and done == 0 and rep != HIGHER and motion.status in RETRY:
+        return [(HIGHER, n)]  # fd did not converge: the higher order, from the task's own start
+    if motion.status != "unresolved":
+        return []
     doubled = [(rep, 2 * n)] if 2 * n <= MAX_STEPS else []
     if requested == "auto" and rep != HIGHER:
         return [(HIGHER, n), *doubled]

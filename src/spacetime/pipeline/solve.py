@@ -78,7 +78,10 @@ def solve_task(
     grids = [mesh.entry(motion, time.perf_counter() - t0)]
     first = motion
     while nexts := mesh.next_grids(motion, representation, limit, len(grids) - 1):
-        if not mesh.within_budget(grids):
+        # fd did not converge: one solve on the same steps, started afresh (not from its last
+        # iterate), outside the budget, which bounds the doublings
+        retry = motion.status in mesh.RETRY
+        if not retry and not mesh.within_budget(grids):
             motion.summary["reason"] += (
                 f"; refinement stopped after {len(grids) - 1} of {limit}: the next grid would take the solve past "
                 f"{max(mesh.MIN_BUDGET, mesh.BUDGET * grids[0]['seconds']):.0f} s (give --steps to start finer)"
@@ -89,9 +92,9 @@ def solve_task(
         finer_task = _takes(task, nexts, opts)
         if finer_task is None:
             break
-        finer = _solve_grid(finer_task, opts, motion, False, residuals, None)
+        finer = _solve_grid(finer_task, opts, guess if retry else motion, refine if retry else False, residuals, None)
         grids.append(mesh.entry(finer, time.perf_counter() - t0))
-        if finer.status not in ("solved", "unresolved") and motion.status == "unresolved":
+        if finer.status not in ("solved", "unresolved") and motion.status in ("unresolved", *mesh.RETRY):
             # the finer grid's solve failed: keep the coarser motion, which met its equations
             motion.summary["reason"] += (
                 f"; on {finer.summary['steps']} steps ({finer.summary['representation']}) the solve ended "
@@ -107,7 +110,9 @@ def solve_task(
         motion.summary["representation_choice"] = {
             "requested": "auto",
             "chosen": motion.summary["representation"],
-            "reason": "finite differences first; their motion did not replay, so "
+            "reason": "finite differences first; "
+            + ("their motion did not replay" if first.status == "unresolved" else f"their solve ended {first.status}")
+            + ", so "
             + ", then ".join(f"{g['representation']} on {g['steps']} steps" for g in grids[1:])
             + (
                 ""
@@ -115,7 +120,11 @@ def solve_task(
                 else f" ({mesh.HIGHER} does not take this task)"
             )
             if len(grids) > 1
-            else "finite differences: the motion replays",
+            else "finite differences: "
+            + {
+                "solved": "the motion replays",
+                "unresolved": "the motion does not replay; refinement stopped there",
+            }.get(first.status, f"the solve ended {first.status}"),
         }
     return motion
 
