@@ -17,22 +17,18 @@ def jump():
     return m
 
 
+def _com(lamp, q):
+    """(K, 3) the lamp's centre of mass from forward kinematics of q."""
+    fk = st.forward_kinematics(lamp, q)
+    c = 0.0
+    for b in lamp.bodies:
+        R, p = fk["body_rotation"][b.name], fk["body_position"][b.name]
+        c = c + b.mass * (p + R @ np.asarray(b.com))
+    return c / lamp.total_mass
+
+
 def _com_height(lamp, q):
-    fk = st.forward_kinematics(lamp, q)
-    z = 0.0
-    for b in lamp.bodies:
-        R, p = fk["body_rotation"][b.name], fk["body_position"][b.name]
-        z += b.mass * (p[:, 2] + (R @ np.asarray(b.com))[:, 2])
-    return z / lamp.total_mass
-
-
-def _com_x(lamp, q):
-    fk = st.forward_kinematics(lamp, q)
-    x = 0.0
-    for b in lamp.bodies:
-        R, p = fk["body_rotation"][b.name], fk["body_position"][b.name]
-        x += b.mass * (p[:, 0] + (R @ np.asarray(b.com))[:, 0])
-    return x / lamp.total_mass
+    return _com(lamp, q)[:, 2]
 
 
 def test_luxo_jump_obeys_newton_and_the_ground(jump):
@@ -102,7 +98,8 @@ def test_luxo_variants_meet_their_tasks(name, jump):
         lamp = st.characters.luxo()
         flight = (m.t > 0.4 + 1e-9) & (m.t < 0.8 - 1e-9)
         t = m.t[flight]
-        z, x = _com_height(lamp, m.q)[flight], _com_x(lamp, m.q)[flight]
+        com = _com(lamp, m.q)[flight]
+        z, x = com[:, 2], com[:, 0]
         cz, cx = np.polyfit(t, z, 2), np.polyfit(t, x, 2)
         assert 2 * cz[0] == pytest.approx(-9.81, rel=1e-3) and abs(2 * cx[0]) < 1e-2
         assert np.abs(np.polyval(cz, t) - z).max() < 1e-4 and np.abs(np.polyval(cx, t) - x).max() < 1e-4
