@@ -90,6 +90,18 @@ def within_budget(grids: list[dict]) -> bool:
     return spent + GROWTH * grids[-1]["seconds"] <= max(MIN_BUDGET, BUDGET * grids[0]["seconds"])
 
 
+def choice_reason(first_status: str, grids: list[dict]) -> str:
+    """Why auto ended on its final representation: what the first (fd) grid did, then the grids
+    tried after it (``entry``'s dicts, the first grid's first)."""
+    if len(grids) == 1:
+        outcome = {"solved": "the motion replays", "unresolved": "the motion does not replay; refinement stopped there"}
+        return "finite differences: " + outcome.get(first_status, f"the solve ended {first_status}")
+    why = "their motion did not replay" if first_status == "unresolved" else f"their solve ended {first_status}"
+    tried = ", then ".join(f"{g['representation']} on {g['steps']} steps" for g in grids[1:])
+    refused = "" if any(g["representation"] == HIGHER for g in grids) else f" ({HIGHER} does not take this task)"
+    return f"finite differences first; {why}, so {tried}{refused}"
+
+
 def next_grids(motion, requested: str, refinements: int, done: int) -> list[tuple[str, int]]:
     """The next grid to try, (representation, steps), with what to fall back on when the first
     does not take the task; empty when refinement stops here: the motion replays, is not an

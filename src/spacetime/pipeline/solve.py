@@ -95,7 +95,8 @@ def solve_task(
         finer = _solve_grid(finer_task, opts, guess if retry else motion, refine if retry else False, residuals, None)
         grids.append(mesh.entry(finer, time.perf_counter() - t0))
         if finer.status not in ("solved", "unresolved") and motion.status in ("unresolved", *mesh.RETRY):
-            # the finer grid's solve failed: keep the coarser motion, which met its equations
+            # the finer grid's solve failed: keep the coarser motion (which met its equations, or is
+            # fd's own failed solve when Hermite–Simpson was its retry)
             motion.summary["reason"] += (
                 f"; on {finer.summary['steps']} steps ({finer.summary['representation']}) the solve ended "
                 f"{finer.status}: {finer.summary.get('reason')}"
@@ -110,21 +111,7 @@ def solve_task(
         motion.summary["representation_choice"] = {
             "requested": "auto",
             "chosen": motion.summary["representation"],
-            "reason": "finite differences first; "
-            + ("their motion did not replay" if first.status == "unresolved" else f"their solve ended {first.status}")
-            + ", so "
-            + ", then ".join(f"{g['representation']} on {g['steps']} steps" for g in grids[1:])
-            + (
-                ""
-                if any(g["representation"] == mesh.HIGHER for g in grids)
-                else f" ({mesh.HIGHER} does not take this task)"
-            )
-            if len(grids) > 1
-            else "finite differences: "
-            + {
-                "solved": "the motion replays",
-                "unresolved": "the motion does not replay; refinement stopped there",
-            }.get(first.status, f"the solve ended {first.status}"),
+            "reason": mesh.choice_reason(first.status, grids),
         }
     return motion
 

@@ -115,7 +115,8 @@ def _lagrange(ts: np.ndarray, t: float) -> np.ndarray:
 
 
 def _integrate(mujoco, m, d, motion, sites, k: int, substeps: int):
-    """(q, q̇) at t_{k+1} from the motion's state at t_k, its forces linear in time across the interval."""
+    """(q, q̇) at t_{k+1} from the motion's state at t_k, its forces run across the interval as its
+    representation defines them (``_force_samples``)."""
     t = np.asarray(motion.t, float)
     h = float(t[k + 1] - t[k])
     m.opt.timestep = h / substeps
