@@ -199,6 +199,14 @@ def check(
     )
     r = replay(motion.model_xml, motion)
     print(("ok  " if replays(r) else "BAD ") + _replay_line(r, motion))
+    for i in r.get("impacts", []):
+        good = i["relative_residual"] <= r["tolerance"] and i["relative_speed_after"] <= r["tolerance"]
+        print(
+            ("ok  " if good else "BAD ")
+            + f"impact at {i['time']:.4g} s (MuJoCo's mass matrix): M Δq̇ − Σ JᵀΛ = {i['residual']:.3e} "
+            f"({100 * i['relative_residual']:.3g} % of M Δq̇); struck points {i['speed_before']:.3g} m/s before, "
+            f"{i['speed_after']:.3g} m/s after"
+        )
     raise typer.Exit(0 if ok and replays(r) else 1)
 
 

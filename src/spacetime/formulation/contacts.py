@@ -1,5 +1,6 @@
 """Contact phases: stuck points, unilateral bounded forces in the friction cone, zero force and
-no penetration outside; a point arrives on the ground and leaves it at rest. Points that pin one rigid body more than once get only the independent
+no penetration outside; a point arrives on the ground and leaves it at rest (or arrives with a
+plastic impact: formulation/impacts.py). Points that pin one rigid body more than once get only the independent
 rows (heel and toe on a planar sole: both heights, one horizontal position), so the constraint
 Jacobian keeps full rank."""
 
@@ -28,6 +29,7 @@ def add_contacts(problem, s) -> None:
     z_next = problem.tr.next_stage_local(s.z) if problem.stage_local else None
     ptn = problem.pts_fn(z_next if z_next is not None else s.zn, s.p2)
     posed = _posed_samples(problem)
+    struck = np.zeros_like(in_contact)  # where points arrive with an impact (their force free at once)
     for ph in task.contacts:
         ks = [k for k in problem.tr.samples_in(ph.start, ph.end) if 0 <= k < K]
         if not ks:
@@ -41,10 +43,11 @@ def add_contacts(problem, s) -> None:
         for n in ph.points:
             i = idx[n]
             in_contact[i, ks] = True
+            struck[i, ks[0]] |= ph.impact
             ground_min[n] = min(ground_min[n], ph.ground)
             _force_bounds(lo, hi, i, ks, ph, problem.character.planar)
             _friction_cone(problem, s, n, i, ks, ph.friction)
-    _zero_at_edges(in_contact, hi)
+    _zero_at_edges(in_contact, hi, struck)
     problem.nlp.lbx[problem.lam_slice, :K] = lo
     problem.nlp.ubx[problem.lam_slice, :K] = hi
     for n, i in idx.items():  # above the ground whenever not in contact
@@ -102,7 +105,9 @@ def _held(problem, s, ph, cols, ks, posed) -> None:
     prescribes every coordinate and velocity, else the phase's first. The collocation's links then
     hold them still over every step (exactly for points whose position is linear in q, to the
     links' O(h⁴) otherwise). Positions and velocities at every knot instead were measured to make
-    the Jacobian near-singular (luxo-jump: two singular values of 1e-8 a step of the stance)."""
+    the Jacobian near-singular (luxo-jump: two singular values of 1e-8 a step of the stance).
+    A phase that begins with an impact is at rest at its first sample, the impact's knot, always;
+    a pose at rest later in it replaces the acceleration rows at its sample."""
     if ks[0] % 2 or ks[-1] % 2:
         raise TaskError(
             f"the contact phase {ph.start:g}–{ph.end:g} s begins or ends at a midpoint of the Hermite–Simpson grid; "
@@ -122,9 +127,18 @@ def _held(problem, s, ph, cols, ks, posed) -> None:
     }
     pts = dict(zip(ph.points, points_sx(problem.character, s.q, ph.points)))
     vel = ca.vertcat(*[(pts[n][1] @ s.qd)[a] for n, a in rows])
-    if not still & set(ks):  # the anchor: the first sample on the ground and at rest
+    anchors = still & set(ks)
+    held = list(ks)
+    if ph.impact:
+        # struck: the points stop at the impact's knot, whatever else holds them later; a pose at
+        # rest later in the phase then stands for the hold at its sample (both would fix the
+        # points' velocity there: measured on the humanoid's landing, with the anchor left at the
+        # end pose the feet still moved 0.36 m/s just after the impact)
+        held = [k for k in ks if k not in anchors]
+        anchors = set()
+    if not anchors:  # the anchor: the first sample on the ground and at rest
         k0 = ks[0]
-        if k0 not in posed:
+        if k0 not in posed and not (still & set(ks)):
             fz = s.function("contact", ca.vertcat(*[s.pts[col[n]][2] for n in heights]))
             nlp.add(Block(f"contact_height:{names}", fz, [k0], sp[:, [k0]], ph.ground, ph.ground))
         nlp.add(Block(f"contact_velocity:{names}", s.function("held", vel), [k0], sp[:, [k0]], 0.0, 0.0))
@@ -132,7 +146,7 @@ def _held(problem, s, ph, cols, ks, posed) -> None:
     rate = quaternion_rate(problem.manifold, s.q, s.qd)
     flow = ca.vertcat(rate, s.qdd, ca.SX.zeros(problem.nz - problem.nq - problem.nv))
     acc = ca.jtimes(vel, s.z, flow)
-    nlp.add(Block(f"contact_acceleration:{names}", s.function("still", acc), ks, sp[:, ks], 0.0, 0.0))
+    nlp.add(Block(f"contact_acceleration:{names}", s.function("still", acc), held, sp[:, held], 0.0, 0.0))
 
 
 def _rest_at_edges(problem, s, ph, ks) -> None:
@@ -177,15 +191,17 @@ def _friction_cone(problem, s, name: str, i: int, ks, mu: float) -> None:
     problem.nlp.add(Block(f"friction_cone:{name}", fc, ks, problem.sample_params[:, ks], -np.inf, 0.0))
 
 
-def _zero_at_edges(in_contact, hi) -> None:
+def _zero_at_edges(in_contact, hi, struck) -> None:
     """A contact's force is zero at the first and last samples of its phase (where they are not
     the motion's ends): it builds up from zero after touchdown and falls to zero before lift-off,
     continuous in time, so that the edge sample's dynamics are the flight's on both sides of it.
+    Not where the points arrive with an impact (``struck``): there the sample's own values are the
+    ones after the impact, with the points at rest and pushed at once (formulation/impacts.py).
     (A non-zero force there stands for a cell only half in contact; the replay measured that as
     an O(h) defect in the interval before the touchdown: luxo-jump 17, 8.6, 3.9 % at N = 100,
     200, 400 with half the bound there.)"""
     inside = np.pad(in_contact, ((0, 0), (1, 1)), constant_values=True)
-    edge = in_contact & ~(inside[:, :-2] & inside[:, 2:])
+    edge = in_contact & ~(inside[:, :-2] & inside[:, 2:]) & ~struck
     for i in range(in_contact.shape[0]):
         ks = np.flatnonzero(edge[i])
         hi[3 * i + 2, ks] = 0.0

@@ -1,7 +1,7 @@
 """From a task to a stage-structured NLP: one small CasADi function per stage kind.
 
 The order in which blocks are added is the order of the constraint rows within a stage (the
-chain, timing, unit quaternions, dynamics, contacts, poses, points, point velocities,
+chain, timing, unit quaternions, dynamics, contacts, impacts, poses, points, point velocities,
 periodicity, bounds, levels, force limits, then the objective): keep it, the solvers' iterates
 depend on it.
 """
@@ -16,6 +16,7 @@ from spacetime.dynamics.manifold import manifold_of
 from spacetime.formulation import guess, inspection
 from spacetime.formulation.constraints import CONSTRAINTS, model_limits
 from spacetime.formulation.contacts import add_contacts
+from spacetime.formulation.impacts import add_impacts
 from spacetime.formulation.objectives import EVENTS, INTEGRANDS, function_name
 from spacetime.formulation.periodic import add_periodic
 from spacetime.formulation.residuals import residuals, stages_of_motion
@@ -31,8 +32,9 @@ class Problem:
     """A task transcribed: the stage NLP plus what is needed to read a motion back out of it.
 
     Stage variables z (nz,) = (c, v, ā) of the chain (nq + 2 nv), the actuators' controls (nu),
-    the contact points' world forces (3 per point ever in contact), and under free timing
-    (t_k, h_{k−1}, h_k); see docs/theory.md."""
+    the contact points' world forces (3 per point ever in contact), where a contact begins with an
+    impact their impulses (3 per point), and under free timing (t_k, h_{k−1}, h_k); see
+    docs/theory.md."""
 
     def __init__(self, task: Task, representation: str = "fd", stage_local: bool = False, compile_kernels=None):
         """``stage_local``: write every constraint on one stage's variables where the
@@ -47,6 +49,7 @@ class Problem:
         self._dynamics(s)
         if self.contact_points:
             add_contacts(self, s)
+            add_impacts(self, s)
         for c in [*task.poses, *task.points, *task.point_velocities]:
             CONSTRAINTS[type(c)](self, c, s)
         if task.periodic_map is not None:
@@ -67,11 +70,22 @@ class Problem:
         self.contact_points = list(dict.fromkeys(p for ph in task.contacts for p in ph.points))
         chain = REPRESENTATIONS.get(self.representation, "representation").chain_size_for(nq, nv, nu)
         n_forces = chain + nu + 3 * len(self.contact_points)
+        # plastic impacts: every contact point's impulse (3,) at every stage (zero but at the impacts)
+        impacts = tuple(ph.start for ph in task.contacts if ph.impact)
+        n_impulses = 3 * len(self.contact_points) if impacts else 0
+        self.impulse_slice = slice(n_forces, n_forces + n_impulses) if impacts else None
         # free timing: (t_k, h_{k−1}, h_k) after the forces
-        self.time_index = n_forces if task.timing is not None else None
-        self.nz = n_forces + (3 if task.timing is not None else 0)
+        self.time_index = n_forces + n_impulses if task.timing is not None else None
+        self.nz = n_forces + n_impulses + (3 if task.timing is not None else 0)
         self.tr = make_transcription(
-            self.representation, nq, task.steps, task.duration, self.manifold, time_index=self.time_index, nu=nu
+            self.representation,
+            nq,
+            task.steps,
+            task.duration,
+            self.manifold,
+            time_index=self.time_index,
+            nu=nu,
+            impacts=impacts,
         )
         self.K = self.tr.K
         self.S = self.K + 1

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 import tomli_w
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, StrictBool, ValidationError, field_validator
 from pydantic_core import PydanticCustomError
 
 from spacetime.core.errors import ModelError, SceneError, SpacetimeError, TaskError
@@ -100,6 +100,7 @@ class ContactSpec(_Strict):
     ground: float = Field(0.0, description="height of the ground plane, m")
     friction: float = Field(1.0, gt=0)
     max_force: float | None = Field(None, gt=0, description="largest normal force per point, N")
+    impact: StrictBool = Field(False, description="the points arrive with a plastic impact instead of at rest")
 
 
 class BoundSpec(_Strict):
@@ -221,6 +222,7 @@ def parse_scene(data: dict, source: str = "<scene>"):
             ground=c.ground,
             friction=c.friction,
             max_force=c.max_force,
+            impact=c.impact,
         )
     for i, b in enumerate(scene.bound):
         _bound(task, b, f"bound[{i}]")
@@ -456,6 +458,7 @@ def task_to_scene(task) -> dict:
         "contact": [
             {"start": c.start, "end": c.end, "points": list(c.points), "ground": c.ground, "friction": c.friction}
             | ({} if c.max_force is None else {"max_force": c.max_force})
+            | ({"impact": True} if c.impact else {})
             for c in task.contacts
         ],
         "objective": [

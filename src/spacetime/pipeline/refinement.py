@@ -31,8 +31,12 @@ HIGHER = "hermite-simpson"  # auto's first refinement, where it takes the task
 RETRY = ("iteration_limit", "not_converged", "diverged")
 
 
-def first_representation(requested: str) -> str:
-    return FIRST if requested == "auto" else requested
+def first_representation(requested: str, task=None) -> str:
+    """The representation of the first grid: the one requested, or under auto finite differences —
+    but Hermite–Simpson where a contact begins with an impact (fd's velocities cannot jump)."""
+    if requested != "auto":
+        return requested
+    return HIGHER if task is not None and any(ph.impact for ph in task.contacts) else FIRST
 
 
 def judge(motion) -> dict:
@@ -49,6 +53,15 @@ def judge(motion) -> dict:
 
 
 def unresolved_reason(r: dict, motion) -> str:
+    bad = [i for i in r.get("impacts", []) if max(i["relative_residual"], i["relative_speed_after"]) > r["tolerance"]]
+    if bad and r["max_relative_defect"] <= r["tolerance"]:
+        i = bad[0]
+        return (
+            f"the equations hold at the samples, but MuJoCo's impact map at t = {i['time']:.4g} s is "
+            f"{100 * i['relative_residual']:.3g} % off (M Δq̇ − Σ JᵀΛ) and the struck points move at "
+            f"{i['speed_after']:.3g} m/s after it (tolerance {100 * r['tolerance']:g} %): give more steps "
+            f"(--steps {2 * motion.summary['steps']})"
+        )
     k = r["interval"]
     t0, t1 = float(motion.t[k]), float(motion.t[k + 1])
     n = motion.summary["steps"]
@@ -93,6 +106,9 @@ def within_budget(grids: list[dict]) -> bool:
 def choice_reason(first_status: str, grids: list[dict]) -> str:
     """Why auto ended on its final representation: what the first (fd) grid did, then the grids
     tried after it (``entry``'s dicts, the first grid's first)."""
+    if grids[0]["representation"] == HIGHER:
+        tried = "".join(f", then on {g['steps']} steps" for g in grids[1:])
+        return f"{HIGHER}: a contact begins with an impact, and only its velocities can jump{tried}"
     if len(grids) == 1:
         outcome = {"solved": "the motion replays", "unresolved": "the motion does not replay; refinement stopped there"}
         return "finite differences: " + outcome.get(first_status, f"the solve ended {first_status}")

@@ -7,6 +7,7 @@ import time
 import numpy as np
 
 from spacetime.dynamics import actuator_controls, inverse_dynamics
+from spacetime.formulation.impacts import impact_phases
 from spacetime.model import to_mjcf
 from spacetime.results import Motion
 from spacetime.solvers import least_violation
@@ -22,10 +23,17 @@ def make_motion(problem, res, solver: str, build_seconds: float) -> Motion:
     resid = problem.residuals(res.w)
     contacts = _contacts(problem, Z)
     ch = problem.character
+    qd_before = np.array(kin["qd"], dtype=float, copy=True)
+    for k in problem.tr.impacts:  # the left limit, the state the step before ends on
+        qd_before[k] = np.asarray(problem.tr.before(Z[:, k - 1])[1], float).ravel()
+    summary = _summary(problem, res, solver, build_seconds, resid, kin)
+    if problem.tr.impacts:
+        summary["impacts"] = _impacts(problem, kin, contacts, qd_before)
     return Motion(
         t=kin["t"],
         q=kin["q"],
         qd=kin["qd"],
+        qd_before=qd_before,
         qdd=kin["qdd"],
         tau=tau,
         dynamics_enforced=enforced,
@@ -34,7 +42,7 @@ def make_motion(problem, res, solver: str, build_seconds: float) -> Motion:
         **contacts,
         coord_names=np.array(ch.coord_names),
         dof_names=np.array(ch.dof_names),
-        summary=_summary(problem, res, solver, build_seconds, resid, kin),
+        summary=summary,
         model_xml=to_mjcf(ch),
         task=problem.task,
         solution={"w": res.w, "lam_g": res.lam_g, "lam_x": res.lam_x},
@@ -70,12 +78,38 @@ def _contacts(problem, Z) -> dict:
         "contact_point": np.zeros((K, C, 3)),
         "contact_force": np.zeros((K, C, 3)),
         "contact_active": np.zeros((K, C), dtype=bool),
+        "contact_impulse": np.zeros((K, C, 3)),
     }
     if C:
         pts = np.asarray(problem.pts_fn.map(K)(Z[:, :K], problem.sample_params))  # (3, C·K)
         out["contact_point"] = pts.reshape(3, C, K, order="F").transpose(2, 1, 0)
         out["contact_force"] = Z[problem.lam_slice, :K].T.reshape(K, C, 3)
         out["contact_active"] = np.asarray(problem.in_contact, dtype=bool).T.copy()
+        if problem.impulse_slice is not None:
+            out["contact_impulse"] = Z[problem.impulse_slice, :K].T.reshape(K, C, 3)
+    return out
+
+
+def _impacts(problem, kin, contacts, qd_before) -> list[dict]:
+    """Each impact as the summary lists it: when, which points, their impulses (N·s) and the
+    largest velocity jump (m/s or rad/s, by coordinate)."""
+    out = []
+    for k, phases in impact_phases(problem).items():
+        points = [n for ph in phases for n in ph.points]
+        jump = np.abs(kin["qd"][k] - qd_before[k])
+        j = int(np.argmax(jump))
+        imp = {n: contacts["contact_impulse"][k, problem.contact_points.index(n)].tolist() for n in points}
+        out.append(
+            {
+                "time": float(kin["t"][k]),
+                "sample": int(k),
+                "points": points,
+                "impulse": imp,
+                "total_impulse": np.sum(list(imp.values()), axis=0).tolist(),
+                "largest_velocity_jump": float(jump[j]),
+                "dof": problem.character.dof_names[j],
+            }
+        )
     return out
 
 

@@ -71,7 +71,7 @@ def solve_task(
     limit = mesh.REFINEMENTS if refinements is None else int(refinements)
     if limit < 0:
         raise TaskError(f"refinements must be 0 (off) or more, got {refinements!r}", "refinements")
-    first_rep = mesh.first_representation(representation)
+    first_rep = mesh.first_representation(representation, task)
     opts = _Options(solver, first_rep, max_iterations, tolerance, progress, solver_options, compile, {})
     t0 = time.perf_counter()
     motion = _solve_grid(task, opts, guess, refine, residuals, announce)

@@ -26,6 +26,8 @@ ARRAY_KEYS = (
     "contact_point",
     "contact_force",
     "contact_active",
+    "contact_impulse",
+    "qd_before",
     "dynamics_enforced",
     "muscle_name",
     "muscle_rest",
@@ -38,7 +40,10 @@ class Motion:
 
     t (K,) s; q (K, nq) m or rad; qd (K, nv) m/s or rad/s; qdd (K, nv) m/s² or rad/s²;
     tau (K, nv) N or N·m (zero on unactuated coordinates); contact_point and contact_force
-    (K, C, 3) m and N, world frame; contact_active (K, C) where each point is held on the ground. ``summary`` holds status, solver statistics and residuals.
+    (K, C, 3) m and N, world frame; contact_active (K, C) where each point is held on the ground;
+    contact_impulse (K, C, 3) N·s, world frame, the impulses of plastic impacts (zero but at an
+    impact's sample); qd_before (K, nv) the velocity just before each sample (qd but at an impact,
+    where qd is the velocity after it). ``summary`` holds status, solver statistics and residuals.
     """
 
     t: np.ndarray
@@ -59,6 +64,8 @@ class Motion:
     # (K, C) bool: the contact schedule, True where the point is held on the ground (None: where
     # its force is non-zero, for files written before it existed)
     contact_active: np.ndarray | None = None
+    contact_impulse: np.ndarray | None = None  # (K, C, 3) N·s (None: no impacts, for older files)
+    qd_before: np.ndarray | None = None  # (K, nv) (None: qd, for files written before impacts)
     model_xml: str | None = None
     task: object | None = field(default=None, repr=False)
     solution: dict | None = field(default=None, repr=False)  # decision vector and multipliers
@@ -70,6 +77,10 @@ class Motion:
             self.contact_point = np.zeros((K, 0, 3))
         if self.contact_force is None:
             self.contact_force = np.zeros((K, 0, 3))
+        if self.contact_impulse is None:
+            self.contact_impulse = np.zeros_like(np.asarray(self.contact_force, float))
+        if self.qd_before is None:
+            self.qd_before = np.array(self.qd, dtype=float, copy=True)
         if self.contact_active is None:
             self.contact_active = np.any(np.asarray(self.contact_force) != 0.0, axis=2)
         if self.muscle_rest is None:

@@ -9,6 +9,13 @@ and knot (samples 2j, 2j + 1, 2j + 2), as its Simpson rule integrates them —, 
 contacts, joint limits and other constraints off. Where it lands is compared with the motion's
 q_{k+1}.
 
+A plastic impact at sample k (``contact_impulse`` non-zero there) splits the motion: the interval
+before it ends on the state just before (``qd_before``; the points that arrive there push only
+after it, so their force at k counts as zero before it), the one after starts from the state after
+(``qd``). The impact itself is checked with MuJoCo's mass matrix and point Jacobians:
+M (q̇_k − q̇⁻) = Σ Jᵀ Λ relative to |M (q̇_k − q̇⁻)|, and the struck points' speed after it relative
+to before.
+
 The defect of an interval is measured in the coordinates' own units (m or rad; a quaternion's
 in rad, as MuJoCo's ``mj_differentiatePos`` gives it) and relative to the interval's own
 displacement, floored at 1 mm / 1 mrad (an interval that hardly moves is judged in absolute terms).
@@ -53,12 +60,63 @@ def replay(model_xml: str, motion, substeps: int = SUBSTEPS) -> dict:
         mujoco.set_mju_user_warning(previous)
     worst["per_dof"] = {str(n): float(v) for n, v in zip(motion.dof_names, per_dof)}
     worst.update(intervals=int(t.size - 1), substeps=int(substeps), tolerance=TOLERANCE)
+    if impact_samples(motion).size:
+        worst["impacts"] = [_impact(mujoco, m, d, motion, sites, k) for k in impact_samples(motion)]
     return worst
 
 
 def replays(r: dict) -> bool:
-    """Whether a replay (``replay``'s dict) holds: its worst interval within the tolerance."""
-    return r["max_relative_defect"] <= r["tolerance"]
+    """Whether a replay (``replay``'s dict) holds: its worst interval, and every impact, within the
+    tolerance."""
+    impacts = r.get("impacts", [])
+    return r["max_relative_defect"] <= r["tolerance"] and all(
+        i["relative_residual"] <= r["tolerance"] and i["relative_speed_after"] <= r["tolerance"] for i in impacts
+    )
+
+
+def impact_samples(motion) -> np.ndarray:
+    """The samples of plastic impacts: where some point's impulse is non-zero."""
+    imp = np.asarray(motion.contact_impulse, float)
+    return np.flatnonzero(np.any(imp != 0.0, axis=(1, 2))) if imp.size else np.zeros(0, dtype=int)
+
+
+def _struck(motion, k: int) -> np.ndarray:
+    """(C,) the points that arrive on the ground at sample k."""
+    active = np.asarray(motion.contact_active, bool)
+    return active[k] & ~active[k - 1] if k > 0 else active[k]
+
+
+def _impact(mujoco, m, d, motion, sites, k: int) -> dict:
+    """MuJoCo's impact map at sample k: {"time", "sample", "residual" (N·s or N·m·s, the largest
+    of M Δq̇ − Σ Jᵀ Λ), "relative_residual" (to the largest of M Δq̇), "speed_before" and
+    "speed_after" (m/s, the struck points' largest), "relative_speed_after"}."""
+    d.qpos[:] = motion.q[k]
+    d.qvel[:] = 0.0
+    mujoco.mj_forward(m, d)
+    M = np.zeros((m.nv, m.nv))
+    mujoco.mj_fullM(m, d, M)
+    dv = np.asarray(motion.qd[k], float) - np.asarray(motion.qd_before[k], float)
+    Mdv = M @ dv
+    r = Mdv.copy()
+    jac = np.zeros((3, m.nv))
+    before, after = 0.0, 0.0
+    struck = _struck(motion, k)
+    for c, sid in enumerate(sites):
+        mujoco.mj_jacSite(m, d, jac, None, sid)
+        r -= jac.T @ np.asarray(motion.contact_impulse[k, c], float)
+        if struck[c]:
+            before = max(before, float(np.linalg.norm(jac @ motion.qd_before[k])))
+            after = max(after, float(np.linalg.norm(jac @ motion.qd[k])))
+    res = float(np.max(np.abs(r)))
+    return {
+        "time": float(motion.t[k]),
+        "sample": int(k),
+        "residual": res,
+        "relative_residual": res / max(float(np.max(np.abs(Mdv))), 1e-12),
+        "speed_before": before,
+        "speed_after": after,
+        "relative_speed_after": after / max(before, FLOOR),
+    }
 
 
 def _model(model_xml: str, motion):
@@ -86,7 +144,7 @@ def _interval(mujoco, m, d, motion, sites, k: int, substeps: int):
         return np.full(m.nv, np.inf), moved, float("inf")
     defect = np.zeros(m.nv)
     mujoco.mj_differentiatePos(m, defect, 1.0, q1, q_end)
-    return defect, moved, float(np.max(np.abs(v_end - np.asarray(motion.qd[k + 1], float))))
+    return defect, moved, float(np.max(np.abs(v_end - np.asarray(motion.qd_before[k + 1], float))))
 
 
 def forces_between(motion) -> str:
@@ -125,7 +183,11 @@ def _integrate(mujoco, m, d, motion, sites, k: int, substeps: int):
     d.time = 0.0
     samples = _force_samples(motion, k)
     tau = np.asarray(motion.tau[samples], float)
-    force = np.asarray(motion.contact_force[samples], float)
+    force = np.asarray(motion.contact_force[samples], float).copy()
+    last = samples[-1]
+    if last > k and np.any(np.asarray(motion.contact_impulse[last]) != 0.0):
+        # the interval ends on an impact: the struck points push only after it
+        force[-1, _struck(motion, last)] = 0.0
     jac = np.zeros((3, m.nv))
     for j in range(substeps):
         # the substep's midpoint: the forces, smooth in the interval, integrated to second order

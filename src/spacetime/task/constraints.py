@@ -131,7 +131,9 @@ class ContactPhase:
     """Named points stuck to the ground (no sliding) from ``start`` to ``end`` s (samples chosen by
     index: k·h within the interval, to 1e-6 of a step). The ground is the plane z = ``ground`` m;
     each point's force is unilateral, at most ``max_force`` N along the normal (None: unbounded),
-    and inside the friction cone of coefficient ``friction``."""
+    and inside the friction cone of coefficient ``friction``. With ``impact`` the points arrive
+    with a plastic impact (their velocity jumps to zero under an impulse, unilateral and in the
+    cone) instead of at rest."""
 
     start: float
     end: float
@@ -140,3 +142,4 @@ class ContactPhase:
     friction: float
     max_force: float | None
     field: str
+    impact: bool = False

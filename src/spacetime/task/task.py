@@ -31,11 +31,21 @@ class During:
     def __init__(self, task: Task, start: float, end: float, field: str):
         self._task, self.start, self.end, self._field = task, start, end, field
 
-    def contact(self, *points: str, ground: float = 0.0, friction: float = 1.0, max_force: float | None = None):
+    def contact(
+        self,
+        *points: str,
+        ground: float = 0.0,
+        friction: float = 1.0,
+        max_force: float | None = None,
+        impact: bool = False,
+    ):
         """The named points stick to the ground z = ``ground`` (m) over the interval, each pushed by
         a ground force (N) that is unilateral, at most ``max_force`` along the normal and inside
         the friction cone |f_t| ≤ ``friction`` f_n. Outside its phases a point's force is zero and
-        it stays above the ground."""
+        it stays above the ground. They arrive at rest, or with ``impact=True`` at any speed: a
+        plastic impact at the phase's start stops them under an impulse (N·s), unilateral and in
+        the cone, and the rest of the body's velocity jumps with it (representation
+        "hermite-simpson", whose velocities can jump; see docs/theory.md)."""
         fld = self._field + ".contact"
         if not points:
             raise TaskError('name at least one point, e.g. contact("heel", "toe")', fld)
@@ -44,7 +54,22 @@ class During:
         mu = _number(friction, fld + ".friction", "friction coefficient", positive=True)
         fmax = None if max_force is None else _number(max_force, fld + ".max_force", "max_force (N)", positive=True)
         g = _number(ground, fld + ".ground", "ground height (m)")
-        self._task.contacts.append(ContactPhase(self.start, self.end, tuple(points), g, mu, fmax, fld))
+        if not isinstance(impact, bool):
+            raise TaskError(f"impact must be true or false, got {impact!r}", fld + ".impact")
+        if impact and self.start <= 0.0:
+            raise TaskError(
+                "a contact held from the motion's start cannot begin with an impact: the points are on the ground "
+                "already; remove impact, or start the phase after t = 0",
+                fld + ".impact",
+            )
+        if impact and self.start >= self._task.duration:
+            raise TaskError(
+                f"an impact at the motion's end (t = {self.start:g} s) has no motion after it; start the phase "
+                "earlier or remove impact",
+                fld + ".impact",
+            )
+        phase = ContactPhase(self.start, self.end, tuple(points), g, mu, fmax, fld, impact=impact)
+        self._task.contacts.append(phase)
         return self
 
 

@@ -54,6 +54,8 @@ class Representation:
     # how forces and torques run between the samples (the replay applies them so): "linear" between
     # neighbouring samples, or "quadratic" through each step's samples 2j, 2j + 1, 2j + 2
     forces_between: ClassVar[str] = "linear"
+    # velocities may jump at a knot (a plastic impact): the state just before it is a variable of its own
+    takes_impacts: ClassVar[bool] = False
     nq: int
     steps: int
     duration: float
@@ -62,6 +64,7 @@ class Representation:
     # ``kinematics``); None: the steps are all duration / steps
     time_index: int | None = None
     nu: int = 0  # the controls that follow the chain in a stage's variables (z[chain_size : chain_size + nu])
+    impacts: tuple[int, ...] = ()  # samples where the velocity jumps (plastic impacts; ``takes_impacts``)
 
     @classmethod
     def refuse(cls, manifold: Manifold | None, time_index: int | None) -> str | None:
@@ -107,6 +110,11 @@ class Representation:
     def complete(self, Z: np.ndarray) -> None:
         """Fill, in a stage matrix (nz, S) whose chain and controls are set, the variables that
         copy other stages' (none here)."""
+
+    def before(self, z):
+        """(q, q̇, q̈, controls) just before the sample that follows stage z, where that sample is
+        an impact (``impacts``): the left limits, which differ from the sample's own."""
+        raise TaskError(f"representation {self.name!r} has no velocity jumps", "representation")
 
     def _split(self, z):
         return z[self.coords], z[self.velocities], z[self.accelerations]

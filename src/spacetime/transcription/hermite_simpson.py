@@ -31,7 +31,11 @@ between two neighbouring stages: knot → midpoint (the four equations and the c
 with the copy) and midpoint → knot (the copy is the knot). A knot's copy is unused (fixed to
 zero). On rotations (free and ball joints) both position equations step from the knot along the
 manifold, q ⊗ exp(·), so quaternions stay unit ones. The links are not of the form
-x_k+1 = F(x_k, u_k), so FATROP does not take this representation."""
+x_k+1 = F(x_k, u_k), so FATROP does not take this representation.
+
+At a plastic impact's knot (``impacts``) the copy is the knot's left limit: only the position and
+the controls carry over into the knot, its velocity and acceleration are the ones after the impact
+(formulation/impacts.py writes the impact map between the two)."""
 
 from __future__ import annotations
 
@@ -49,6 +53,7 @@ class HermiteSimpson(Representation):
     samples_per_step = 2
     velocity_unknowns = True
     forces_between = "quadratic"  # Simpson's rule integrates the parabola through knot, midpoint, knot
+    takes_impacts = True  # the midpoint's copy of the next knot is that knot's state just before it
 
     @classmethod
     def refuse(cls, manifold, time_index) -> str | None:
@@ -92,6 +97,24 @@ class HermiteSimpson(Representation):
     def next_stage_local(self, z):
         return None
 
+    def impact_sample(self, time: float) -> int:
+        """The knot of an impact at ``time`` s (an impact's velocity jump sits between two steps)."""
+        k, _ = self.where(time, "contact.impact")
+        if k % 2 or not 0 < k < self.K - 1:
+            raise TaskError(
+                f"an impact at t = {time:g} s falls on a midpoint of the Hermite–Simpson grid ({self.steps} steps of "
+                f"{self.h:.6g} s); choose a number of steps with a knot there",
+                "contact.impact",
+            )
+        return k
+
+    def before(self, z):
+        """The midpoint stage's copy of the next knot: at an impact, that knot's left limits
+        (q, q̇⁻, q̈⁻, controls), which the step's collocation ends on."""
+        nq, nv = self.nq, self.nv
+        cp = z[self._copy]
+        return cp[0:nq], cp[nq : nq + nv], cp[nq + nv :], z[self._copy_u]
+
     def link_blocks(self, z, zn) -> list:
         h, nq, nv, K = self.h, self.nq, self.nv, self.K
         q0, v0, a0 = z[self.coords], z[self.velocities], z[self.accelerations]
@@ -116,11 +139,18 @@ class HermiteSimpson(Representation):
         )
         knot = ca.vertcat(zn[0 : nq + 2 * nv] - z[self._copy], zn[self._u] - z[self._copy_u])
         end = zn[0 : nq + nv] - z[0 : nq + nv]  # the last stage holds x only
-        return [
+        jumps = np.array([k - 1 for k in self.impacts], dtype=int)
+        blocks = [
             ("chain", step, np.arange(0, K - 1, 2), False),
-            ("chain_knot", knot, np.arange(1, K - 1, 2), False),
+            ("chain_knot", knot, np.setdiff1d(np.arange(1, K - 1, 2), jumps), False),
             ("chain_end", end, np.array([K - 1]), False),
         ]
+        if jumps.size:
+            # into an impact's knot only the position and the controls carry over; its velocity
+            # and acceleration are the impact's (formulation/impacts.py)
+            into = ca.vertcat(zn[0:nq] - z[self._copy][0:nq], zn[self._u] - z[self._copy_u])
+            blocks.append(("chain_impact", into, jumps, False))
+        return blocks
 
     def link_defect(self, z, zn):
         raise TaskError("Hermite–Simpson's links are three blocks (link_blocks), not one chain", "representation")
@@ -130,6 +160,15 @@ class HermiteSimpson(Representation):
 
     def complete(self, Z: np.ndarray) -> None:
         Z[self._copy_u, 1 : self.K - 1 : 2] = Z[self._u, 2 : self.K : 2]
+
+    def set_before(self, Z: np.ndarray, k: int, qd_before: np.ndarray) -> None:
+        """In a stage matrix, impact knot k's velocity just before it (the copy in stage k − 1),
+        and its acceleration just before it as the step's Simpson rule for q̇ then requires."""
+        nq, nv, h = self.nq, self.nv, self.h
+        cp = Z[self._copy, k - 1]
+        cp[nq : nq + nv] = qd_before
+        v0, a0, am = Z[self.velocities, k - 2], Z[self.accelerations, k - 2], Z[self.accelerations, k - 1]
+        cp[nq + nv :] = 6 / h * (qd_before - v0) - a0 - 4 * am
 
     def sample_weights(self) -> np.ndarray:
         """Simpson's rule: h/6 at each step's knots, 4 h/6 at its midpoint."""
