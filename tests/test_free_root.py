@@ -138,31 +138,43 @@ def test_resampling_a_turning_motion_keeps_its_chain_and_dynamics():
     assert p.residuals(w)["constraint_violation_by_kind"]["chain"] < 1e-12
 
 
-def test_hermite_simpson_tumbles_as_mujoco_does():
-    """The box spun about its intermediate axis (y) with a small wobble flips over (Dzhanibekov's
-    effect): torque-free flight, nothing to optimize. Hermite–Simpson steps the orientation along
-    the rotation manifold; MuJoCo's own integration of the whole flight from the same start ends
-    at the same orientation, the interval-by-interval replay holds, and fd on the same steps is
-    further off."""
+def _tumble(n):
     box = _box()
-    T, n = 3.0, 60
     w = np.array([0.0, 0.0, 0.0, 0.3, 4.0, 0.3])
-    task = st.Task(box, duration=T, steps=n)
+    task = st.Task(box, duration=3.0, steps=n)
     task.at(0.0).pose([0, 0, 1, 1, 0, 0, 0], velocity=w)
     task.minimize(st.acceleration())
-    m = task.solve(representation="hermite-simpson", refinements=0)
-    assert m.solved, m.summary.get("reason")
-    assert m.q.shape == (2 * n + 1, 7)
-    np.testing.assert_allclose(np.linalg.norm(m.q[:, 3:7], axis=1), 1.0, atol=1e-12)
+    return task.solve(representation="hermite-simpson", refinements=0)
+
+
+def _off_mujoco(m) -> float:
+    """The orientation's largest distance (rad) from MuJoCo's own RK4 integration of the flight."""
     model = mujoco.MjModel.from_xml_string(m.model_xml)
     model.opt.integrator, model.opt.timestep = int(mujoco.mjtIntegrator.mjINT_RK4), 1e-4
     d = mujoco.MjData(model)
     d.qpos[:], d.qvel[:] = m.q[0], m.qd[0]
+    worst = 0.0
     for k in range(1, m.t.size):
         while d.time < m.t[k] - 1e-9:
             mujoco.mj_step(model, d)
         err = np.zeros(6)
         mujoco.mj_differentiatePos(model, err, 1.0, m.q[k], d.qpos)
-        assert np.abs(err[3:]).max() < 0.01, (k, err)  # rad, after up to 3 s of an unstable spin
+        worst = max(worst, float(np.abs(err[3:]).max()))
+    return worst
+
+
+def test_hermite_simpson_tumbles_as_mujoco_does():
+    """The box spun about its intermediate axis (y) with a small wobble flips over (Dzhanibekov's
+    effect): torque-free flight, nothing to optimize. Hermite–Simpson steps the orientation along
+    the rotation manifold with the angular velocities' Lie bracket; MuJoCo's own integration of the
+    whole flight from the same start ends at the same orientation, to fourth order in the step
+    (halving it divides the error by about 16; without the bracket by 4), and the replay holds."""
+    m = _tumble(60)
+    assert m.solved, m.summary.get("reason")
+    assert m.q.shape == (121, 7)
+    np.testing.assert_allclose(np.linalg.norm(m.q[:, 3:7], axis=1), 1.0, atol=1e-12)
+    off60 = _off_mujoco(m)
+    assert off60 < 2e-5  # rad, after 3 s of an unstable spin (measured 4.2e-6; 2.4e-3 without the bracket)
     assert np.abs(m.qd[:, 4]).min() < 1.0  # the spin about y passes through a flip
-    assert m.summary["replay"]["max_relative_defect"] < 0.01
+    assert m.summary["replay"]["max_relative_defect"] < 1e-4
+    assert _off_mujoco(_tumble(30)) / off60 > 10  # fourth order: 16 (second order: 4)

@@ -44,6 +44,15 @@ class Manifold:
                 out[iq + k] = r[k]
         return ca.vertcat(*out)
 
+    def commutator(self, a, b):
+        """(nv,) SX: ω_a × ω_b on each rotation's components of the velocities a and b, zero on the
+        plain coordinates (the Lie bracket that a rotation's step needs beyond ∫ω, see
+        transcription/hermite_simpson.py)."""
+        out = ca.SX.zeros(self.nv)
+        for _, iv in self.quats:
+            out[iv : iv + 3] = ca.cross(a[iv : iv + 3], b[iv : iv + 3])
+        return out
+
     # ----------------------------------------------------------------- numeric
     def integrate_np(self, q: np.ndarray, dv: np.ndarray) -> np.ndarray:
         out = np.array(q, dtype=float)

@@ -30,7 +30,8 @@ carries a copy (Q, Q̇, Q̈, U) of the next knot's values and controls, and each
 between two neighbouring stages: knot → midpoint (the four equations and the controls' mean,
 with the copy) and midpoint → knot (the copy is the knot). A knot's copy is unused (fixed to
 zero). On rotations (free and ball joints) both position equations step from the knot along the
-manifold, q ⊗ exp(·), so quaternions stay unit ones. The links are not of the form
+manifold, q ⊗ exp(·), so quaternions stay unit ones, with the angular velocities' Lie bracket
+(Magnus) added to Simpson's ∫ω so that the step stays fourth order where a rotation's axis turns. The links are not of the form
 x_k+1 = F(x_k, u_k), so FATROP does not take this representation.
 
 At a plastic impact's knot (``impacts``) the copy is the knot's left limit: only the position and
@@ -128,8 +129,13 @@ class HermiteSimpson(Representation):
             # on rotations, both steps from the knot along the manifold: the midpoint's rule with
             # (Q − q0) / 2 replaced by its Simpson value h/12 (v0 + 4 vm + V) (the same equations
             # where q is flat), so each is q0 ⊗ exp(·) on a quaternion and stays a unit one
-            q_mid = m.integrate(q0, h * (5 / 24 * v0 + vm / 3 - V / 24))
-            q_next = m.integrate(q0, h / 6 * (v0 + 4 * vm + V))
+            # and the Lie bracket of the angular velocities (Magnus' second term for q̇ = q ⊗ ω,
+            # exact for ω quadratic in t: + h²/12 ω_k × ω_k+1 over the step, + h²/48 ω_k × ω_m over its
+            # first half); without it the step is only second order on a turning rotation
+            # (measured: Dzhanibekov's box at 30/60/120 steps, 9.5e-3/2.4e-3/5.9e-4 rad off MuJoCo's
+            # flight; with it 6.8e-5/4.2e-6/2.7e-7)
+            q_mid = m.integrate(q0, h * (5 / 24 * v0 + vm / 3 - V / 24) + h * h / 48 * m.commutator(v0, vm))
+            q_next = m.integrate(q0, h / 6 * (v0 + 4 * vm + V) + h * h / 12 * m.commutator(v0, V))
         step = ca.vertcat(
             qm - q_mid,
             vm - ((v0 + V) / 2 + h / 8 * (a0 - A)),
