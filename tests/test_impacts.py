@@ -85,7 +85,8 @@ def test_a_tilted_box_strikes_one_edge_and_pivots_as_angular_momentum_says():
     (imp,) = r["impacts"]
     assert imp["relative_residual"] < 1e-8 and imp["speed_after"] < 1e-8
     assert imp["speed_before"] == pytest.approx(u, rel=1e-9)
-    assert r["max_relative_defect"] < 0.01
+    # (measured 1.6e-5; 1.03 % when the interval before the impact was given the force after it)
+    assert r["max_relative_defect"] < 1e-3
     assert mujoco_residuals(m.model_xml, m)["max_dynamics_residual"] < 1e-6
 
 
