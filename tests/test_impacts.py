@@ -155,3 +155,30 @@ def test_a_scene_says_impact_per_contact_and_rejects_a_wrong_value():
     with pytest.raises(SpacetimeError) as e:
         parse_scene(bad)
     assert "contact[0].impact" in str(e.value)
+
+
+def test_luxo_lands_hard_and_the_impact_dissipates_what_carnot_says():
+    """luxo-hard-landing: the jump with a plastic impact at touchdown. By Carnot's theorem a plastic
+    impact (J q̇⁺ = 0, M Δq̇ = Jᵀ Λ) loses exactly the kinetic energy of the velocity it removes,
+    ½ q̇⁻ᵀ M q̇⁻ − ½ q̇⁺ᵀ M q̇⁺ = ½ Δq̇ᵀ M Δq̇ — evaluated with MuJoCo's mass matrix. The free energy
+    sink lets the least-effort lamp strike fast and spend far less than arriving at rest."""
+    import mujoco
+
+    m = st.load_scene("luxo-hard-landing").solve(refinements=0)
+    assert m.solved, m.summary.get("reason")
+    (impact,) = m.summary["replay"]["impacts"]
+    assert impact["relative_residual"] < 1e-9 and impact["speed_after"] < 1e-9
+    assert impact["speed_before"] > 1.0  # m/s: it strikes, it does not arrive at rest
+    k = impact["sample"]
+    model = mujoco.MjModel.from_xml_string(m.model_xml)
+    data = mujoco.MjData(model)
+    data.qpos[:] = m.q[k]
+    mujoco.mj_forward(model, data)
+    M = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, M)
+    before, after = m.qd_before[k], m.qd[k]
+    lost = 0.5 * before @ M @ before - 0.5 * after @ M @ after
+    assert lost > 1.0  # J
+    assert lost == pytest.approx(0.5 * (before - after) @ M @ (before - after), rel=1e-8)
+    assert m.summary["replay"]["max_relative_defect"] < 0.01
+    assert m.objective < 0.6 * 75.48  # luxo-jump arriving at rest on the same grid: 75.48 (measured)
