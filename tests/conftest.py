@@ -110,3 +110,17 @@ def p1b_objective():
 @pytest.fixture
 def tmp_out(tmp_path):
     return tmp_path / "out"
+
+
+def mujoco_at(model_xml: str, q):
+    """(model, data, M): MuJoCo's model of ``model_xml`` posed at q (kinematics done) and its
+    joint-space inertia matrix there (mj_fullM)."""
+    import mujoco
+
+    model = mujoco.MjModel.from_xml_string(model_xml)
+    data = mujoco.MjData(model)
+    data.qpos[:] = q
+    mujoco.mj_forward(model, data)
+    M = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, M)
+    return model, data, M

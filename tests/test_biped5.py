@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import spacetime as st
-from conftest import converged
+from conftest import converged, mujoco_at
 from spacetime.results.check import mujoco_residuals
 
 
@@ -17,12 +17,7 @@ def walk():
 
 
 def _mujoco_m_and_j(m, k, site):
-    model = mujoco.MjModel.from_xml_string(m.model_xml)
-    data = mujoco.MjData(model)
-    data.qpos[:] = m.q[k]
-    mujoco.mj_forward(model, data)
-    M = np.zeros((model.nv, model.nv))
-    mujoco.mj_fullM(model, data, M)
+    model, data, M = mujoco_at(m.model_xml, m.q[k])
     J = np.zeros((3, model.nv))
     mujoco.mj_jacSite(model, data, J, None, mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, site))
     return M, J[[0, 2]]

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import spacetime as st
+from conftest import mujoco_at
 from spacetime.core.errors import SpacetimeError
 from spacetime.io.scene import parse_scene, task_to_toml
 from spacetime.model import Body, Joint, Tree
@@ -162,20 +163,13 @@ def test_luxo_lands_hard_and_the_impact_dissipates_what_carnot_says():
     impact (J q̇⁺ = 0, M Δq̇ = Jᵀ Λ) loses exactly the kinetic energy of the velocity it removes,
     ½ q̇⁻ᵀ M q̇⁻ − ½ q̇⁺ᵀ M q̇⁺ = ½ Δq̇ᵀ M Δq̇ — evaluated with MuJoCo's mass matrix. The free energy
     sink lets the least-effort lamp strike fast and spend far less than arriving at rest."""
-    import mujoco
-
     m = st.load_scene("luxo-hard-landing").solve(refinements=0)
     assert m.solved, m.summary.get("reason")
     (impact,) = m.summary["replay"]["impacts"]
     assert impact["relative_residual"] < 1e-9 and impact["speed_after"] < 1e-9
     assert impact["speed_before"] > 1.0  # m/s: it strikes, it does not arrive at rest
     k = impact["sample"]
-    model = mujoco.MjModel.from_xml_string(m.model_xml)
-    data = mujoco.MjData(model)
-    data.qpos[:] = m.q[k]
-    mujoco.mj_forward(model, data)
-    M = np.zeros((model.nv, model.nv))
-    mujoco.mj_fullM(model, data, M)
+    _, _, M = mujoco_at(m.model_xml, m.q[k])
     before, after = m.qd_before[k], m.qd[k]
     lost = 0.5 * before @ M @ before - 0.5 * after @ M @ after
     assert lost > 1.0  # J
