@@ -2,6 +2,7 @@
 impulse. Judged by rigid-body mechanics worked by hand (momentum, angular momentum about the struck
 edge) and by MuJoCo's mass matrix, Jacobians and integration (the replay)."""
 
+import subprocess
 import tomllib
 
 import numpy as np
@@ -15,6 +16,7 @@ from spacetime.model import Body, Joint, Tree
 from spacetime.results import Motion
 from spacetime.results.check import mujoco_residuals
 from spacetime.results.replay import replay
+from test_cli import EXE
 
 pytest.importorskip("mujoco")
 
@@ -158,7 +160,7 @@ def test_a_scene_says_impact_per_contact_and_rejects_a_wrong_value():
     assert "contact[0].impact" in str(e.value)
 
 
-def test_luxo_lands_hard_and_the_impact_dissipates_what_carnot_says():
+def test_luxo_lands_hard_and_the_impact_dissipates_what_carnot_says(tmp_path):
     """luxo-hard-landing: the jump with a plastic impact at touchdown. By Carnot's theorem a plastic
     impact (J q̇⁺ = 0, M Δq̇ = Jᵀ Λ) loses exactly the kinetic energy of the velocity it removes,
     ½ q̇⁻ᵀ M q̇⁻ − ½ q̇⁺ᵀ M q̇⁺ = ½ Δq̇ᵀ M Δq̇ — evaluated with MuJoCo's mass matrix. The free energy
@@ -176,3 +178,9 @@ def test_luxo_lands_hard_and_the_impact_dissipates_what_carnot_says():
     assert lost == pytest.approx(0.5 * (before - after) @ M @ (before - after), rel=1e-8)
     assert m.summary["replay"]["max_relative_defect"] < 0.01
     assert m.objective < 0.6 * 75.48  # luxo-jump arriving at rest on the same grid: 75.48 (measured)
+    # `spacetime check` re-checks the saved motion, the impact by MuJoCo's mass matrix among the rest
+    m.save(tmp_path / "hard", viewer=False)
+    r = subprocess.run([*EXE, "check", str(tmp_path / "hard")], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    (line,) = [ln for ln in r.stdout.splitlines() if "impact at 0.65 s" in ln]
+    assert line.startswith("ok ")
