@@ -184,3 +184,19 @@ def test_luxo_lands_hard_and_the_impact_dissipates_what_carnot_says(tmp_path):
     assert r.returncode == 0, r.stdout + r.stderr
     (line,) = [ln for ln in r.stdout.splitlines() if "impact at 0.65 s" in ln]
     assert line.startswith("ok ")
+
+
+@pytest.mark.refinement
+def test_a_coarse_hard_landing_is_refined_with_its_impact():
+    """Refinement warm-starts each finer grid from the coarser motion, impact included: at 40
+    steps luxo-hard-landing does not replay (measured 9.3 %); doubled until it does (160 steps,
+    0.22 %), the impact still exact against MuJoCo."""
+    m = st.load_scene("luxo-hard-landing").with_steps(40).solve()
+    assert m.solved, m.summary.get("reason")
+    grids = m.summary["refinements"]
+    assert grids[0]["steps"] == 40 and grids[0]["status"] == "unresolved"
+    assert m.summary["steps"] > 40
+    r = m.summary["replay"]
+    assert r["max_relative_defect"] <= 0.01
+    (impact,) = r["impacts"]
+    assert impact["relative_residual"] < 1e-9 and impact["speed_after"] < 1e-9
