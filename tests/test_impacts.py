@@ -200,3 +200,19 @@ def test_a_coarse_hard_landing_is_refined_with_its_impact():
     assert r["max_relative_defect"] <= 0.01
     (impact,) = r["impacts"]
     assert impact["relative_residual"] < 1e-9 and impact["speed_after"] < 1e-9
+
+
+def test_a_pose_at_rest_at_the_impact_is_its_anchor():
+    """The flat drop again with the pose after the impact prescribed (at rest on the ground at
+    t_strike): the same impulse, the motion's momentum, and no row stated twice."""
+    corners = [(f"corner_{i}{j}", (i * A, j * B, -C)) for i in (1, -1) for j in (1, -1)]
+    t_strike = 0.15
+    task = st.Task(_box(corners), duration=0.25, steps=25)
+    task.at(0.0).pose([0, 0, G * t_strike**2 / 2 + C, 1, 0, 0, 0], velocity=0)
+    task.at(t_strike).pose([0, 0, C, 1, 0, 0, 0], velocity=0)
+    task.during(t_strike, 0.25).contact(*[n for n, _ in corners], impact=True)
+    task.minimize(st.acceleration())
+    m = task.solve(representation="hermite-simpson", refinements=0)
+    assert m.solved, m.summary.get("reason")
+    k = int(np.argmin(np.abs(m.t - t_strike)))
+    np.testing.assert_allclose(m.contact_impulse[k].sum(axis=0), [0, 0, MASS * G * t_strike], atol=1e-7)

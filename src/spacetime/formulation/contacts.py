@@ -134,8 +134,9 @@ def _held(problem, s, ph, cols, ks, posed) -> None:
         # rest later in the phase then stands for the hold at its sample (both would fix the
         # points' velocity there: measured on the humanoid's landing, with the anchor left at the
         # end pose the feet still moved 0.36 m/s just after the impact)
-        held = [k for k in ks if k not in anchors]
-        anchors = set()
+        later = anchors - {ks[0]}
+        held = [k for k in ks if k not in later]
+        anchors = anchors & {ks[0]}  # a pose at rest at the impact's own sample is its anchor
     if not anchors:  # the anchor: the first sample on the ground and at rest
         k0 = ks[0]
         if k0 not in posed and not (still & set(ks)):
