@@ -166,7 +166,7 @@ def check(
     from spacetime.io.scene import load_scene
     from spacetime.results import Motion
     from spacetime.results.check import mujoco_residuals
-    from spacetime.results.replay import replay, replays
+    from spacetime.results.replay import impact_holds, replay, replays
 
     for name in ("motion.npz", "model.xml", "summary.json", "task.toml"):
         if not (out / name).exists():
@@ -200,9 +200,8 @@ def check(
     r = replay(motion.model_xml, motion)
     print(("ok  " if replays(r) else "BAD ") + _replay_line(r, motion))
     for i in r.get("impacts", []):
-        good = i["relative_residual"] <= r["tolerance"] and i["relative_speed_after"] <= r["tolerance"]
         print(
-            ("ok  " if good else "BAD ")
+            ("ok  " if impact_holds(i, r["tolerance"]) else "BAD ")
             + f"impact at {i['time']:.4g} s (MuJoCo's mass matrix): M Δq̇ − Σ JᵀΛ = {i['residual']:.3e} "
             f"({100 * i['relative_residual']:.3g} % of M Δq̇); struck points {i['speed_before']:.3g} m/s before, "
             f"{i['speed_after']:.3g} m/s after"

@@ -127,19 +127,19 @@ def _held(problem, s, ph, cols, ks, posed) -> None:
     }
     pts = dict(zip(ph.points, points_sx(problem.character, s.q, ph.points)))
     vel = ca.vertcat(*[(pts[n][1] @ s.qd)[a] for n, a in rows])
-    anchors = still & set(ks)
-    held = list(ks)
+    resting = still & set(ks)
+    anchors, held = resting, list(ks)
     if ph.impact:
         # struck: the points stop at the impact's knot, whatever else holds them later; a pose at
         # rest later in the phase then stands for the hold at its sample (both would fix the
         # points' velocity there: measured on the humanoid's landing, with the anchor left at the
         # end pose the feet still moved 0.36 m/s just after the impact)
-        later = anchors - {ks[0]}
+        later = resting - {ks[0]}
         held = [k for k in ks if k not in later]
-        anchors = anchors & {ks[0]}  # a pose at rest at the impact's own sample is its anchor
+        anchors = resting & {ks[0]}  # a pose at rest at the impact's own sample is its anchor
     if not anchors:  # the anchor: the first sample on the ground and at rest
         k0 = ks[0]
-        if k0 not in posed and not (still & set(ks)):
+        if k0 not in posed and not resting:
             fz = s.function("contact", ca.vertcat(*[s.pts[col[n]][2] for n in heights]))
             nlp.add(Block(f"contact_height:{names}", fz, [k0], sp[:, [k0]], ph.ground, ph.ground))
         nlp.add(Block(f"contact_velocity:{names}", s.function("held", vel), [k0], sp[:, [k0]], 0.0, 0.0))
@@ -184,12 +184,17 @@ def _force_bounds(lo, hi, i: int, ks, ph, planar: bool) -> None:
 
 
 def _friction_cone(problem, s, name: str, i: int, ks, mu: float) -> None:
-    lam = s.lam
-    cone = [lam[3 * i] - mu * lam[3 * i + 2], -lam[3 * i] - mu * lam[3 * i + 2]]
-    if not problem.character.planar:
-        cone += [lam[3 * i + 1] - mu * lam[3 * i + 2], -lam[3 * i + 1] - mu * lam[3 * i + 2]]
-    fc = s.function("cone", ca.vertcat(*cone))
+    fc = s.function("cone", cone_rows(s.lam[3 * i : 3 * i + 3], mu, problem.character.planar))
     problem.nlp.add(Block(f"friction_cone:{name}", fc, ks, problem.sample_params[:, ks], -np.inf, 0.0))
+
+
+def cone_rows(f, mu: float, planar: bool):
+    """SX rows ≤ 0 that keep the world 3-vector f (a force or an impulse) inside the friction
+    pyramid |f_x|, |f_y| ≤ μ f_z (planar characters: x only)."""
+    rows = [f[0] - mu * f[2], -f[0] - mu * f[2]]
+    if not planar:
+        rows += [f[1] - mu * f[2], -f[1] - mu * f[2]]
+    return ca.vertcat(*rows)
 
 
 def _zero_at_edges(in_contact, hi, struck) -> None:

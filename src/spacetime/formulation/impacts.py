@@ -24,6 +24,7 @@ import numpy as np
 from spacetime.core.errors import TaskError
 from spacetime.dynamics import actuator_force_expr, generalized_force_expr, inverse_dynamics_expr
 from spacetime.dynamics.tree import points_sx
+from spacetime.formulation.contacts import cone_rows
 from spacetime.nlp.stage_nlp import Block
 
 
@@ -86,9 +87,5 @@ def _refuse_held_through(problem) -> None:
 
 def _cone(problem, s, name: str, i: int, k: int, mu: float) -> None:
     """|Λ_x|, |Λ_y| ≤ μ Λ_z for the impulse at z[i : i + 3] of stage k."""
-    lam = s.z[i : i + 3]
-    cone = [lam[0] - mu * lam[2], -lam[0] - mu * lam[2]]
-    if not problem.character.planar:
-        cone += [lam[1] - mu * lam[2], -lam[1] - mu * lam[2]]
-    fn = s.function("impulse_cone", ca.vertcat(*cone))
+    fn = s.function("impulse_cone", cone_rows(s.z[i : i + 3], mu, problem.character.planar))
     problem.nlp.add(Block(f"impulse_cone:{name}", fn, [k], problem.sample_params[:, [k]], -np.inf, 0.0))

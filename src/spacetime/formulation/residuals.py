@@ -47,14 +47,13 @@ def stages_of_motion(problem, motion) -> np.ndarray:
     if problem.contact_points:
         order = [list(motion.contact_name).index(n) for n in problem.contact_points]
         Z[problem.lam_slice, :K] = np.asarray(motion.contact_force, float)[:, order, :].reshape(K, -1).T
+        if problem.impulse_slice is not None:
+            Z[problem.impulse_slice, :K] = np.asarray(motion.contact_impulse, float)[:, order, :].reshape(K, -1).T
     for k in problem.tr.free_end_samples():  # nor are the forces reported there
         Z[problem.tau_slice, k] = 0.0
     problem.tr.complete(Z)
-    if problem.impulse_slice is not None:
-        order = [list(motion.contact_name).index(n) for n in problem.contact_points]
-        Z[problem.impulse_slice, :K] = np.asarray(motion.contact_impulse, float)[:, order, :].reshape(K, -1).T
-        for k in problem.tr.impacts:
-            problem.tr.set_before(Z, k, np.asarray(motion.qd_before[k], float))
+    for k in problem.tr.impacts:  # the state just before each impact (after ``complete``)
+        problem.tr.set_before(Z, k, np.asarray(motion.qd_before[k], float))
     if problem.time_index is not None:  # (t_k, h_{k−1}, h_k), the last sample's step its segment's
         hp = np.append(np.diff(t), t[-1] - t[-2])
         Z[problem.time_index, :K] = t

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import time
 
-from spacetime.results.replay import replay, replays
+from spacetime.results.replay import impact_holds, replay, replays
 
 REFINEMENTS = 3  # default: at most 8× the task's steps
 MAX_STEPS = 6400  # no refinement beyond this many steps (memory, minutes)
@@ -53,7 +53,7 @@ def judge(motion) -> dict:
 
 
 def unresolved_reason(r: dict, motion) -> str:
-    bad = [i for i in r.get("impacts", []) if max(i["relative_residual"], i["relative_speed_after"]) > r["tolerance"]]
+    bad = [i for i in r.get("impacts", []) if not impact_holds(i, r["tolerance"])]
     if bad and r["max_relative_defect"] <= r["tolerance"]:
         i = bad[0]
         return (

@@ -60,18 +60,24 @@ def replay(model_xml: str, motion, substeps: int = SUBSTEPS) -> dict:
         mujoco.set_mju_user_warning(previous)
     worst["per_dof"] = {str(n): float(v) for n, v in zip(motion.dof_names, per_dof)}
     worst.update(intervals=int(t.size - 1), substeps=int(substeps), tolerance=TOLERANCE)
-    if impact_samples(motion).size:
-        worst["impacts"] = [_impact(mujoco, m, d, motion, sites, k) for k in impact_samples(motion)]
+    struck = impact_samples(motion)
+    if struck.size:
+        worst["impacts"] = [_impact(mujoco, m, d, motion, sites, k) for k in struck]
     return worst
 
 
 def replays(r: dict) -> bool:
     """Whether a replay (``replay``'s dict) holds: its worst interval, and every impact, within the
     tolerance."""
-    impacts = r.get("impacts", [])
     return r["max_relative_defect"] <= r["tolerance"] and all(
-        i["relative_residual"] <= r["tolerance"] and i["relative_speed_after"] <= r["tolerance"] for i in impacts
+        impact_holds(i, r["tolerance"]) for i in r.get("impacts", [])
     )
+
+
+def impact_holds(impact: dict, tolerance: float) -> bool:
+    """Whether one impact of a replay (``replay``'s ``impacts``) holds: MuJoCo's impact map and the
+    struck points' stop, both within the tolerance."""
+    return impact["relative_residual"] <= tolerance and impact["relative_speed_after"] <= tolerance
 
 
 def impact_samples(motion) -> np.ndarray:
