@@ -96,6 +96,18 @@ def test_invalid_toml_and_missing_file(tmp_path):
         load_scene("no-such-example")
 
 
+def test_a_folder_named_like_a_built_in_does_not_hide_it(tmp_path, monkeypatch):
+    """`spacetime solve particle -o particle`, run twice in one folder: the second run still finds
+    the built-in (it used to read the output folder and fail with IsADirectoryError); any other
+    folder is refused by name."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "particle").mkdir()
+    (tmp_path / "mine").mkdir()
+    assert load_scene("particle").name == "particle"
+    with pytest.raises(st.SceneError, match="is a folder, not a scene file"):
+        load_scene("mine")
+
+
 def test_examples_listed_and_solvable():
     names = dict(examples())
     assert {"particle", "particle-waypoint"} <= set(names)

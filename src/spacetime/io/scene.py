@@ -411,13 +411,15 @@ def _values(v, field: str):
 def scene_path(name_or_path: str | Path) -> Path:
     """The file of a scene given by path, or by the name of a built-in example."""
     p = Path(name_or_path)
-    if p.suffix == ".toml" or p.exists():
-        if not p.exists():
-            raise SceneError(f"no such file {str(p)!r}", "scene")
+    if p.is_file():
         return p
+    if p.suffix == ".toml":
+        raise SceneError(f"no such file {str(p)!r}", "scene")
     q = EXAMPLES / f"{name_or_path}.toml"
-    if q.exists():
+    if q.exists():  # a built-in name, even where a folder of that name is here (a solve's output)
         return q
+    if p.is_dir():
+        raise SceneError(f"{str(p)!r} is a folder, not a scene file; give a .toml file or a built-in example", "scene")
     names = ", ".join(sorted(f.stem for f in EXAMPLES.glob("*.toml")))
     raise SceneError(f"{str(name_or_path)!r} is neither a scene file nor a built-in example ({names})", "scene")
 
