@@ -179,3 +179,17 @@ def test_body_acceleration_term_is_the_second_derivative_of_forward_kinematics()
     angle = np.unwrap(np.arctan2(R[:, 0, 2], R[:, 0, 0]))
     fd = np.sum(((com[2] - 2 * com[1] + com[0]) / e**2) ** 2) + ((angle[2] - 2 * angle[1] + angle[0]) / e**2) ** 2
     assert exact == pytest.approx(fd, rel=1e-4)
+
+
+def test_fatrop_reaches_ipopts_optimum_on_luxo():
+    """FATROP (a Riccati interior point) and IPOPT (MUMPS on the whole KKT matrix) are different
+    algorithms: on luxo-jump's finite-difference NLP, N = 100, FATROP must stop as solved at
+    IPOPT's optimum. Its unscaled stopping test ran to the iteration limit at 1e-9 (TOLERANCE_FLOOR)."""
+    task = st.load_scene("luxo-jump").with_steps(100)
+    common = dict(representation="fd", refinements=0, refine=False, residuals=False)
+    ip = task.solve(solver="ipopt", **common)
+    fa = task.solve(solver="fatrop", **common)
+    for m in (ip, fa):  # 100 finite-difference steps do not replay: the equations hold, the grid is coarse
+        assert m.status == "unresolved", m.summary.get("reason")
+    assert abs(fa.objective - ip.objective) <= 5e-3 * ip.objective
+    assert fa.summary["iterations"] < 150
