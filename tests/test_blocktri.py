@@ -1,0 +1,63 @@
+"""The block-tridiagonal Newton step (solvers/blocktri.py) against dense linear algebra: the
+solution against numpy's LU of the whole matrix, the inertia against its eigenvalues."""
+
+import numpy as np
+import pytest
+
+from spacetime.solvers.blocktri import BlockTridiagonal
+
+
+def _random(N, s, c, rng, spd=False):
+    bt = BlockTridiagonal(N, s, c)
+    for k in range(N):
+        M = rng.standard_normal((s, s))
+        bt.A[k] = M @ M.T + s * np.eye(s) if spd else M + M.T
+    for k in range(N - 1):
+        rows = rng.choice(s, size=c, replace=False)
+        bt.idx[k] = rows
+        bt.B[k] = rng.standard_normal((c, s))
+    return bt
+
+
+@pytest.mark.parametrize("N,s,c", [(1, 5, 2), (2, 4, 4), (7, 6, 3), (30, 12, 5)])
+def test_solution_and_inertia_match_dense_linear_algebra(N, s, c):
+    rng = np.random.default_rng(N * 100 + s)
+    bt = _random(N, s, c, rng)
+    K = bt.dense()
+    r = rng.standard_normal((N, s))
+    ev = np.linalg.eigvalsh(K)
+    inertia = bt.factorize()
+    x = bt.solve(r)
+    assert inertia == (int((ev > 0).sum()), int((ev < 0).sum()), 0)
+    np.testing.assert_allclose(x.ravel(), np.linalg.solve(K, r.ravel()), rtol=1e-8, atol=1e-9)
+
+
+def test_a_kkt_matrix_has_n_positive_and_m_negative_eigenvalues():
+    # [H Jᵀ; J −δ] stage by stage, H positive definite, J full rank: inertia (n, m, 0)
+    rng = np.random.default_rng(3)
+    N, n, m = 12, 5, 3
+    bt = BlockTridiagonal(N, n + m, n)
+    for k in range(N):
+        M = rng.standard_normal((n, n))
+        J = rng.standard_normal((m, n))
+        bt.A[k, :n, :n] = M @ M.T + np.eye(n)
+        bt.A[k, n:, :n], bt.A[k, :n, n:] = J, J.T
+        bt.A[k, n:, n:] = -1e-8 * np.eye(m)
+    for k in range(N - 1):  # stage k's rows on stage k + 1's variables: −I on its first m
+        bt.idx[k] = np.arange(n)
+        bt.B[k, :m, n:] = -np.eye(m)
+    K = bt.dense()
+    ev = np.linalg.eigvalsh(K)
+    assert bt.factorize() == (N * n, N * m, 0) == (int((ev > 0).sum()), int((ev < 0).sum()), 0)
+
+
+def test_padding_is_not_counted():
+    rng = np.random.default_rng(5)
+    bt = _random(4, 6, 2, rng, spd=True)
+    for k in range(4):  # the last row and column of every block unused
+        bt.A[k, -1, :] = bt.A[k, :, -1] = 0.0
+        bt.A[k, -1, -1] = 1.0
+        bt.B[k - 1 if k else 0, :, -1] = 0.0
+    bt.idx[bt.idx == 5] = -1
+    bt.pad = 4
+    assert bt.factorize() == (20, 0, 0)
