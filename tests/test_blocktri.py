@@ -61,3 +61,48 @@ def test_padding_is_not_counted():
     bt.idx[bt.idx == 5] = -1
     bt.pad = 4
     assert bt.factorize() == (20, 0, 0)
+
+
+@pytest.mark.parametrize(
+    "scene,rep,steps",
+    [("luxo-jump", "fd", 12), ("luxo-jump", "hermite-simpson", 6), ("arm3-reach", "hermite-simpson", 5)],
+)
+def test_a_stage_nlps_kkt_step_matches_a_sparse_solve(scene, rep, steps):
+    """The KKT matrix of a real NLP (the luxo jump's contacts, Hermite–Simpson's copies) at its
+    start, assembled block by block: the step against SciPy's sparse LU of the same matrix built
+    from the NLP's own sparse Hessian and Jacobian, the inertia against its eigenvalues."""
+    import scipy.sparse as sps
+    import scipy.sparse.linalg as spl
+
+    import spacetime as st
+    from spacetime.formulation.problem import build_problem
+    from spacetime.solvers.blocktri import StageKKT
+
+    p = build_problem(st.load_scene(scene).with_steps(steps), rep)
+    nlp, num = p.nlp, p.nlp.numeric
+    w = p.initial_guess()
+    rng = np.random.default_rng(0)
+    lam = rng.standard_normal(nlp.ng)
+    H = num.hess(w, 1.0, lam).tocoo()
+    J = num.jac_coo(w)
+    lo, hi = nlp.flat(nlp.lbx), nlp.flat(nlp.ubx)
+    free = lo != hi
+    d_x = np.full(nlp.nw, 1e-2)
+    d_c = np.where(nlp.lbg == nlp.ubg, 1e-8, 1.0)
+    kkt = StageKKT(nlp, free, (H.row, H.col), (J.row, J.col))
+    kkt.fill(H.data, J.data, d_x, d_c)
+    r_x, r_c = rng.standard_normal(nlp.nw), rng.standard_normal(nlp.ng)
+    dense = kkt.bt.dense()
+    inertia = kkt.bt.factorize()
+    dw, dl = kkt.unpack(kkt.bt.solve(kkt.rhs(r_x, r_c)))
+    # the same system from the sparse matrices, fixed variables removed
+    f = np.flatnonzero(free)
+    Hf = (H + sps.triu(H, 1).T).tocsc()[f][:, f] + sps.diags(d_x[f])
+    Jf = J.tocsc()[:, f]
+    K = sps.bmat([[Hf, Jf.T], [Jf, -sps.diags(d_c)]]).tocsc()
+    ref = spl.spsolve(K, np.concatenate([r_x[f], r_c]))
+    np.testing.assert_allclose(np.concatenate([dw[f], dl]), ref, rtol=1e-6, atol=1e-8 * np.abs(ref).max())
+    assert np.all(dw[~free] == 0)
+    ev = np.linalg.eigvalsh(K.toarray())
+    assert inertia == (int((ev > 0).sum()), int((ev < 0).sum()), 0)
+    assert dense.shape[0] - kkt.bt.pad == K.shape[0]

@@ -1,4 +1,4 @@
-"""Benchmarks: `spacetime bench [--quick] [--compare OLD.json] [--viewer-only] [--validity] [--representations]` (`make bench`).
+"""Benchmarks: `spacetime bench [--quick] [--compare OLD.json] [--viewer-only] [--validity] [--representations] [--newton-step]` (`make bench`).
 
 Measures P1 (the jet particle) on N = 100 … 100 000 steps for each solver, every built-in scene
 as `spacetime solve` runs it (iterations include continuation stages), luxo-jump at N = 100 …
@@ -184,6 +184,116 @@ def _validity_row(r: dict) -> str:
     )
 
 
+NEWTON_CASES = [
+    ("luxo-jump", "fd", 100),
+    ("luxo-jump", "fd", 1000),
+    ("luxo-jump", "hermite-simpson", 100),
+    ("luxo-jump", "hermite-simpson", 200),
+    ("humanoid-jump", "hermite-simpson", 60),
+]
+
+
+def newton_step(scene_name: str, rep: str, steps: int, repeat: int = 5) -> dict:
+    """One Newton step's linear algebra on a scene's KKT matrix at its start (Hessian with random
+    multipliers, a barrier-like diagonal): factorize and solve by the block-tridiagonal LDLᵀ
+    (solvers/blocktri.py) against SciPy's SuperLU on the same matrix, best of ``repeat``, with the
+    two steps' largest difference (relative); and IPOPT + MUMPS's own search direction per
+    iteration on the scene (CasADi's MUMPS linsol was tried as the same-matrix reference and
+    returned steps with residual 8e2 on luxo-jump's matrix: not used)."""
+    import numpy as np
+    import scipy.sparse as sps
+    import scipy.sparse.linalg as spl
+
+    import spacetime as st
+    from spacetime.formulation.problem import build_problem
+    from spacetime.solvers.blocktri import StageKKT
+
+    p = build_problem(st.load_scene(scene_name).with_steps(steps), rep)
+    nlp, num = p.nlp, p.nlp.numeric
+    w = p.initial_guess()
+    H = num.hess(w, 1.0, np.random.default_rng(0).standard_normal(nlp.ng)).tocoo()
+    J = num.jac_coo(w)
+    free = nlp.flat(nlp.lbx) != nlp.flat(nlp.ubx)
+    d_x, d_c = np.full(nlp.nw, 1e-2), np.where(nlp.lbg == nlp.ubg, 1e-8, 1.0)
+    kkt = StageKKT(nlp, free, (H.row, H.col), (J.row, J.col))
+    r_x, r_c = np.ones(nlp.nw), np.ones(nlp.ng)
+    rhs = kkt.rhs(r_x, r_c)
+
+    def ours():
+        kkt.fill(H.data, J.data, d_x, d_c)
+        inertia = kkt.bt.factorize()
+        return inertia, kkt.unpack(kkt.bt.solve(rhs))
+
+    def best(fn):
+        out, ts = None, []
+        for _ in range(repeat + 1):  # the first call compiles (numba) or analyses (MUMPS)
+            t0 = time.perf_counter()
+            out = fn()
+            ts.append(time.perf_counter() - t0)
+        return min(ts[1:]), out
+
+    t_fill = best(lambda: kkt.fill(H.data, J.data, d_x, d_c))[0]
+    t_ours, (inertia, (dw, dl)) = best(ours)
+    f = np.flatnonzero(free)
+    Hf = (H + sps.triu(H, 1).T).tocsc()[f][:, f] + sps.diags(d_x[f])
+    Jf = J.tocsc()[:, f]
+    K = sps.bmat([[Hf, Jf.T], [Jf, -sps.diags(d_c)]]).tocsc()
+    b = np.concatenate([r_x[f], r_c])
+    t_lu, x = best(lambda: spl.splu(K).solve(b))
+    ref = np.concatenate([dw[f], dl])
+    ipopt = _ipopt_direction(scene_name, rep, steps) if steps * (2 if rep == "hermite-simpson" else 1) <= 400 else None
+    return {
+        "scene": scene_name,
+        "representation": rep,
+        "steps": steps,
+        "kkt_rows": int(K.shape[0]),
+        "blocks": int(kkt.bt.N),
+        "block_size": int(kkt.bt.s),
+        "coupled": int(kkt.bt.c),
+        "inertia": list(inertia),
+        "ours_ms": 1e3 * (t_ours - t_fill),
+        "fill_ms": 1e3 * t_fill,
+        "superlu_ms": 1e3 * t_lu,
+        "ipopt_direction_ms": ipopt,
+        "difference": float(np.abs(ref - x).max() / max(np.abs(x).max(), 1e-300)),
+    }
+
+
+def _ipopt_direction(scene_name: str, rep: str, steps: int) -> float | None:
+    """IPOPT + MUMPS's own time per iteration for its search direction (its timing statistics:
+    ComputeSearchDirection, which includes the inertia corrections' refactorizations), solving the
+    scene once (refinement and continuation off), in a subprocess whose output is read."""
+    import re
+
+    code = (
+        f"import spacetime as st; st.load_scene({scene_name!r}).with_steps({steps}).solve(solver='ipopt', "
+        f"representation={rep!r}, refinements=0, refine=False, residuals=False, "
+        "solver_options={'ipopt.print_timing_statistics': 'yes', 'ipopt.print_level': 5})"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True).stdout
+    its = re.search(r"Number of Iterations\.*:\s*(\d+)", out)
+    sd = re.search(r"ComputeSearchDirection\.*:\s*[\d.]+ \(sys:\s*[\d.]+ wall:\s*([\d.]+)\)", out)
+    if not (its and sd) or int(its.group(1)) == 0:
+        return None
+    return 1e3 * float(sd.group(1)) / int(its.group(1))
+
+
+def newton_table(rows: list[dict]) -> str:
+    out = [
+        "| scene | representation | N | KKT rows | blocks × size (coupled) | block LDLᵀ ms | fill ms | SuperLU ms "
+        "| IPOPT + MUMPS direction ms / iteration | step difference |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        out.append(
+            f"| {r['scene']} | {r['representation']} | {r['steps']} | {r['kkt_rows']} | {r['blocks']} × {r['block_size']} "
+            f"({r['coupled']}) | {r['ours_ms']:.2f} | {r['fill_ms']:.2f} | {r['superlu_ms']:.2f} | "
+            + (f"{r['ipopt_direction_ms']:.2f}" if r["ipopt_direction_ms"] is not None else "–")
+            + f" | {r['difference']:.1e} |"
+        )
+    return "\n".join(out)
+
+
 def dynamics_eval(name: str, states: int = 2000) -> dict:
     """Inverse dynamics of a built-in character: µs per state of the SX function and of its
     Jacobian with respect to (q, q̇, q̈), evaluated mapped over many random states."""
@@ -320,7 +430,22 @@ def main(argv: list[str] | None = None) -> None:
         action="store_true",
         help="only the representations compared: each reference problem on fd, bspline and hermite-simpson",
     )
+    ap.add_argument(
+        "--newton-step",
+        action="store_true",
+        help="only the Newton step's linear algebra: the block-tridiagonal LDLᵀ against MUMPS on scenes' KKT matrices",
+    )
     a = ap.parse_args(argv)
+    if a.newton_step:
+        rows = []
+        for case in NEWTON_CASES:
+            rows.append(newton_step(*case))
+            print(rows[-1], flush=True)
+        a.out.parent.mkdir(parents=True, exist_ok=True)
+        a.out.write_text(json.dumps({"newton_step": rows, "when": time.strftime("%Y-%m-%d %H:%M:%S")}, indent=2) + "\n")
+        print()
+        print(newton_table(rows))
+        return
     if a.representations:
         rows = representations()
         a.out.parent.mkdir(parents=True, exist_ok=True)

@@ -200,3 +200,106 @@ class BlockTridiagonal:
                     K[(k + 1) * s + ii, k * s : (k + 1) * s] += self.B[k, i]
                     K[k * s : (k + 1) * s, (k + 1) * s + ii] += self.B[k, i]
         return K
+
+
+class StageKKT:
+    """The KKT matrix [H + D_x, Jᵀ; J, −D_c] of a stage NLP as a BlockTridiagonal: block k holds
+    stage k's free variables (``free``: a mask of the decision vector; fixed ones leave the
+    system) and then stage k's rows. Built once per NLP (the index arithmetic); ``fill`` places
+    the values of an iteration."""
+
+    def __init__(self, nlp, free: np.ndarray, hess_rc: tuple, jac_rc: tuple):
+        nz, nw = nlp.nz, nlp.nw
+        free = np.asarray(free, dtype=bool)
+        self.nlp, self.free = nlp, free
+        var_stage = np.arange(nw) // nz
+        row_stage = nlp.row_stage()
+        S = nlp.S
+        nfree = np.bincount(var_stage[free], minlength=S)
+        nrows = np.bincount(row_stage, minlength=S)
+        # local positions: a free variable's place in its block, a row's after its stage's variables
+        var_pos = np.full(nw, -1, dtype=np.int64)
+        order = np.flatnonzero(free)
+        var_pos[order] = np.arange(order.size) - np.concatenate([[0], np.cumsum(nfree)[:-1]])[var_stage[order]]
+        row_pos = np.arange(nlp.ng) - np.concatenate([[0], np.cumsum(nrows)[:-1]])[row_stage] + nfree[row_stage]
+        self.var_stage, self.var_pos, self.row_stage, self.row_pos = var_stage, var_pos, row_stage, row_pos
+        s = int((nfree + nrows).max())
+        self.sizes = nfree + nrows
+        # the coupled variables of each stage k + 1 (those stage k's rows or Hessian entries reach)
+        hr, hc = (np.asarray(a, dtype=np.int64) for a in hess_rc)
+        jr, jc = (np.asarray(a, dtype=np.int64) for a in jac_rc)
+        hk = free[hr] & free[hc]
+        jk = free[jc]
+        self.h_keep, self.j_keep = hk, jk
+        hr, hc, jr, jc = hr[hk], hc[hk], jr[jk], jc[jk]
+        lo, hi = np.minimum(hr, hc), np.maximum(hr, hc)
+        cross_h = var_stage[hi] == var_stage[lo] + 1
+        cross_j = var_stage[jc] == row_stage[jr] + 1
+        if np.any(var_stage[hi] > var_stage[lo] + 1) or np.any(
+            (var_stage[jc] != row_stage[jr]) & (var_stage[jc] != row_stage[jr] + 1)
+        ):
+            raise ValueError("the NLP couples stages that are not neighbours (periodicity): not block tridiagonal")
+        coupled = np.concatenate([hi[cross_h], jc[cross_j]])
+        per = [np.unique(var_pos[coupled[var_stage[coupled] == k + 1]]) for k in range(S - 1)]
+        c = max([p.size for p in per] + [1])
+        self.bt = BlockTridiagonal(S, s, c)
+        self.bt.pad = int((s - self.sizes).sum())
+        slot = np.full((S, s), -1, dtype=np.int64)  # slot[k + 1, local] = its row in B_k
+        for k, p in enumerate(per):
+            self.bt.idx[k, : p.size] = p
+            slot[k + 1, p] = np.arange(p.size)
+        # destinations in A.ravel() and B.ravel() of every entry (both triangles of A)
+        A_at = lambda k, i, j: (k * s + i) * s + j  # noqa: E731
+        B_at = lambda k, i, j: (k * c + i) * s + j  # noqa: E731
+        same = ~cross_h
+        kk, i, j = var_stage[lo[same]], var_pos[lo[same]], var_pos[hi[same]]
+        self.h_A = (np.flatnonzero(same), A_at(kk, i, j), A_at(kk, j, i), i != j)
+        kk, a, b = var_stage[lo[cross_h]], var_pos[lo[cross_h]], var_pos[hi[cross_h]]
+        self.h_B = (np.flatnonzero(cross_h), B_at(kk, slot[kk + 1, b], a))
+        kk, rp, vp = row_stage[jr[~cross_j]], row_pos[jr[~cross_j]], var_pos[jc[~cross_j]]
+        self.j_A = (np.flatnonzero(~cross_j), A_at(kk, rp, vp), A_at(kk, vp, rp))
+        kk, rp, vp = row_stage[jr[cross_j]], row_pos[jr[cross_j]], var_pos[jc[cross_j]]
+        self.j_B = (np.flatnonzero(cross_j), B_at(kk, slot[kk + 1, vp], rp))
+        fv = np.flatnonzero(free)
+        self.dx_at = A_at(var_stage[fv], var_pos[fv], var_pos[fv])
+        self.dc_at = A_at(row_stage, row_pos, row_pos)
+        pads = [(k, i) for k in range(S) for i in range(int(self.sizes[k]), s)]
+        self.pad_at = np.array([A_at(k, i, i) for k, i in pads], dtype=np.int64)
+        self.x_at = (var_stage[fv] * s + var_pos[fv], row_stage * s + row_pos)
+
+    def fill(self, h_vals, j_vals, d_x, d_c) -> None:
+        """The matrix's values: Hessian entries and Jacobian entries in the orders given at
+        construction, the diagonal d_x (on the free variables) and d_c (on the rows, subtracted)."""
+        bt = self.bt
+        A, B = bt.A.reshape(-1), bt.B.reshape(-1)
+        A[:] = 0.0
+        B[:] = 0.0
+        hv = np.asarray(h_vals, float)[self.h_keep]
+        jv = np.asarray(j_vals, float)[self.j_keep]
+        sel, up, low, off = self.h_A
+        np.add.at(A, up, hv[sel])
+        np.add.at(A, low[off], hv[sel][off])
+        sel, at = self.h_B
+        np.add.at(B, at, hv[sel])
+        sel, up, low = self.j_A
+        np.add.at(A, up, jv[sel])
+        np.add.at(A, low, jv[sel])
+        sel, at = self.j_B
+        np.add.at(B, at, jv[sel])
+        A[self.dx_at] += np.asarray(d_x, float)[self.free]
+        A[self.dc_at] -= np.asarray(d_c, float)
+        A[self.pad_at] = 1.0
+
+    def rhs(self, r_x: np.ndarray, r_c: np.ndarray) -> np.ndarray:
+        """(N, s) right-hand side from a variables' part (nw,) and a rows' part (ng,)."""
+        out = np.zeros(self.bt.N * self.bt.s)
+        out[self.x_at[0]] = np.asarray(r_x, float)[self.free]
+        out[self.x_at[1]] = r_c
+        return out.reshape(self.bt.N, self.bt.s)
+
+    def unpack(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(Δw (nw,), Δλ (ng,)) from a solution (N, s); fixed variables' steps are zero."""
+        flat = x.reshape(-1)
+        dw = np.zeros(self.nlp.nw)
+        dw[self.free] = flat[self.x_at[0]]
+        return dw, flat[self.x_at[1]]
