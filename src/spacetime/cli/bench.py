@@ -184,16 +184,18 @@ def _validity_row(r: dict) -> str:
     )
 
 
+# (scene, representation, steps, whether IPOPT solves it for its own time per iteration: the
+# humanoid's Hermite–Simpson solve takes half an hour here, luxo-jump at fd 1000 minutes)
 NEWTON_CASES = [
-    ("luxo-jump", "fd", 100),
-    ("luxo-jump", "fd", 1000),
-    ("luxo-jump", "hermite-simpson", 100),
-    ("luxo-jump", "hermite-simpson", 200),
-    ("humanoid-jump", "hermite-simpson", 60),
+    ("luxo-jump", "fd", 100, True),
+    ("luxo-jump", "fd", 1000, False),
+    ("luxo-jump", "hermite-simpson", 100, True),
+    ("luxo-jump", "hermite-simpson", 200, True),
+    ("humanoid-jump", "hermite-simpson", 60, False),
 ]
 
 
-def newton_step(scene_name: str, rep: str, steps: int, repeat: int = 5) -> dict:
+def newton_step(scene_name: str, rep: str, steps: int, with_ipopt: bool = True, repeat: int = 5) -> dict:
     """One Newton step's linear algebra on a scene's KKT matrix at its start (Hessian with random
     multipliers, a barrier-like diagonal): factorize and solve by the block-tridiagonal LDLᵀ
     (solvers/blocktri.py) against SciPy's SuperLU on the same matrix, best of ``repeat``, with the
@@ -241,7 +243,7 @@ def newton_step(scene_name: str, rep: str, steps: int, repeat: int = 5) -> dict:
     b = np.concatenate([r_x[f], r_c])
     t_lu, x = best(lambda: spl.splu(K).solve(b))
     ref = np.concatenate([dw[f], dl])
-    ipopt = _ipopt_direction(scene_name, rep, steps) if steps * (2 if rep == "hermite-simpson" else 1) <= 400 else None
+    ipopt = _ipopt_direction(scene_name, rep, steps) if with_ipopt else None
     return {
         "scene": scene_name,
         "representation": rep,
