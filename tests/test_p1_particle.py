@@ -6,8 +6,8 @@ import pytest
 import spacetime as st
 from conftest import J_STAR, converged, p1_force, p1_position, p1_task, p1b_force, p1b_objective, p1b_task
 
-SOLVERS = ["ipopt", "sqp", "fatrop", "direct"]
-NLP_SOLVERS = ["ipopt", "sqp", "fatrop"]  # the ones that take inequalities
+SOLVERS = ["ipopt", "sqp", "fatrop", "direct", "stage-ip"]
+NLP_SOLVERS = ["ipopt", "sqp", "fatrop", "stage-ip"]  # the ones that take inequalities
 REPS = ["fd", "fd-one-sided", "bspline"]
 
 
