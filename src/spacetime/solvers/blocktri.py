@@ -240,14 +240,18 @@ class StageKKT:
         ):
             raise ValueError("the NLP couples stages that are not neighbours (periodicity): not block tridiagonal")
         coupled = np.concatenate([hi[cross_h], jc[cross_j]])
-        per = [np.unique(var_pos[coupled[var_stage[coupled] == k + 1]]) for k in range(S - 1)]
-        c = max([p.size for p in per] + [1])
+        # each stage's coupled variables, sorted, and their rank among them (vectorized: a loop over
+        # 100 000 stages took seconds)
+        key = np.unique(var_stage[coupled] * s + var_pos[coupled])
+        kst, pos = key // s, key % s
+        first = np.searchsorted(kst, kst, side="left")
+        rank = np.arange(key.size) - first
+        c = int(rank.max()) + 1 if key.size else 1
         self.bt = BlockTridiagonal(S, s, c)
         self.bt.pad = int((s - self.sizes).sum())
         slot = np.full((S, s), -1, dtype=np.int64)  # slot[k + 1, local] = its row in B_k
-        for k, p in enumerate(per):
-            self.bt.idx[k, : p.size] = p
-            slot[k + 1, p] = np.arange(p.size)
+        self.bt.idx[kst - 1, rank] = pos
+        slot[kst, pos] = rank
         # destinations in A.ravel() and B.ravel() of every entry (both triangles of A)
         A_at = lambda k, i, j: (k * s + i) * s + j  # noqa: E731
         B_at = lambda k, i, j: (k * c + i) * s + j  # noqa: E731
@@ -263,8 +267,8 @@ class StageKKT:
         fv = np.flatnonzero(free)
         self.dx_at = A_at(var_stage[fv], var_pos[fv], var_pos[fv])
         self.dc_at = A_at(row_stage, row_pos, row_pos)
-        pads = [(k, i) for k in range(S) for i in range(int(self.sizes[k]), s)]
-        self.pad_at = np.array([A_at(k, i, i) for k, i in pads], dtype=np.int64)
+        kk, ii = np.nonzero(np.arange(s)[None, :] >= self.sizes[:, None])
+        self.pad_at = A_at(kk, ii, ii).astype(np.int64)
         self.x_at = (var_stage[fv] * s + var_pos[fv], row_stage * s + row_pos)
 
     def fill(self, h_vals, j_vals, d_x, d_c) -> None:
