@@ -30,6 +30,15 @@ from spacetime.results.check import contact_sites, mujoco_model
 TOLERANCE = 0.01  # relative to the interval's displacement
 FLOOR = 1e-3  # m or rad: displacements below it count as this much
 SUBSTEPS = 20  # RK4 steps an interval (luxo-jump: its worst defect within 1e-4 of 160 steps', in 0.1 s)
+# ... at most: a substep need not be shorter than 20 of luxo-jump's 10 ms intervals' (on P1's
+# 100 000 steps of 10 µs, 20 substeps each took 6.4 s of MuJoCo's rollouts; 2 take a tenth)
+SUBSTEP_LONGEST = 5e-4
+
+
+def substeps_for(h: float, most: int = SUBSTEPS) -> int:
+    """RK4 substeps for an interval of h s: enough that none is longer than SUBSTEP_LONGEST, at
+    least 2, at most ``most``."""
+    return int(max(2, min(most, int(np.ceil(h / SUBSTEP_LONGEST - 1e-9)))))
 
 
 def replay(model_xml: str, motion, substeps: int = SUBSTEPS) -> dict:
@@ -47,19 +56,28 @@ def replay(model_xml: str, motion, substeps: int = SUBSTEPS) -> dict:
     previous = mujoco.get_mju_user_warning()
     mujoco.set_mju_user_warning(lambda text: None)  # a blow-up is reported as an infinite defect
     try:
-        for k in range(t.size - 1):
-            defect, moved, v_defect = _interval(mujoco, m, d, motion, sites, k, substeps)
-            per_dof = np.maximum(per_dof, np.abs(defect))
-            rel = float(np.max(np.abs(defect)) / max(float(np.max(np.abs(moved))), FLOOR))
-            if rel > worst["max_relative_defect"]:
-                j = int(np.argmax(np.abs(defect)))
-                dof = str(motion.dof_names[j])
-                worst.update(max_relative_defect=rel, max_defect=float(abs(defect[j])), interval=k, time=float(t[k]))
-                worst.update(dof=dof, velocity_defect=v_defect)
+        if sites:
+            rows = [_interval(mujoco, m, d, motion, sites, k, substeps) for k in range(t.size - 1)]
+            defects = np.array([r[0] for r in rows]).reshape(-1, m.nv)
+            moved = np.array([r[1] for r in rows]).reshape(-1, m.nv)
+            v_defects = np.array([r[2] for r in rows])
+        else:
+            defects, moved, v_defects = _rollouts(mujoco, m, motion, substeps)
+        if defects.size:
+            per_dof = np.max(np.abs(defects), axis=0)
+            with np.errstate(invalid="ignore"):
+                rel = np.max(np.abs(defects), axis=1) / np.maximum(np.max(np.abs(moved), axis=1), FLOOR)
+            rel = np.where(np.isnan(rel), np.inf, rel)
+            k = int(np.argmax(rel))  # the first of the worst, as the loop found it
+            if rel[k] > 0.0:
+                j = int(np.argmax(np.abs(defects[k])))
+                worst.update(max_relative_defect=float(rel[k]), max_defect=float(abs(defects[k, j])), interval=k)
+                worst.update(time=float(t[k]), dof=str(motion.dof_names[j]), velocity_defect=float(v_defects[k]))
     finally:
         mujoco.set_mju_user_warning(previous)
     worst["per_dof"] = {str(n): float(v) for n, v in zip(motion.dof_names, per_dof)}
-    worst.update(intervals=int(t.size - 1), substeps=int(substeps), tolerance=TOLERANCE)
+    longest = float(np.max(np.diff(t))) if t.size > 1 else 0.0
+    worst.update(intervals=int(t.size - 1), substeps=substeps_for(longest, substeps), tolerance=TOLERANCE)
     struck = impact_samples(motion)
     if struck.size:
         worst["impacts"] = [_impact(mujoco, m, d, motion, sites, k) for k in struck]
@@ -153,6 +171,70 @@ def _interval(mujoco, m, d, motion, sites, k: int, substeps: int):
     return defect, moved, float(np.max(np.abs(v_end - np.asarray(motion.qd_before[k + 1], float))))
 
 
+def _rollouts(mujoco, m, motion, substeps: int):
+    """(defects (K − 1, nv), displacements, velocity defects (K − 1,)) of every interval at once,
+    for a motion without contact forces: its generalized forces do not depend on the state, so the
+    intervals are independent open-loop rollouts, run by MuJoCo's ``rollout`` (C, threaded) —
+    grouped by step length, each with its own timestep. The same integration as ``_interval``
+    (measured on P1 at 100 000 steps: 47 s in the interval loop)."""
+    from mujoco import rollout
+
+    t = np.asarray(motion.t, float)
+    K1 = t.size - 1
+    q, qd = np.asarray(motion.q, float), np.asarray(motion.qd, float)
+    tau = np.asarray(motion.tau, float)
+    qd_before = np.asarray(motion.qd_before, float)
+    nq, nv = m.nq, m.nv
+    spec = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    nstate = mujoco.mj_stateSize(m, spec)
+    q_end, v_end = np.full((K1, nq), np.nan), np.full((K1, nv), np.nan)
+    h = np.diff(t)
+    finite = np.all(np.isfinite(q[:-1]), axis=1) & np.all(np.isfinite(q[1:]), axis=1)
+    finite &= (
+        np.all(np.isfinite(qd[:-1]), axis=1)
+        & np.all(np.isfinite(tau[:-1]), axis=1)
+        & np.all(np.isfinite(tau[1:]), axis=1)
+    )
+    keys = np.round(h / max(float(np.abs(h).max()), 1e-300), 12)
+    for key in np.unique(keys[finite]):
+        ks = np.flatnonzero((keys == key) & finite)
+        hk = float(h[ks[0]])
+        n_sub = substeps_for(hk, substeps)
+        state0 = np.zeros((ks.size, nstate))
+        state0[:, 0] = 1.0  # a start time MuJoCo's reset (on a blow-up) would not keep
+        state0[:, 1 : 1 + nq] = q[ks]
+        state0[:, 1 + nq : 1 + nq + nv] = qd[ks]
+        if forces_between(motion) == "quadratic":  # (n, 2 or 3): as _force_samples
+            samples = 2 * (ks // 2)[:, None] + np.arange(3)[None, :]
+        else:
+            samples = ks[:, None] + np.arange(2)[None, :]
+        ts = t[samples]
+        control = np.empty((ks.size, n_sub, nv))
+        for j in range(n_sub):  # the forces at each substep's midpoint, as _integrate runs them
+            w = _lagrange_many(ts, t[ks] + (j + 0.5) / n_sub * hk)  # (n, 2 or 3)
+            control[:, j] = np.einsum("ns,nsv->nv", w, tau[samples])
+        m.opt.timestep = hk / n_sub
+        datas = [mujoco.MjData(m) for _ in range(_threads())]
+        out, _ = rollout.rollout(m, datas, state0, control, control_spec=int(mujoco.mjtState.mjSTATE_QFRC_APPLIED))
+        q_end[ks] = out[:, -1, 1 : 1 + nq]
+        v_end[ks] = out[:, -1, 1 + nq : 1 + nq + nv]
+        # a blow-up makes MuJoCo reset the data (time back to 0) and warn: infinitely off
+        blown = ~np.isclose(out[:, -1, 0], 1.0 + hk, rtol=0.0, atol=1e-9 * max(1.0, hk))
+        q_end[ks[blown]] = np.nan
+    done = np.all(np.isfinite(q_end), axis=1) & np.all(np.isfinite(v_end), axis=1)
+    defects, moved = np.full((K1, nv), np.inf), np.zeros((K1, nv))
+    if nq == nv and not np.isin(m.jnt_type, [0, 1]).any():  # hinges and slides: differences are plain
+        moved = q[1:] - q[:-1]
+        defects[done] = (q_end - q[1:])[done]
+    else:
+        for k in range(K1):
+            mujoco.mj_differentiatePos(m, moved[k], 1.0, q[k], q[k + 1])
+            if done[k]:
+                mujoco.mj_differentiatePos(m, defects[k], 1.0, q[k + 1], q_end[k])
+    v_def = np.where(np.isfinite(defects).all(axis=1), np.max(np.abs(v_end - qd_before[1:]), axis=1), np.inf)
+    return defects, moved, v_def
+
+
 def forces_between(motion) -> str:
     """How the motion's forces run between its samples: "linear" or "quadratic" (per step of
     two intervals); motions written before this was recorded are linear."""
@@ -166,6 +248,22 @@ def _force_samples(motion, k: int) -> np.ndarray:
         j = 2 * (k // 2)
         return np.arange(j, j + 3)
     return np.array([k, k + 1])
+
+
+def _threads() -> int:
+    import os
+
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
+def _lagrange_many(ts: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """``_lagrange`` for many intervals at once: ts (n, p) sample times, t (n,) → weights (n, p)."""
+    w = np.ones_like(ts)
+    for i in range(ts.shape[1]):
+        for j in range(ts.shape[1]):
+            if j != i:
+                w[:, i] *= (t - ts[:, j]) / (ts[:, i] - ts[:, j])
+    return w
 
 
 def _lagrange(ts: np.ndarray, t: float) -> np.ndarray:
@@ -183,6 +281,7 @@ def _integrate(mujoco, m, d, motion, sites, k: int, substeps: int):
     representation defines them (``_force_samples``)."""
     t = np.asarray(motion.t, float)
     h = float(t[k + 1] - t[k])
+    substeps = substeps_for(h, substeps)
     m.opt.timestep = h / substeps
     d.qpos[:] = motion.q[k]
     d.qvel[:] = motion.qd[k]
