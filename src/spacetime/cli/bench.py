@@ -21,7 +21,7 @@ DEFAULT_OUT = Path("benchmarks") / "results" / "latest.json"
 
 # solver → largest N measured (sqpmethod+qrqp and FATROP's CasADi front end grow faster than
 # linearly in setup time: 49 s and 130 s at N = 10 000 when first measured)
-SOLVER_MAX_N = {"ipopt": 100_000, "sqp": 1_000, "fatrop": 1_000, "direct": 100_000}
+SOLVER_MAX_N = {"ipopt": 100_000, "sqp": 1_000, "fatrop": 1_000, "direct": 100_000, "stage-ip": 100_000}
 
 
 def p1(steps: int, representation: str, solver: str) -> dict:
@@ -505,7 +505,7 @@ def _p1_rows(sizes) -> list[dict]:
     import scipy.sparse.linalg  # noqa: F401 (the direct solver's; its import is not a solve's time)
 
     rows = []
-    for solver in ("ipopt", "direct", "sqp", "fatrop"):
+    for solver in ("ipopt", "direct", "sqp", "fatrop", "stage-ip"):
         for rep in ("fd", "bspline"):
             for n in sizes:
                 if n <= SOLVER_MAX_N[solver]:
@@ -520,6 +520,7 @@ def _scene_rows() -> list[dict]:
     from spacetime.io.scene import examples
 
     scenes = [scene("arm3-reach", 100, representation="bspline"), scene("arm3-reach", 100, solver="fatrop")]
+    scenes += [scene("arm3-reach", 100, solver="stage-ip"), scene("luxo-jump", 100, solver="stage-ip")]
     for r in scenes:
         print(_row(r), flush=True)
     for name, _ in examples():
