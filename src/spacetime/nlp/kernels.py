@@ -4,11 +4,12 @@ outputs land in the NLP's global vectors and matrices."""
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
+
+from spacetime.core.machine import cores
 
 THREADED_FROM = 20_000  # instructions of one stage's kernel
 
@@ -50,10 +51,6 @@ class KernelGroup:
             out["grad"] = self.grad
         out["hess"] = self.hess
         return out
-
-
-def cores() -> int:
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 
 
 def _instructions(fn: ca.Function) -> int:

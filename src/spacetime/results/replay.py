@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from spacetime.core.machine import cores
 from spacetime.results.check import contact_sites, mujoco_model
 
 TOLERANCE = 0.01  # relative to the interval's displacement
@@ -204,17 +205,14 @@ def _rollouts(mujoco, m, motion, substeps: int):
         state0[:, 0] = 1.0  # a start time MuJoCo's reset (on a blow-up) would not keep
         state0[:, 1 : 1 + nq] = q[ks]
         state0[:, 1 + nq : 1 + nq + nv] = qd[ks]
-        if forces_between(motion) == "quadratic":  # (n, 2 or 3): as _force_samples
-            samples = 2 * (ks // 2)[:, None] + np.arange(3)[None, :]
-        else:
-            samples = ks[:, None] + np.arange(2)[None, :]
+        samples = _force_samples(motion, ks)
         ts = t[samples]
         control = np.empty((ks.size, n_sub, nv))
         for j in range(n_sub):  # the forces at each substep's midpoint, as _integrate runs them
             w = _lagrange_many(ts, t[ks] + (j + 0.5) / n_sub * hk)  # (n, 2 or 3)
             control[:, j] = np.einsum("ns,nsv->nv", w, tau[samples])
         m.opt.timestep = hk / n_sub
-        datas = [mujoco.MjData(m) for _ in range(_threads())]
+        datas = [mujoco.MjData(m) for _ in range(cores())]
         out, _ = rollout.rollout(m, datas, state0, control, control_spec=int(mujoco.mjtState.mjSTATE_QFRC_APPLIED))
         q_end[ks] = out[:, -1, 1 : 1 + nq]
         v_end[ks] = out[:, -1, 1 + nq : 1 + nq + nv]
@@ -241,23 +239,18 @@ def forces_between(motion) -> str:
     return str(motion.summary.get("forces_between_samples", "linear"))
 
 
-def _force_samples(motion, k: int) -> np.ndarray:
+def _force_samples(motion, k):
     """The samples whose forces define them in interval k: its ends (linear) or its step's knot,
-    midpoint and knot (quadratic)."""
+    midpoint and knot (quadratic); for an array of intervals, one row each."""
+    k = np.asarray(k)
     if forces_between(motion) == "quadratic":
-        j = 2 * (k // 2)
-        return np.arange(j, j + 3)
-    return np.array([k, k + 1])
-
-
-def _threads() -> int:
-    import os
-
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+        return (2 * (k // 2))[..., None] + np.arange(3)
+    return k[..., None] + np.arange(2)
 
 
 def _lagrange_many(ts: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """``_lagrange`` for many intervals at once: ts (n, p) sample times, t (n,) → weights (n, p)."""
+    """Lagrange weights of many polynomials: the one through sample times ts[i] (n, p) evaluated
+    at t[i] (n,), weights (n, p)."""
     w = np.ones_like(ts)
     for i in range(ts.shape[1]):
         for j in range(ts.shape[1]):
@@ -268,12 +261,7 @@ def _lagrange_many(ts: np.ndarray, t: np.ndarray) -> np.ndarray:
 
 def _lagrange(ts: np.ndarray, t: float) -> np.ndarray:
     """Weights of the polynomial through the samples at times ts, evaluated at t."""
-    w = np.ones(ts.size)
-    for i in range(ts.size):
-        for j in range(ts.size):
-            if j != i:
-                w[i] *= (t - ts[j]) / (ts[i] - ts[j])
-    return w
+    return _lagrange_many(np.asarray(ts, float)[None, :], np.array([t]))[0]
 
 
 def _integrate(mujoco, m, d, motion, sites, k: int, substeps: int):
