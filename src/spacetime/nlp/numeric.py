@@ -189,6 +189,11 @@ class NumericNLP:
         return _csc(data, indices, indptr, (self.nw, self.nw))
 
 
+def upper_times(Hu, x: np.ndarray) -> np.ndarray:
+    """H x for the symmetric H whose upper triangle is Hu (``hess``'s matrix)."""
+    return Hu @ x + Hu.T @ x - Hu.diagonal() * x
+
+
 def _csc(data, indices, indptr, shape):
     import scipy.sparse as sps  # here: values alone (residuals, every solve's summary) need no scipy
 

@@ -131,6 +131,11 @@ class StageNLP:
             self.lbg[b.rows.ravel(order="F")] = b.lower.ravel(order="F")
             self.ubg[b.rows.ravel(order="F")] = b.upper.ravel(order="F")
 
+    @property
+    def is_qp(self) -> bool:
+        """Linear constraints and a constant Hessian (after ``build``)."""
+        return self.linear_constraints and self.constant_hessian
+
     def row_stage(self) -> np.ndarray:
         """(ng,) the stage that owns each constraint row."""
         out = np.zeros(self.ng, dtype=np.int64)

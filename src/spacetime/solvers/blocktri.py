@@ -66,32 +66,32 @@ def _solve_block(a, ipiv, rhs, ints):
 
 
 @njit(cache=True)
+def _add_sign(x, zero_tol, out):
+    """Count x in out (pos, neg, zero): zero within zero_tol."""
+    if abs(x) <= zero_tol:
+        out[2] += 1
+    elif x > 0:
+        out[0] += 1
+    else:
+        out[1] += 1
+
+
+@njit(cache=True)
 def _count(a, ipiv, zero_tol, out):
     """Add the inertia of a factorized block's D (its 1 × 1 and 2 × 2 pivots) to out (pos, neg, zero)."""
     s = a.shape[0]
     i = 0
     while i < s:
         if ipiv[i] > 0:
-            d = a[i, i]
-            if abs(d) <= zero_tol:
-                out[2] += 1
-            elif d > 0:
-                out[0] += 1
-            else:
-                out[1] += 1
+            _add_sign(a[i, i], zero_tol, out)
             i += 1
         else:  # a 2 × 2 pivot of rows i, i + 1: column-major (i + 1, i) is our (i, i + 1)
             d11, d21, d22 = a[i, i], a[i, i + 1], a[i + 1, i + 1]
             det = d11 * d22 - d21 * d21
             tr = d11 + d22
             if abs(det) <= zero_tol * (abs(d11) + abs(d22) + abs(d21) + zero_tol):
-                out[2] += 1
-                if tr > 0:
-                    out[0] += 1
-                elif tr < 0:
-                    out[1] += 1
-                else:
-                    out[2] += 1
+                out[2] += 1  # singular: one eigenvalue zero, the other the trace
+                _add_sign(tr, 0.0, out)
             elif det < 0:
                 out[0] += 1
                 out[1] += 1

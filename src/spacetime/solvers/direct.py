@@ -9,6 +9,7 @@ import time
 import numpy as np
 
 from spacetime.core.errors import SolverError
+from spacetime.nlp.numeric import upper_times
 from spacetime.solvers.base import Solver, SolverResult, solver
 from spacetime.solvers.progress import show
 
@@ -97,7 +98,7 @@ def _solve(problem, w0) -> SolverResult:
     dw, lam_g, lam_x = _superlu_step(nlp, Hu, J, grad0, resid, fixed)
     # the KKT residual of the step, unscaled: H Δw + ∇f + Jᵀλ + λ_x (a QP's ∇f(w0 + Δw) + Jᵀλ + λ_x)
     # and J Δw + g − b
-    r1 = _sym_times(Hu, dw) + grad0 + J.T @ lam_g + lam_x
+    r1 = upper_times(Hu, dw) + grad0 + J.T @ lam_g + lam_x
     r2 = J @ dw + resid
     residual = max(float(np.abs(r1).max(initial=0.0)), float(np.abs(r2).max(initial=0.0)))
     scale = 1.0 + max(float(np.abs(grad0).max(initial=0.0)), float(np.abs(resid).max(initial=0.0)))
@@ -182,14 +183,9 @@ def _superlu_step(nlp, Hu, J, grad0, resid, fixed):
     dw[free] = sol[:nf]
     lam_g = sol[nf:]
     if fixed.any():  # a fixed variable's multiplier closes its row of ∇f + Jᵀλ + λ_x = 0
-        g = grad0 + _sym_times(Hu, dw) + J.T @ lam_g
+        g = grad0 + upper_times(Hu, dw) + J.T @ lam_g
         lam_x[fixed] = -g[fixed]
     return dw, lam_g, lam_x
-
-
-def _sym_times(Hu, x: np.ndarray) -> np.ndarray:
-    """H x for the symmetric H whose upper triangle is Hu."""
-    return Hu @ x + Hu.T @ x - Hu.diagonal() * x
 
 
 def _require_convex(nlp) -> None:

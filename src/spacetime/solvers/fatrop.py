@@ -35,14 +35,13 @@ class Fatrop(Solver):
 
     def solve(self, problem, w0, lam_g0, lam_x0, max_iterations, tolerance, printer, solver_options):
         nlp = problem.nlp
-        nx = problem.tr.state_sizes()
-        qp = nlp.linear_constraints and nlp.constant_hessian
-        tol = tolerance if qp else max(tolerance, TOLERANCE_FLOOR)
+        nx = problem.tr.nx
+        tol = tolerance if nlp.is_qp else max(tolerance, TOLERANCE_FLOOR)
         opts = {
             "structure_detection": "manual",
             "N": nlp.S - 1,
-            "nx": nx,
-            "nu": [nlp.nz - n for n in nx[:-1]] + [0],
+            "nx": [nx] * nlp.S,
+            "nu": [nlp.nz - nx] * (nlp.S - 1) + [0],
             "ng": nlp.stage_path_rows(),
             "expand": True,
             "fatrop": {"print_level": 0, "max_iter": int(max_iterations), "tol": tol},

@@ -18,7 +18,7 @@ _OUTCOMES = {
 def problem_kind(nlp) -> str:
     """ "qp" (linear constraints, constant Hessian), "coupled" (constraints other than the
     chain's links tie stages together) or "chain"."""
-    if nlp.linear_constraints and nlp.constant_hessian:
+    if nlp.is_qp:
         return "qp"
     return "coupled" if nlp.coupling else "chain"
 
@@ -48,7 +48,7 @@ class Ipopt(Solver):
 
     def solve(self, problem, w0, lam_g0, lam_x0, max_iterations, tolerance, printer, solver_options):
         nlp = problem.nlp
-        qp = nlp.linear_constraints and nlp.constant_hessian
+        qp = nlp.is_qp
         opts = {
             "grad_f": nlp.grad_f_fn,
             "jac_g": nlp.jac_g_fn,

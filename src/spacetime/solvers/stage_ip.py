@@ -26,6 +26,7 @@ import time
 
 import numpy as np
 
+from spacetime.nlp.numeric import upper_times
 from spacetime.solvers.base import Solver, SolverResult, solver
 from spacetime.solvers.blocktri import StageKKT
 from spacetime.solvers.progress import show
@@ -110,7 +111,7 @@ class InteriorPoint:
         self.lo, self.hi = lo.copy(), hi.copy()
         self.has_l, self.has_u = np.isfinite(lo) & self.free, np.isfinite(hi) & self.free
         self.n, self.m = int(self.free.sum()), nlp.ng
-        self.qp = nlp.linear_constraints and nlp.constant_hessian
+        self.qp = nlp.is_qp
         w = np.asarray(w0, dtype=float).copy()
         w[self.fixed] = lo[self.fixed]
         self.w = _push(w, lo, hi, self.has_l, self.has_u)
@@ -237,7 +238,7 @@ class InteriorPoint:
             return max(inf_du / s_d, inf_c, comp / s_c)
 
         # the primal infeasibility as IPOPT measures it: the rows' residuals (an inequality's against
-        # its slack, which keeps to its relaxed bounds), unscaled
+        # its slack, which keeps within its bounds), unscaled
         return e(0.0), e(self.mu), float(np.abs(c / self.dg).max(initial=0.0)), inf_du / self.df
 
     # ------------------------------------------------------------------ the Newton step
@@ -281,7 +282,7 @@ class InteriorPoint:
     def _times(self, dw, dlam) -> tuple[np.ndarray, np.ndarray]:
         """The factorized matrix times (Δw, Δλ) (for iterative refinement)."""
         H, d_x, d_c = self.matrix
-        hx = np.zeros(self.nlp.nw) if H is None else H @ dw + H.T @ dw - H.diagonal() * dw
+        hx = np.zeros(self.nlp.nw) if H is None else upper_times(H, dw)
         top = hx + d_x * dw + self.J.T @ (self.dg * dlam)
         bottom = self.dg * (self.J @ dw) - d_c * dlam
         top[self.fixed] = 0.0

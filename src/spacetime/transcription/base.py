@@ -137,11 +137,6 @@ class Representation:
     def nx(self) -> int:
         return self.nq + self.nv
 
-    def state_sizes(self) -> list[int]:
-        """The chain's state x_k of each stage (K + 1): its first variables, which the link into it
-        writes (for a Riccati solver's structure)."""
-        return [self.nx] * (self.K + 1)
-
     @property
     def times(self) -> np.ndarray:
         return np.arange(self.K) * self.dt
