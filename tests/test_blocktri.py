@@ -54,13 +54,16 @@ def test_a_kkt_matrix_has_n_positive_and_m_negative_eigenvalues():
 def test_padding_is_not_counted():
     rng = np.random.default_rng(5)
     bt = _random(4, 6, 2, rng, spd=True)
-    for k in range(4):  # the last row and column of every block unused
-        bt.A[k, -1, :] = bt.A[k, :, -1] = 0.0
-        bt.A[k, -1, -1] = 1.0
+    for k in range(4):  # the last row and column of every block unused, and garbage there
+        bt.A[k, -1, :] = bt.A[k, :, -1] = -1e3
         bt.B[k - 1 if k else 0, :, -1] = 0.0
     bt.idx[bt.idx == 5] = -1
-    bt.pad = 4
+    bt.sizes[:] = 5
+    K = bt.dense()
+    r = rng.standard_normal((4, 6))
+    r[:, -1] = 0.0
     assert bt.factorize() == (20, 0, 0)
+    np.testing.assert_allclose(bt.solve(r)[:, :5].ravel(), np.linalg.solve(K, r[:, :5].ravel()), rtol=1e-10)
 
 
 @pytest.mark.parametrize(
@@ -105,4 +108,4 @@ def test_a_stage_nlps_kkt_step_matches_a_sparse_solve(scene, rep, steps):
     assert np.all(dw[~free] == 0)
     ev = np.linalg.eigvalsh(K.toarray())
     assert inertia == (int((ev > 0).sum()), int((ev < 0).sum()), 0)
-    assert dense.shape[0] - kkt.bt.pad == K.shape[0]
+    assert dense.shape[0] == K.shape[0]

@@ -36,32 +36,43 @@ def _lapack(name: str, nargs: int):
 
 
 _dsytrf = _lapack("dsytrf", 8)  # uplo, n, a, lda, ipiv, work, lwork, info
+# dsytrs2, not dsytrs: dsytrs applies the factors column by column (a BLAS call per column:
+# measured 11 ms for one solve of luxo-jump's 402 Hermite–Simpson blocks), dsytrs2 by two dtrsm
 _dsytrs = _lapack("dsytrs", 9)  # uplo, n, nrhs, a, lda, ipiv, b, ldb, info
+
+# symmetric equilibration before each factorization (MUMPS, under IPOPT, scales its matrices too):
+# at μ = 1e-10 the barrier's diagonal spans 1e-10 to 1e+10, and unscaled Bunch–Kaufman steps came
+# back with refined residuals up to 0.26 (luxo-hard-landing)
+EQUILIBRATE_PASSES, EQUILIBRATE_TOL = 10, 0.1
 
 _L = 76  # "L": LAPACK's lower triangle, column-major — our C-order blocks' upper one (they are symmetric)
 
 
 @njit(cache=True)
-def _factor_block(a, ipiv, work, ints):
-    """Bunch–Kaufman of the symmetric (s, s) block a, in place; LAPACK's info (0: fine)."""
+def _factor_block(a, n, ipiv, work, ints):
+    """Bunch–Kaufman of the leading (n, n) part of the symmetric (s, s) block a, in place;
+    LAPACK's info (0: fine)."""
     ints[0] = _L
-    ints[1] = a.shape[0]
+    ints[1] = n
     ints[2] = work.size
     ints[3] = 0
-    _dsytrf(ints[0:1].ctypes, ints[1:2].ctypes, a.ctypes, ints[1:2].ctypes, ipiv.ctypes, work.ctypes,
+    ints[4] = a.shape[0]
+    _dsytrf(ints[0:1].ctypes, ints[1:2].ctypes, a.ctypes, ints[4:5].ctypes, ipiv.ctypes, work.ctypes,
             ints[2:3].ctypes, ints[3:4].ctypes)  # fmt: skip
     return ints[3]
 
 
 @njit(cache=True)
-def _solve_block(a, ipiv, rhs, ints):
-    """rhs (r, s), each row a right-hand side, overwritten by D⁻¹ rhs (a from _factor_block)."""
+def _solve_block(a, n, ipiv, rhs, work, ints):
+    """rhs (r, s), each row a right-hand side, its first n entries overwritten by D⁻¹ rhs (a
+    from _factor_block)."""
     ints[0] = _L
-    ints[1] = a.shape[0]
+    ints[1] = n
     ints[2] = rhs.shape[0]
     ints[3] = 0
-    _dsytrs(ints[0:1].ctypes, ints[1:2].ctypes, ints[2:3].ctypes, a.ctypes, ints[1:2].ctypes, ipiv.ctypes,
-            rhs.ctypes, ints[1:2].ctypes, ints[3:4].ctypes)  # fmt: skip
+    ints[4] = a.shape[0]
+    _dsytrs(ints[0:1].ctypes, ints[1:2].ctypes, ints[2:3].ctypes, a.ctypes, ints[4:5].ctypes, ipiv.ctypes,
+            rhs.ctypes, ints[4:5].ctypes, ints[3:4].ctypes)  # fmt: skip
     return ints[3]
 
 
@@ -77,9 +88,9 @@ def _add_sign(x, zero_tol, out):
 
 
 @njit(cache=True)
-def _count(a, ipiv, zero_tol, out):
-    """Add the inertia of a factorized block's D (its 1 × 1 and 2 × 2 pivots) to out (pos, neg, zero)."""
-    s = a.shape[0]
+def _count(a, s, ipiv, zero_tol, out):
+    """Add the inertia of a factorized block's D (its 1 × 1 and 2 × 2 pivots; the leading s) to
+    out (pos, neg, zero)."""
     i = 0
     while i < s:
         if ipiv[i] > 0:
@@ -103,26 +114,28 @@ def _count(a, ipiv, zero_tol, out):
 
 
 @njit(cache=True)
-def factor(A, B, idx, ipiv, Wt, zero_tol):
+def factor(A, B, idx, sizes, ipiv, Wt, zero_tol):
     """Factorize K in place: A (N, s, s) becomes the D_k's factors, ipiv (N, s) their pivots,
     Wt (N − 1, c, s) the rows of D_k⁻¹ B_kᵀ. B (N − 1, c, s): row i of B_k is block k + 1's row
-    idx[k, i] (−1: an unused row, all zero). Returns (info, inertia (pos, neg, zero)); info ≠ 0
-    is LAPACK's for the first block that failed."""
+    idx[k, i] (−1: an unused row, all zero). Block k is its leading sizes[k] rows and columns
+    (the rest is not touched: padding). Returns (info, inertia (pos, neg, zero)); info ≠ 0 is
+    LAPACK's for the first block that failed."""
     N, s = A.shape[0], A.shape[1]
     c = B.shape[1]
     work = np.empty(64 * s)
-    ints = np.empty(4, dtype=np.int32)
+    ints = np.empty(5, dtype=np.int32)
     inertia = np.zeros(3, dtype=np.int64)
     for k in range(N):
-        info = _factor_block(A[k], ipiv[k], work, ints)
+        n = sizes[k]
+        info = _factor_block(A[k], n, ipiv[k], work, ints)
         if info < 0:
             return info, inertia
-        _count(A[k], ipiv[k], zero_tol, inertia)
+        _count(A[k], n, ipiv[k], zero_tol, inertia)
         if k == N - 1:
             break
         Wk = Wt[k]
         Wk[:, :] = B[k]
-        _solve_block(A[k], ipiv[k], Wk, ints)
+        _solve_block(A[k], n, ipiv[k], Wk, work, ints)
         S = B[k] @ Wk.T  # (c, c): B_k D_k⁻¹ B_kᵀ on the coupled rows of block k + 1
         nxt = A[k + 1]
         for i in range(c):
@@ -137,15 +150,48 @@ def factor(A, B, idx, ipiv, Wt, zero_tol):
 
 
 @njit(cache=True)
-def solve(A, B, idx, ipiv, Wt, r):
+def equilibrate(na, nb, vals, dn, dvals, d, passes, tol):
+    """Ruiz's symmetric equilibration (Ruiz 2001) of a matrix given by its upper triangle's
+    entries (vals between nodes na, nb) and diagonal terms (dvals on nodes dn, summed in
+    magnitude): d such that every row of D K D has its largest entry within ``tol`` of 1, after
+    at most ``passes`` sweeps (each scaling every row and column by 1/√ its largest entry).
+    On the entries rather than the dense blocks: a sweep costs the nonzeros, not N s². A
+    congruence: D K D has K's inertia, and K x = r is x = D (D K D)⁻¹ D r. Returns the sweeps."""
+    d[:] = 1.0
+    r = np.zeros(d.size)
+    for sweep in range(passes):
+        r[:] = 0.0
+        for e in range(vals.size):
+            v = abs(vals[e]) * d[na[e]] * d[nb[e]]
+            if v > r[na[e]]:
+                r[na[e]] = v
+            if v > r[nb[e]]:
+                r[nb[e]] = v
+        for e in range(dvals.size):
+            v = abs(dvals[e]) * d[dn[e]] * d[dn[e]]
+            if v > r[dn[e]]:
+                r[dn[e]] = v
+        worst = 0.0
+        for i in range(d.size):
+            if r[i] > 0.0:  # an empty row (a padding node, or singular anyway): left alone
+                worst = max(worst, abs(1.0 - r[i]))
+                d[i] /= np.sqrt(r[i])
+        if worst <= tol:
+            return sweep
+    return passes
+
+
+@njit(cache=True)
+def solve(A, B, idx, sizes, ipiv, Wt, r):
     """K x = r with K factorized by ``factor``; r (N, s) is overwritten by x."""
     N = A.shape[0]
     c = B.shape[1]
-    ints = np.empty(4, dtype=np.int32)
+    ints = np.empty(5, dtype=np.int32)
     v = np.empty((1, A.shape[1]))
+    work = np.empty(A.shape[1])
     for k in range(N):  # forward: u_{k+1} = r_{k+1} − B̂_k D_k⁻¹ u_k; r_k becomes v_k = D_k⁻¹ u_k
         v[0, :] = r[k]
-        _solve_block(A[k], ipiv[k], v, ints)
+        _solve_block(A[k], sizes[k], ipiv[k], v, work, ints)
         r[k, :] = v[0]
         if k < N - 1:
             for i in range(c):
@@ -160,9 +206,9 @@ def solve(A, B, idx, ipiv, Wt, r):
 
 
 class BlockTridiagonal:
-    """A block-tridiagonal symmetric matrix (blocks of size ``s``, ``c`` coupled rows each), its
-    factorization and solves. Fill ``A``, ``B`` and ``idx`` (unused entries of a block: 1 on the
-    diagonal and ``pad`` counts them, so the inertia reported is the matrix's own)."""
+    """A block-tridiagonal symmetric matrix (blocks of at most ``s`` rows, ``c`` coupled rows
+    each), its factorization and solves. Fill ``A``, ``B``, ``idx`` and ``sizes`` (block k is the
+    leading sizes[k] rows and columns of A[k]; the rest, padding, is not part of the matrix)."""
 
     def __init__(self, N: int, s: int, c: int):
         self.N, self.s, self.c = N, s, c
@@ -171,128 +217,154 @@ class BlockTridiagonal:
         self.idx = np.full((max(N - 1, 0), c), -1, dtype=np.int64)
         self.ipiv = np.zeros((N, s), dtype=np.int32)
         self.Wt = np.zeros((max(N - 1, 0), c, s))
-        self.pad = 0
+        self.d = np.ones((N, s))  # the blocks hold D K D, D = diag(d)
+        self.sizes = np.full(N, s, dtype=np.int64)
 
     def factorize(self, zero_tol: float = 0.0) -> tuple[int, int, int]:
-        """(positive, negative, zero) eigenvalues of the matrix (its padding removed); the blocks
-        are overwritten by the factors. Raises ValueError on an illegal LAPACK argument."""
-        info, inertia = factor(self.A, self.B, self.idx, self.ipiv, self.Wt, zero_tol)
+        """(positive, negative, zero) eigenvalues of the matrix; the blocks
+        are overwritten by the factors. The blocks hold D K D where ``d`` is not 1 (a scaling
+        chosen by whoever filled them); ``solve`` solves with K. Raises ValueError on an illegal
+        LAPACK argument."""
+        info, inertia = factor(self.A, self.B, self.idx, self.sizes, self.ipiv, self.Wt, zero_tol)
         if info < 0:
             raise ValueError(f"dsytrf: argument {-info} is illegal")
-        return int(inertia[0]) - self.pad, int(inertia[1]), int(inertia[2])
+        return int(inertia[0]), int(inertia[1]), int(inertia[2])
 
     def solve(self, r: np.ndarray) -> np.ndarray:
         """x with K x = r, r (N, s) (padding rows zero), after ``factorize``."""
-        x = np.array(r, dtype=float, copy=True)
-        solve(self.A, self.B, self.idx, self.ipiv, self.Wt, x)
-        return x
+        x = np.array(r, dtype=float, copy=True).reshape(self.N, self.s) * self.d
+        solve(self.A, self.B, self.idx, self.sizes, self.ipiv, self.Wt, x)
+        return x * self.d
 
     def dense(self) -> np.ndarray:
-        """The whole matrix (before factorizing), for tests."""
-        N, s = self.N, self.s
-        K = np.zeros((N * s, N * s))
-        for k in range(N):
-            K[k * s : (k + 1) * s, k * s : (k + 1) * s] = self.A[k]
-        for k in range(N - 1):
+        """The whole matrix without its padding (before factorizing), for tests."""
+        at = np.concatenate([[0], np.cumsum(self.sizes)])
+        K = np.zeros((at[-1], at[-1]))
+        for k in range(self.N):
+            n = self.sizes[k]
+            K[at[k] : at[k] + n, at[k] : at[k] + n] = self.A[k, :n, :n]
+        for k in range(self.N - 1):
+            n = self.sizes[k]
             for i in range(self.c):
                 ii = self.idx[k, i]
                 if ii >= 0:
-                    K[(k + 1) * s + ii, k * s : (k + 1) * s] += self.B[k, i]
-                    K[k * s : (k + 1) * s, (k + 1) * s + ii] += self.B[k, i]
+                    K[at[k + 1] + ii, at[k] : at[k] + n] += self.B[k, i, :n]
+                    K[at[k] : at[k] + n, at[k + 1] + ii] += self.B[k, i, :n]
         return K
 
 
 class StageKKT:
     """The KKT matrix [H + D_x, Jᵀ; J, −D_c] of a stage NLP as a BlockTridiagonal: block k holds
     stage k's free variables (``free``: a mask of the decision vector; fixed ones leave the
-    system) and then stage k's rows. Built once per NLP (the index arithmetic); ``fill`` places
-    the values of an iteration."""
+    system) and then the rows placed there. A row of stage k that reaches stage k + 1's free
+    variables (a chain link, a collocation equation) goes with them, and the blocks are
+    eliminated from the last stage back (``riccati``): a Riccati recursion's order, where the
+    dynamics' multiplier is eliminated with the x_k+1 it defines and the Schur complement lands
+    on (x_k, u_k) as the cost-to-go's Hessian. Built once per NLP (the index arithmetic);
+    ``fill`` places the values of an iteration."""
 
-    def __init__(self, nlp, free: np.ndarray, hess_rc: tuple, jac_rc: tuple):
+    def __init__(self, nlp, free: np.ndarray, hess_rc: tuple, jac_rc: tuple, riccati: bool = True):
         nz, nw = nlp.nz, nlp.nw
         free = np.asarray(free, dtype=bool)
         self.nlp, self.free = nlp, free
-        var_stage = np.arange(nw) // nz
-        row_stage = nlp.row_stage()
         S = nlp.S
-        nfree = np.bincount(var_stage[free], minlength=S)
-        nrows = np.bincount(row_stage, minlength=S)
-        # local positions: a free variable's place in its block, a row's after its stage's variables
-        var_pos = np.full(nw, -1, dtype=np.int64)
-        order = np.flatnonzero(free)
-        var_pos[order] = np.arange(order.size) - np.concatenate([[0], np.cumsum(nfree)[:-1]])[var_stage[order]]
-        row_pos = np.arange(nlp.ng) - np.concatenate([[0], np.cumsum(nrows)[:-1]])[row_stage] + nfree[row_stage]
-        self.var_stage, self.var_pos, self.row_stage, self.row_pos = var_stage, var_pos, row_stage, row_pos
-        s = int((nfree + nrows).max())
-        self.sizes = nfree + nrows
-        # the coupled variables of each stage k + 1 (those stage k's rows or Hessian entries reach)
+        stage = np.arange(nw) // nz
         hr, hc = (np.asarray(a, dtype=np.int64) for a in hess_rc)
         jr, jc = (np.asarray(a, dtype=np.int64) for a in jac_rc)
         hk = free[hr] & free[hc]
         jk = free[jc]
         self.h_keep, self.j_keep = hk, jk
         hr, hc, jr, jc = hr[hk], hc[hk], jr[jk], jc[jk]
+        row_stage = nlp.row_stage().copy()
+        if riccati:
+            if jr.size:  # a row that reaches the next stage's variables goes with them
+                reach = np.zeros(nlp.ng, dtype=np.int64)
+                np.maximum.at(reach, jr, stage[jc])
+                row_stage = np.where(reach > row_stage, row_stage + 1, row_stage)
+            # and the blocks are eliminated from the last stage back
+            var_stage, row_block = (S - 1) - stage, (S - 1) - row_stage
+        else:
+            var_stage, row_block = stage, row_stage
+        nfree = np.bincount(var_stage[free], minlength=S)
+        nrows = np.bincount(row_block, minlength=S)
+        # local positions: a free variable's place in its block, a row's after its block's variables
+        var_pos = np.full(nw, -1, dtype=np.int64)
+        order = np.flatnonzero(free)
+        order = order[np.argsort(var_stage[order], kind="stable")]
+        var_pos[order] = np.arange(order.size) - np.concatenate([[0], np.cumsum(nfree)[:-1]])[var_stage[order]]
+        rank = np.empty(nlp.ng, dtype=np.int64)
+        by_block = np.argsort(row_block, kind="stable")
+        rank[by_block] = np.arange(nlp.ng) - np.concatenate([[0], np.cumsum(nrows)[:-1]])[row_block[by_block]]
+        row_pos = rank + nfree[row_block]
+        self.sizes = nfree + nrows
+        s = int(self.sizes.max())
+        # every entry of the upper triangle as a pair of nodes (block, position): the Hessian's
+        # (variable, variable), the Jacobian's (row, variable)
         lo, hi = np.minimum(hr, hc), np.maximum(hr, hc)
-        cross_h = var_stage[hi] == var_stage[lo] + 1
-        cross_j = var_stage[jc] == row_stage[jr] + 1
-        if np.any(var_stage[hi] > var_stage[lo] + 1) or np.any(
-            (var_stage[jc] != row_stage[jr]) & (var_stage[jc] != row_stage[jr] + 1)
-        ):
+        nb_a = np.concatenate([var_stage[lo], row_block[jr]])
+        np_a = np.concatenate([var_pos[lo], row_pos[jr]])
+        nb_b = np.concatenate([var_stage[hi], var_stage[jc]])
+        np_b = np.concatenate([var_pos[hi], var_pos[jc]])
+        if np.any(np.abs(nb_a - nb_b) > 1):
             raise ValueError("the NLP couples stages that are not neighbours (periodicity): not block tridiagonal")
-        coupled = np.concatenate([hi[cross_h], jc[cross_j]])
-        # each stage's coupled variables, sorted, and their rank among them (vectorized: a loop over
+        cross = nb_a != nb_b
+        # of a crossing entry, the node in the later block (a row of B) and the one in the earlier (a column)
+        up = nb_b > nb_a
+        kb = np.where(up, nb_b, nb_a)[cross]  # block k + 1
+        kp = np.where(up, np_b, np_a)[cross]
+        cp = np.where(up, np_a, np_b)[cross]
+        # each block's coupled nodes, sorted, and their rank among them (vectorized: a loop over
         # 100 000 stages took seconds)
-        key = np.unique(var_stage[coupled] * s + var_pos[coupled])
+        key = np.unique(kb * s + kp)
         kst, pos = key // s, key % s
         first = np.searchsorted(kst, kst, side="left")
-        rank = np.arange(key.size) - first
-        c = int(rank.max()) + 1 if key.size else 1
+        crank = np.arange(key.size) - first
+        c = int(crank.max()) + 1 if key.size else 1
         self.bt = BlockTridiagonal(S, s, c)
-        self.bt.pad = int((s - self.sizes).sum())
+        self.bt.sizes[:] = self.sizes
         slot = np.full((S, s), -1, dtype=np.int64)  # slot[k + 1, local] = its row in B_k
-        self.bt.idx[kst - 1, rank] = pos
-        slot[kst, pos] = rank
-        # destinations in A.ravel() and B.ravel() of every entry (both triangles of A)
-        A_at = lambda k, i, j: (k * s + i) * s + j  # noqa: E731
-        B_at = lambda k, i, j: (k * c + i) * s + j  # noqa: E731
-        same = ~cross_h
-        kk, i, j = var_stage[lo[same]], var_pos[lo[same]], var_pos[hi[same]]
-        self.h_A = (np.flatnonzero(same), A_at(kk, i, j), A_at(kk, j, i), i != j)
-        kk, a, b = var_stage[lo[cross_h]], var_pos[lo[cross_h]], var_pos[hi[cross_h]]
-        self.h_B = (np.flatnonzero(cross_h), B_at(kk, slot[kk + 1, b], a))
-        kk, rp, vp = row_stage[jr[~cross_j]], row_pos[jr[~cross_j]], var_pos[jc[~cross_j]]
-        self.j_A = (np.flatnonzero(~cross_j), A_at(kk, rp, vp), A_at(kk, vp, rp))
-        kk, rp, vp = row_stage[jr[cross_j]], row_pos[jr[cross_j]], var_pos[jc[cross_j]]
-        self.j_B = (np.flatnonzero(cross_j), B_at(kk, slot[kk + 1, vp], rp))
+        self.bt.idx[kst - 1, crank] = pos
+        slot[kst, pos] = crank
+        # destinations in A.ravel() (both triangles) and B.ravel() of every entry; the values are
+        # [Hessian kept, Jacobian kept] in this order
+        same = ~cross
+        kk, i, j = nb_a[same], np_a[same], np_b[same]
+        a_up = (kk * s + i) * s + j
+        a_low = (kk * s + j) * s + i
+        off = i != j
+        self._a_src = np.concatenate([np.flatnonzero(same), np.flatnonzero(same)[off]])
+        self._a_dst = np.concatenate([a_up, a_low[off]])
+        self._b_src = np.flatnonzero(cross)
+        self._b_dst = ((kb - 1) * c + slot[kb, kp]) * s + cp
         fv = np.flatnonzero(free)
-        self.dx_at = A_at(var_stage[fv], var_pos[fv], var_pos[fv])
-        self.dc_at = A_at(row_stage, row_pos, row_pos)
-        kk, ii = np.nonzero(np.arange(s)[None, :] >= self.sizes[:, None])
-        self.pad_at = A_at(kk, ii, ii).astype(np.int64)
-        self.x_at = (var_stage[fv] * s + var_pos[fv], row_stage * s + row_pos)
+        self.dx_at = (var_stage[fv] * s + var_pos[fv]) * s + var_pos[fv]
+        self.dc_at = (row_block * s + row_pos) * s + row_pos
+        self.x_at = (var_stage[fv] * s + var_pos[fv], row_block * s + row_pos)
+        # every value's two nodes (block × s + position) and the diagonals' nodes, for ``equilibrate``
+        self._na, self._nb = nb_a * s + np_a, nb_b * s + np_b
+        self._dn = np.concatenate(self.x_at)
 
-    def fill(self, h_vals, j_vals, d_x, d_c) -> None:
+    def fill(self, h_vals, j_vals, d_x, d_c, equilibrate_passes: int = EQUILIBRATE_PASSES) -> None:
         """The matrix's values: Hessian entries and Jacobian entries in the orders given at
-        construction, the diagonal d_x (on the free variables) and d_c (on the rows, subtracted)."""
+        construction, the diagonal d_x (on the free variables) and d_c (on the rows, subtracted);
+        equilibrated (``equilibrate``, 0 passes: as they are)."""
         bt = self.bt
-        A, B = bt.A.reshape(-1), bt.B.reshape(-1)
-        A[:] = 0.0
-        B[:] = 0.0
-        hv = np.asarray(h_vals, float)[self.h_keep]
-        jv = np.asarray(j_vals, float)[self.j_keep]
-        sel, up, low, off = self.h_A
-        np.add.at(A, up, hv[sel])
-        np.add.at(A, low[off], hv[sel][off])
-        sel, at = self.h_B
-        np.add.at(B, at, hv[sel])
-        sel, up, low = self.j_A
-        np.add.at(A, up, jv[sel])
-        np.add.at(A, low, jv[sel])
-        sel, at = self.j_B
-        np.add.at(B, at, jv[sel])
-        A[self.dx_at] += np.asarray(d_x, float)[self.free]
-        A[self.dc_at] -= np.asarray(d_c, float)
-        A[self.pad_at] = 1.0
+        vals = np.concatenate([np.asarray(h_vals, float)[self.h_keep], np.asarray(j_vals, float)[self.j_keep]])
+        dx = np.asarray(d_x, float)[self.free]
+        dc = -np.asarray(d_c, float)
+        d = bt.d.reshape(-1)
+        if equilibrate_passes:
+            equilibrate(self._na, self._nb, vals, self._dn, np.concatenate([dx, dc]), d, equilibrate_passes,
+                        EQUILIBRATE_TOL)  # fmt: skip
+            vals = vals * d[self._na] * d[self._nb]
+            dx, dc = dx * d[self._dn[: dx.size]] ** 2, dc * d[self._dn[dx.size :]] ** 2
+        else:
+            d[:] = 1.0
+        A = np.bincount(self._a_dst, weights=vals[self._a_src], minlength=bt.A.size)
+        A[self.dx_at] += dx
+        A[self.dc_at] += dc
+        bt.A.reshape(-1)[:] = A
+        bt.B.reshape(-1)[:] = np.bincount(self._b_dst, weights=vals[self._b_src], minlength=bt.B.size)
 
     def rhs(self, r_x: np.ndarray, r_c: np.ndarray) -> np.ndarray:
         """(N, s) right-hand side from a variables' part (nw,) and a rows' part (ng,)."""

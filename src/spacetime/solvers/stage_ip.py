@@ -50,6 +50,8 @@ SLACK_MOVE = (
     np.finfo(float).eps ** 0.75
 )  # IPOPT's slack_move: a bound the iterate has reached moves out by this, relative
 REFINE_STEPS = 3  # iterative refinement of each Newton step (IPOPT: min 1, max 10)
+REFINE_TOL = 1e-10  # IPOPT's residual_ratio_max
+GMRES_RESTART, GMRES_CYCLES = 20, 3
 KAPPA_RESTO, RESTO_MAX = 0.9, 100
 
 
@@ -290,21 +292,61 @@ class InteriorPoint:
 
     def direction(self, r_x, r_c, r_s, sig_s):
         """(Δw, Δλ, Δs) from the factorized matrix; r_c's inequality rows are c's (the slacks are
-        eliminated here)."""
+        eliminated here). Refined on the residual of the whole system: iterative refinement, and
+        where that stalls (the factorization of an ill-conditioned matrix — degenerate active
+        sets at small μ — is not accurate enough for it to contract), GMRES preconditioned by
+        the factorization (measured on luxo-jump, Hermite–Simpson, 200 steps: refinement stalled
+        at residuals of 1e-5 and the iterate with it; SuperLU's exact steps converged)."""
         rc = r_c.copy()
         rc[self.ineq] = r_c[self.ineq] - r_s / sig_s
         rx = np.where(self.free, r_x, 0.0)
-        dw, dlam = self.kkt.unpack(self.kkt.bt.solve(self.kkt.rhs(rx, rc)))
-        for _ in range(REFINE_STEPS):  # iterative refinement on the residual of the whole system
-            top, bottom = self._times(dw, dlam)
-            ex, ec = rx - top, rc - bottom
-            if max(np.abs(ex).max(initial=0.0), np.abs(ec).max(initial=0.0)) <= 1e-14 * (
-                1.0 + max(np.abs(rx).max(initial=0.0), np.abs(rc).max(initial=0.0))
-            ):
+        b = np.concatenate([rx, rc])
+        b_max = np.abs(b).max(initial=0.0)
+
+        def bound(x):  # IPOPT's accepted residual (its residual_ratio_max, relative to ‖x‖ + ‖b‖)
+            return REFINE_TOL * (min(np.abs(x).max(initial=0.0), 1e6 * b_max) + b_max)
+
+        x = self._solve(b)
+        best, best_err = x, np.inf
+        for i in range(REFINE_STEPS + 1):
+            e = b - self._apply(x)
+            err = np.abs(e).max(initial=0.0)
+            if err < best_err:
+                best, best_err = x, err
+            if err <= bound(x) or i == REFINE_STEPS:
                 break
-            ddw, ddl = self.kkt.unpack(self.kkt.bt.solve(self.kkt.rhs(ex, ec)))
-            dw, dlam = dw + ddw, dlam + ddl
+            x = x + self._solve(e)
+        if best_err > bound(best):
+            best = self._gmres(b, best, bound(best))
+        nw = self.nlp.nw
+        dw, dlam = best[:nw], best[nw:]
         return dw, dlam, (dlam[self.ineq] - r_s) / sig_s
+
+    def _solve(self, b):
+        """The factorization's solution of the packed system [Δw; Δλ] (fixed variables: identity)."""
+        nw = self.nlp.nw
+        dw, dlam = self.kkt.unpack(self.kkt.bt.solve(self.kkt.rhs(b[:nw], b[nw:])))
+        dw[self.fixed] = b[:nw][self.fixed]
+        return np.concatenate([dw, dlam])
+
+    def _apply(self, x):
+        nw = self.nlp.nw
+        top, bottom = self._times(np.where(self.free, x[:nw], 0.0), x[nw:])
+        top[self.fixed] = x[:nw][self.fixed]
+        return np.concatenate([top, bottom])
+
+    def _gmres(self, b, x0, atol):
+        """GMRES (SciPy's) on the packed system, preconditioned by the factorization; the better of
+        its answer and x0."""
+        from scipy.sparse.linalg import LinearOperator, gmres
+
+        n = b.size
+        A = LinearOperator((n, n), matvec=self._apply, dtype=float)
+        M = LinearOperator((n, n), matvec=self._solve, dtype=float)
+        x, _ = gmres(A, b, x0=x0, M=M, rtol=0.0, atol=atol, restart=GMRES_RESTART, maxiter=GMRES_CYCLES)
+        err0 = np.abs(b - self._apply(x0)).max(initial=0.0)
+        err = np.abs(b - self._apply(x)).max(initial=0.0)
+        return x if err < err0 else x0
 
     def longest(self, dw, ds, tau) -> float:
         a, b, cl, cu = self.distances(self.w, self.s)
