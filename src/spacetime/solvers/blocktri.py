@@ -29,16 +29,20 @@ from numba import njit, types
 from numba.extending import get_cython_function_address
 
 
-def _lapack(name: str, nargs: int):
+def _lapack(name: str, nargs: int, module: str = "lapack"):
     symbol = "spacetime_" + name
-    _llvm.add_symbol(symbol, get_cython_function_address("scipy.linalg.cython_lapack", name))
+    _llvm.add_symbol(symbol, get_cython_function_address("scipy.linalg.cython_" + module, name))
     return types.ExternalFunction(symbol, types.void(*([types.voidptr] * nargs)))
 
 
 _dsytrf = _lapack("dsytrf", 8)  # uplo, n, a, lda, ipiv, work, lwork, info
-# dsytrs2, not dsytrs: dsytrs applies the factors column by column (a BLAS call per column:
-# measured 11 ms for one solve of luxo-jump's 402 Hermite–Simpson blocks), dsytrs2 by two dtrsm
-_dsytrs = _lapack("dsytrs", 9)  # uplo, n, nrhs, a, lda, ipiv, b, ldb, info
+# the factors converted once (dsyconv: L unit triangular, D's off-diagonals apart) and applied by
+# two dtrsm, as LAPACK's dsytrs2 does but without converting and reverting at every solve; dsytrs
+# applies them a column at a time, a BLAS call each (measured: 10 ms for one solve of
+# luxo-jump's 402 Hermite–Simpson blocks)
+_dsyconv = _lapack("dsyconv", 8)  # uplo, way, n, a, lda, ipiv, e, info
+_dtrsm = _lapack("dtrsm", 11, "blas")  # side, uplo, transa, diag, m, n, alpha, a, lda, b, ldb
+_C, _N, _T, _U = 67, 78, 84, 85  # "C" (convert), "N", "T", "U"
 
 # symmetric equilibration before each factorization (MUMPS, under IPOPT, scales its matrices too):
 # at μ = 1e-10 the barrier's diagonal spans 1e-10 to 1e+10, and unscaled Bunch–Kaufman steps came
@@ -63,17 +67,78 @@ def _factor_block(a, n, ipiv, work, ints):
 
 
 @njit(cache=True)
-def _solve_block(a, n, ipiv, rhs, work, ints):
-    """rhs (r, s), each row a right-hand side, its first n entries overwritten by D⁻¹ rhs (a
-    from _factor_block)."""
+def _convert(a, n, ipiv, e, ints):
+    """dsyconv: a factorized block's L made unit lower triangular (its interchanges applied), the
+    2 × 2 pivots' off-diagonals moved to e."""
     ints[0] = _L
-    ints[1] = n
-    ints[2] = rhs.shape[0]
+    ints[1] = _C
+    ints[2] = n
     ints[3] = 0
     ints[4] = a.shape[0]
-    _dsytrs(ints[0:1].ctypes, ints[1:2].ctypes, ints[2:3].ctypes, a.ctypes, ints[4:5].ctypes, ipiv.ctypes,
-            rhs.ctypes, ints[4:5].ctypes, ints[3:4].ctypes)  # fmt: skip
-    return ints[3]
+    _dsyconv(ints[0:1].ctypes, ints[1:2].ctypes, ints[2:3].ctypes, a.ctypes, ints[4:5].ctypes, ipiv.ctypes,
+             e.ctypes, ints[3:4].ctypes)  # fmt: skip
+
+
+@njit(cache=True)
+def _swap(rhs, i, j):
+    for r in range(rhs.shape[0]):
+        t = rhs[r, i]
+        rhs[r, i] = rhs[r, j]
+        rhs[r, j] = t
+
+
+@njit(cache=True)
+def _solve_block(a, n, ipiv, e, rhs, ints, one):
+    """rhs (r, s), each row a right-hand side, its first n entries overwritten by A⁻¹ rhs, A =
+    P L D Lᵀ Pᵀ factorized and converted (_factor_block, _convert)."""
+    nrhs = rhs.shape[0]
+    k = 0
+    while k < n:  # Pᵀ: the interchanges in order (ipiv is 1-based)
+        if ipiv[k] > 0:
+            if ipiv[k] - 1 != k:
+                _swap(rhs, k, ipiv[k] - 1)
+            k += 1
+        else:
+            if ipiv[k + 1] == ipiv[k]:
+                _swap(rhs, k + 1, -ipiv[k] - 1)
+            k += 2
+    ints[0] = _L  # side "L" and uplo "L" are the same letter
+    ints[1] = _N
+    ints[2] = _U
+    ints[3] = n
+    ints[4] = nrhs
+    ints[5] = a.shape[0]
+    ints[6] = _T
+    _dtrsm(ints[0:1].ctypes, ints[0:1].ctypes, ints[1:2].ctypes, ints[2:3].ctypes, ints[3:4].ctypes,
+           ints[4:5].ctypes, one.ctypes, a.ctypes, ints[5:6].ctypes, rhs.ctypes, ints[5:6].ctypes)  # fmt: skip
+    i = 0
+    while i < n:  # D⁻¹: 1 × 1 and 2 × 2 pivots
+        if ipiv[i] > 0:
+            f = 1.0 / a[i, i]
+            for r in range(nrhs):
+                rhs[r, i] *= f
+            i += 1
+        else:
+            off = e[i]
+            d1, d2 = a[i, i] / off, a[i + 1, i + 1] / off
+            den = d1 * d2 - 1.0
+            for r in range(nrhs):
+                b1, b2 = rhs[r, i] / off, rhs[r, i + 1] / off
+                rhs[r, i] = (d2 * b1 - b2) / den
+                rhs[r, i + 1] = (d1 * b2 - b1) / den
+            i += 2
+    _dtrsm(ints[0:1].ctypes, ints[0:1].ctypes, ints[6:7].ctypes, ints[2:3].ctypes, ints[3:4].ctypes,
+           ints[4:5].ctypes, one.ctypes, a.ctypes, ints[5:6].ctypes, rhs.ctypes, ints[5:6].ctypes)  # fmt: skip
+    k = n - 1
+    while k >= 0:  # P: the interchanges in reverse
+        if ipiv[k] > 0:
+            if ipiv[k] - 1 != k:
+                _swap(rhs, k, ipiv[k] - 1)
+            k -= 1
+        else:
+            if k > 0 and ipiv[k - 1] == ipiv[k]:
+                _swap(rhs, k, -ipiv[k] - 1)
+            k -= 2
 
 
 @njit(cache=True)
@@ -114,7 +179,7 @@ def _count(a, s, ipiv, zero_tol, out):
 
 
 @njit(cache=True)
-def factor(A, B, idx, sizes, ipiv, Wt, zero_tol):
+def factor(A, B, idx, sizes, ipiv, E, Wt, zero_tol):
     """Factorize K in place: A (N, s, s) becomes the D_k's factors, ipiv (N, s) their pivots,
     Wt (N − 1, c, s) the rows of D_k⁻¹ B_kᵀ. B (N − 1, c, s): row i of B_k is block k + 1's row
     idx[k, i] (−1: an unused row, all zero). Block k is its leading sizes[k] rows and columns
@@ -123,7 +188,8 @@ def factor(A, B, idx, sizes, ipiv, Wt, zero_tol):
     N, s = A.shape[0], A.shape[1]
     c = B.shape[1]
     work = np.empty(64 * s)
-    ints = np.empty(5, dtype=np.int32)
+    ints = np.empty(7, dtype=np.int32)
+    one = np.ones(1)
     inertia = np.zeros(3, dtype=np.int64)
     for k in range(N):
         n = sizes[k]
@@ -131,11 +197,12 @@ def factor(A, B, idx, sizes, ipiv, Wt, zero_tol):
         if info < 0:
             return info, inertia
         _count(A[k], n, ipiv[k], zero_tol, inertia)
+        _convert(A[k], n, ipiv[k], E[k], ints)
         if k == N - 1:
             break
         Wk = Wt[k]
         Wk[:, :] = B[k]
-        _solve_block(A[k], n, ipiv[k], Wk, work, ints)
+        _solve_block(A[k], n, ipiv[k], E[k], Wk, ints, one)
         S = B[k] @ Wk.T  # (c, c): B_k D_k⁻¹ B_kᵀ on the coupled rows of block k + 1
         nxt = A[k + 1]
         for i in range(c):
@@ -182,27 +249,29 @@ def equilibrate(na, nb, vals, dn, dvals, d, passes, tol):
 
 
 @njit(cache=True)
-def solve(A, B, idx, sizes, ipiv, Wt, r):
+def solve(A, B, idx, sizes, ipiv, E, Wt, r):
     """K x = r with K factorized by ``factor``; r (N, s) is overwritten by x."""
     N = A.shape[0]
     c = B.shape[1]
-    ints = np.empty(5, dtype=np.int32)
+    ints = np.empty(7, dtype=np.int32)
+    one = np.ones(1)
     v = np.empty((1, A.shape[1]))
-    work = np.empty(A.shape[1])
+    x = np.zeros(c)
     for k in range(N):  # forward: u_{k+1} = r_{k+1} − B̂_k D_k⁻¹ u_k; r_k becomes v_k = D_k⁻¹ u_k
         v[0, :] = r[k]
-        _solve_block(A[k], sizes[k], ipiv[k], v, work, ints)
+        _solve_block(A[k], sizes[k], ipiv[k], E[k], v, ints, one)
         r[k, :] = v[0]
         if k < N - 1:
+            bv = np.dot(B[k], v[0])  # one gemv
             for i in range(c):
                 ii = idx[k, i]
                 if ii >= 0:
-                    r[k + 1, ii] -= np.dot(B[k, i], v[0])
+                    r[k + 1, ii] -= bv[i]
     for k in range(N - 2, -1, -1):  # backward: x_k = v_k − D_k⁻¹ B̂_kᵀ x_{k+1}
         for i in range(c):
             ii = idx[k, i]
-            if ii >= 0:
-                r[k, :] -= Wt[k, i] * r[k + 1, ii]
+            x[i] = r[k + 1, ii] if ii >= 0 else 0.0
+        r[k, :] -= np.dot(x, Wt[k])
 
 
 class BlockTridiagonal:
@@ -216,6 +285,7 @@ class BlockTridiagonal:
         self.B = np.zeros((max(N - 1, 0), c, s))
         self.idx = np.full((max(N - 1, 0), c), -1, dtype=np.int64)
         self.ipiv = np.zeros((N, s), dtype=np.int32)
+        self.E = np.zeros((N, s))  # the 2 × 2 pivots' off-diagonals (dsyconv)
         self.Wt = np.zeros((max(N - 1, 0), c, s))
         self.d = np.ones((N, s))  # the blocks hold D K D, D = diag(d)
         self.sizes = np.full(N, s, dtype=np.int64)
@@ -225,7 +295,7 @@ class BlockTridiagonal:
         are overwritten by the factors. The blocks hold D K D where ``d`` is not 1 (a scaling
         chosen by whoever filled them); ``solve`` solves with K. Raises ValueError on an illegal
         LAPACK argument."""
-        info, inertia = factor(self.A, self.B, self.idx, self.sizes, self.ipiv, self.Wt, zero_tol)
+        info, inertia = factor(self.A, self.B, self.idx, self.sizes, self.ipiv, self.E, self.Wt, zero_tol)
         if info < 0:
             raise ValueError(f"dsytrf: argument {-info} is illegal")
         return int(inertia[0]), int(inertia[1]), int(inertia[2])
@@ -233,7 +303,7 @@ class BlockTridiagonal:
     def solve(self, r: np.ndarray) -> np.ndarray:
         """x with K x = r, r (N, s) (padding rows zero), after ``factorize``."""
         x = np.array(r, dtype=float, copy=True).reshape(self.N, self.s) * self.d
-        solve(self.A, self.B, self.idx, self.sizes, self.ipiv, self.Wt, x)
+        solve(self.A, self.B, self.idx, self.sizes, self.ipiv, self.E, self.Wt, x)
         return x * self.d
 
     def dense(self) -> np.ndarray:
