@@ -208,7 +208,7 @@ def newton_step(scene_name: str, rep: str, steps: int, with_ipopt: bool = True, 
 
     import spacetime as st
     from spacetime.formulation.problem import build_problem
-    from spacetime.solvers.blocktri import StageKKT
+    from spacetime.solvers.blocktri import StageKKT, one_blas_thread
 
     p = build_problem(st.load_scene(scene_name).with_steps(steps), rep)
     nlp, num = p.nlp, p.nlp.numeric
@@ -234,8 +234,9 @@ def newton_step(scene_name: str, rep: str, steps: int, with_ipopt: bool = True, 
             ts.append(time.perf_counter() - t0)
         return min(ts[1:]), out
 
-    t_fill = best(lambda: kkt.fill(H.data, J.data, d_x, d_c))[0]
-    t_ours, (inertia, (dw, dl)) = best(ours)
+    with one_blas_thread():  # as stage-ip runs it
+        t_fill = best(lambda: kkt.fill(H.data, J.data, d_x, d_c))[0]
+        t_ours, (inertia, (dw, dl)) = best(ours)
     f = np.flatnonzero(free)
     Hf = (H + sps.triu(H, 1).T).tocsc()[f][:, f] + sps.diags(d_x[f])
     Jf = J.tocsc()[:, f]

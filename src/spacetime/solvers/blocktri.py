@@ -27,6 +27,7 @@ import llvmlite.binding as _llvm
 import numpy as np
 from numba import njit, types
 from numba.extending import get_cython_function_address
+from threadpoolctl import threadpool_limits
 
 
 def _lapack(name: str, nargs: int, module: str = "lapack"):
@@ -48,6 +49,7 @@ _C, _N, _T, _U = 67, 78, 84, 85  # "C" (convert), "N", "T", "U"
 # at μ = 1e-10 the barrier's diagonal spans 1e-10 to 1e+10, and unscaled Bunch–Kaufman steps came
 # back with refined residuals up to 0.26 (luxo-hard-landing)
 EQUILIBRATE_PASSES, EQUILIBRATE_TOL = 10, 0.1
+DROP_BELOW = 1e-20  # of an equilibrated matrix's entries (its rows' largest are 1)
 
 _L = 76  # "L": LAPACK's lower triangle, column-major — our C-order blocks' upper one (they are symmetric)
 
@@ -274,6 +276,14 @@ def solve(A, B, idx, sizes, ipiv, E, Wt, r):
         r[k, :] -= np.dot(x, Wt[k])
 
 
+def one_blas_thread():
+    """A context in which OpenBLAS runs on one thread (threadpoolctl), for the factorizations and
+    solves: their blocks are small, and OpenBLAS's threads spin while another thread or process
+    holds the other core (measured on luxo-no-tilt, HS 200, beside a second solve: factorizations
+    of one pattern from 28 ms to 6.5 s with OpenBLAS's two threads, 28–65 ms with one)."""
+    return threadpool_limits(limits=1, user_api="blas")
+
+
 class BlockTridiagonal:
     """A block-tridiagonal symmetric matrix (blocks of at most ``s`` rows, ``c`` coupled rows
     each), its factorization and solves. Fill ``A``, ``B``, ``idx`` and ``sizes`` (block k is the
@@ -428,6 +438,12 @@ class StageKKT:
                         EQUILIBRATE_TOL)  # fmt: skip
             vals = vals * d[self._na] * d[self._nb]
             dx, dc = dx * d[self._dn[: dx.size]] ** 2, dc * d[self._dn[dx.size :]] ** 2
+            # entries far below rounding next to their rows' largest (1 now) are dropped: chained
+            # through the factors (1e-25 · 1e-25 · …) they reached subnormal numbers, on which the
+            # processor is ~100 times slower (measured on luxo-no-tilt, HS 200: factorizations of the
+            # same pattern 82 ms, then 0.9 s, then 6.4 s); the refinement's residual is the
+            # original matrix's, so what they change is corrected there
+            vals[np.abs(vals) < DROP_BELOW] = 0.0
         else:
             d[:] = 1.0
         A = np.bincount(self._a_dst, weights=vals[self._a_src], minlength=bt.A.size)

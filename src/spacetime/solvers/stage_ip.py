@@ -28,7 +28,7 @@ import numpy as np
 
 from spacetime.nlp.numeric import upper_times
 from spacetime.solvers.base import Solver, SolverResult, solver
-from spacetime.solvers.blocktri import StageKKT
+from spacetime.solvers.blocktri import StageKKT, one_blas_thread
 from spacetime.solvers.progress import show
 
 # IPOPT's constants (its options of the same names)
@@ -75,8 +75,9 @@ class StageIP(Solver):
         return None
 
     def solve(self, problem, w0, lam_g0, lam_x0, max_iterations, tolerance, printer, solver_options):
-        ip = InteriorPoint(problem.nlp, w0, lam_g0, dict(solver_options or {}))
-        return ip.run(int(max_iterations), float(tolerance), printer)
+        with one_blas_thread():
+            ip = InteriorPoint(problem.nlp, w0, lam_g0, dict(solver_options or {}))
+            return ip.run(int(max_iterations), float(tolerance), printer)
 
 
 def _push(w, lo, hi, has_l, has_u):
