@@ -16,8 +16,8 @@ corrections, Fiacco–McCormick's monotone μ, gradient-based scaling of the obj
 and least-squares first multipliers. Where the line search fails, a restoration phase takes
 Gauss–Newton steps toward feasibility (the least-norm step in the barrier's metric, J Δw = −c,
 on the same factorization), until a point the filter accepts; IPOPT's restoration solves a
-penalty problem by its own interior point instead. Not yet: the watchdog, and the loop runs in
-Python around the compiled factorization.
+penalty problem by its own interior point instead. IPOPT's watchdog lets full steps through
+after ten shortened ones. Not yet: the loop runs in Python around the compiled factorization.
 """
 
 from __future__ import annotations
@@ -53,6 +53,7 @@ REFINE_STEPS = 3  # iterative refinement of each Newton step (IPOPT: min 1, max 
 REFINE_TOL = 1e-10  # IPOPT's residual_ratio_max
 GMRES_RESTART, GMRES_CYCLES = 20, 3
 KAPPA_RESTO, RESTO_MAX = 0.9, 100
+WATCHDOG_TRIGGER, WATCHDOG_TRIALS = 10, 3  # IPOPT's watchdog_shortened_iter_trigger, watchdog_trial_iter_max
 
 
 @solver
@@ -148,6 +149,8 @@ class InteriorPoint:
         self.lam = np.asarray(lam_g0, float) * self.df / self.dg if lam_g0 is not None else self._least_squares()
         self.filter: list[tuple[float, float]] = []
         self.delta_w_last = 0.0
+        self.shortened = 0  # consecutive iterations whose step the line search shortened
+        self.watchdog: dict | None = None
         theta0 = self.theta(self.constraint(self.g, self.s))
         self.theta_max, self.theta_min = 1e4 * max(1.0, theta0), 1e-4 * max(1.0, theta0)
 
@@ -374,18 +377,69 @@ class InteriorPoint:
         if not self.factorize(self._hessian(self.lam), sig_w, d_c):
             return "the Newton step's matrix could not be made positive on the constraints' null space"
         dw, dlam, ds = self.direction(r_x, -c, r_s, sig_s)
+        if self.watchdog is None and self.shortened >= WATCHDOG_TRIGGER:
+            self._start_watchdog(c, dw, dlam, ds, grad_phi, grad_phi_s, tau)
+        if self.watchdog is not None:
+            return self._watchdog_step(dw, dlam, ds, tau)
         step = self.line_search(
             c, dw, dlam, ds, grad_phi, grad_phi_s, tau, lambda r: self.direction(r_x, r, r_s, sig_s)
         )
         if step is None:
             return self.restore(c)
-        alpha, dw, dlam, ds = step
+        alpha, dw, dlam, ds, shortened = step
+        self.shortened = self.shortened + 1 if shortened else 0
         self.accept(alpha, dw, dlam, ds, tau)
         return None
 
-    def line_search(self, c, dw, dlam, ds, grad_phi, grad_phi_s, tau, resolve):
-        """(α, Δw, Δλ, Δs) of the accepted step (a second-order correction may replace the
-        direction), or None."""
+    # IPOPT's watchdog (Chamberlain et al. 1982; IPOPT's watchdog_shortened_iter_trigger and
+    # watchdog_trial_iter_max): after WATCHDOG_TRIGGER shortened steps in a row, full steps are
+    # taken without the line search for up to WATCHDOG_TRIALS iterations; if one of them is
+    # acceptable against the point where this began, the solve goes on from there, else it goes
+    # back to that point and searches along its direction. Measured: arm3-reach, Hermite–Simpson,
+    # 200 steps from the 100-step optimum, both interior points crawl for dozens of iterations at
+    # ‖c‖ ≈ 1 with steps of 1e-3; IPOPT's third watchdog gets out
+    def _start_watchdog(self, c, dw, dlam, ds, grad_phi, grad_phi_s, tau) -> None:
+        theta, phi = self.theta(c), self.barrier(self.f, self.w, self.s)
+        slope = float(grad_phi[self.free] @ dw[self.free]) + float(grad_phi_s @ ds)
+        self.watchdog = {
+            "iterate": (self.w, self.s, self.lam, self.z_l, self.z_u, self.v_l, self.v_u),
+            "evaluation": (self.f, self.g, self.grad, self.J),
+            "mu": self.mu,
+            "filter": list(self.filter),
+            "search": (c, dw, dlam, ds, grad_phi, grad_phi_s, tau),
+            "reference": (theta, phi, slope, self.longest(dw, ds, tau)),
+            "trials": 0,
+        }
+
+    def _watchdog_step(self, dw, dlam, ds, tau) -> str | None:
+        wd = self.watchdog
+        theta, phi, slope, alpha_test = wd["reference"]
+        alpha = self.longest(dw, ds, tau)
+        verdict, _, theta_t = self.judge(self.w + alpha * dw, self.s + alpha * ds, alpha_test, theta, phi, slope)
+        if verdict:  # progress against the watchdog's reference point: on from here
+            self._accepted(verdict, theta, phi, None)
+            self.watchdog, self.shortened = None, 0
+            self.accept(alpha, dw, dlam, ds, tau)
+            return None
+        wd["trials"] += 1
+        if wd["trials"] <= WATCHDOG_TRIALS and np.isfinite(theta_t):
+            self.accept(alpha, dw, dlam, ds, tau)  # tentatively
+            return None
+        # back to the reference point, and a line search along its direction from half its step
+        self.w, self.s, self.lam, self.z_l, self.z_u, self.v_l, self.v_u = wd["iterate"]
+        self.f, self.g, self.grad, self.J = wd["evaluation"]
+        self.mu, self.filter = wd["mu"], wd["filter"]
+        self.watchdog, self.shortened = None, 0
+        c, dw, dlam, ds, grad_phi, grad_phi_s, tau = wd["search"]
+        step = self.line_search(c, dw, dlam, ds, grad_phi, grad_phi_s, tau, None, skip_first=True)
+        if step is None:
+            return self.restore(c)
+        self.accept(*step[:4], tau)
+        return None
+
+    def line_search(self, c, dw, dlam, ds, grad_phi, grad_phi_s, tau, resolve, skip_first=False):
+        """(α, Δw, Δλ, Δs, shortened) of the accepted step (a second-order correction may replace
+        the direction; ``resolve`` None: none), or None. ``skip_first``: from half the longest step."""
         theta, phi = self.theta(c), self.barrier(self.f, self.w, self.s)
         slope = float(grad_phi[self.free] @ dw[self.free]) + float(grad_phi_s @ ds)
         if slope < 0 and theta <= self.theta_min:
@@ -396,12 +450,13 @@ class InteriorPoint:
             alpha_min = GAMMA_ALPHA * min(GAMMA_THETA, GAMMA_PHI * theta / -slope)
         else:
             alpha_min = GAMMA_ALPHA * GAMMA_THETA
-        alpha, first = self.longest(dw, ds, tau), True
+        alpha_max = self.longest(dw, ds, tau)
+        alpha, first = (alpha_max / 2, False) if skip_first else (alpha_max, True)
         while alpha >= max(alpha_min, 1e-16):
             verdict, c_t, theta_t = self.judge(self.w + alpha * dw, self.s + alpha * ds, alpha, theta, phi, slope)
             if verdict:
-                return self._accepted(verdict, theta, phi, (alpha, dw, dlam, ds))
-            if first and c_t is not None and theta_t >= theta:
+                return (*self._accepted(verdict, theta, phi, (alpha, dw, dlam, ds)), alpha < alpha_max)
+            if first and resolve is not None and c_t is not None and theta_t >= theta:
                 # second-order corrections: the step again with the trial point's constraint
                 # values folded into the right-hand side (IPOPT's, at most MAX_SOC)
                 c_soc, theta_old = alpha * c + c_t, theta
@@ -412,7 +467,7 @@ class InteriorPoint:
                         self.w + a_c * dw_c, self.s + a_c * ds_c, alpha, theta, phi, slope
                     )
                     if verdict:
-                        return self._accepted(verdict, theta, phi, (a_c, dw_c, dl_c, ds_c))
+                        return (*self._accepted(verdict, theta, phi, (a_c, dw_c, dl_c, ds_c)), False)
                     if c_c is None or theta_c > KAPPA_SOC * theta_old:
                         break
                     c_soc, theta_old = a_c * c_soc + c_c, theta_c
