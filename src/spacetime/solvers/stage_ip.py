@@ -52,6 +52,11 @@ SLACK_MOVE = (
 REFINE_STEPS = 3  # iterative refinement of each Newton step (IPOPT: min 1, max 10)
 REFINE_TOL = 1e-10  # IPOPT's residual_ratio_max
 GMRES_RESTART, GMRES_CYCLES = 20, 3
+# the residual ratio above which a refined step goes to GMRES: IPOPT's residual_ratio_singular
+# (it accepts a step between this and residual_ratio_max). Measured, luxo-no-tilt HS 200 from the
+# HS 100 optimum: from 1e-10, 44 GMRES calls and 826 solves in 71 iterations, 24.6 s; from 1e-5,
+# 10 and 485 in 77, 16.0 s; luxo-jump HS 200 cold: solved in 84 iterations (J = 74.994, IPOPT's)
+GMRES_FROM = 1e-5
 KAPPA_RESTO, RESTO_MAX = 0.9, 100
 WATCHDOG_TRIGGER, WATCHDOG_TRIALS = 10, 3  # IPOPT's watchdog_shortened_iter_trigger, watchdog_trial_iter_max
 
@@ -297,18 +302,18 @@ class InteriorPoint:
     def direction(self, r_x, r_c, r_s, sig_s):
         """(Δw, Δλ, Δs) from the factorized matrix; r_c's inequality rows are c's (the slacks are
         eliminated here). Refined on the residual of the whole system: iterative refinement, and
-        where that stalls (the factorization of an ill-conditioned matrix — degenerate active
-        sets at small μ — is not accurate enough for it to contract), GMRES preconditioned by
-        the factorization (measured on luxo-jump, Hermite–Simpson, 200 steps: refinement stalled
-        at residuals of 1e-5 and the iterate with it; SuperLU's exact steps converged)."""
+        where that stalls above GMRES_FROM (the factorization of an ill-conditioned matrix —
+        degenerate active sets at small μ — is not accurate enough for it to contract), GMRES
+        preconditioned by the factorization (measured on luxo-jump, Hermite–Simpson, 200 steps:
+        with refinement alone the iterate stalled at μ = 1e-10; SuperLU's exact steps converged)."""
         rc = r_c.copy()
         rc[self.ineq] = r_c[self.ineq] - r_s / sig_s
         rx = np.where(self.free, r_x, 0.0)
         b = np.concatenate([rx, rc])
         b_max = np.abs(b).max(initial=0.0)
 
-        def bound(x):  # IPOPT's accepted residual (its residual_ratio_max, relative to ‖x‖ + ‖b‖)
-            return REFINE_TOL * (min(np.abs(x).max(initial=0.0), 1e6 * b_max) + b_max)
+        def bound(x, ratio=REFINE_TOL):  # IPOPT's residual ratio: relative to ‖x‖ + ‖b‖
+            return ratio * (min(np.abs(x).max(initial=0.0), 1e6 * b_max) + b_max)
 
         x = self._solve(b)
         best, best_err = x, np.inf
@@ -320,7 +325,7 @@ class InteriorPoint:
             if err <= bound(x) or i == REFINE_STEPS:
                 break
             x = x + self._solve(e)
-        if best_err > bound(best):
+        if best_err > bound(best, GMRES_FROM):
             best = self._gmres(b, best, bound(best))
         nw = self.nlp.nw
         dw, dlam = best[:nw], best[nw:]
