@@ -49,7 +49,6 @@ _C, _N, _T, _U = 67, 78, 84, 85  # "C" (convert), "N", "T", "U"
 # at μ = 1e-10 the barrier's diagonal spans 1e-10 to 1e+10, and unscaled Bunch–Kaufman steps came
 # back with refined residuals up to 0.26 (luxo-hard-landing)
 EQUILIBRATE_PASSES, EQUILIBRATE_TOL = 10, 0.1
-DROP_BELOW = 1e-20  # of an equilibrated matrix's entries (its rows' largest are 1)
 
 _L = 76  # "L": LAPACK's lower triangle, column-major — our C-order blocks' upper one (they are symmetric)
 
@@ -276,6 +275,26 @@ def solve(A, B, idx, sizes, ipiv, E, Wt, r):
         r[k, :] -= np.dot(x, Wt[k])
 
 
+@njit(cache=True)
+def _scatter(A, B, sizes, vals, a_src, a_dst, b_src, b_dst, diag, diag_at):
+    """The blocks' values from a matrix's entries: each block's used part and B zeroed, then
+    vals[a_src] added at a_dst of A (flat), vals[b_src] at b_dst of B, diag at diag_at of A (in
+    place: a new array per iteration, as np.bincount makes, costs more than the factorization's
+    blocks are worth filling — 25 MB on luxo-jump's Hermite–Simpson 200 steps)."""
+    for k in range(A.shape[0]):
+        n = sizes[k]
+        A[k, :n, :n] = 0.0
+    B[:] = 0.0
+    Af = A.reshape(-1)
+    Bf = B.reshape(-1)
+    for e in range(a_dst.size):
+        Af[a_dst[e]] += vals[a_src[e]]
+    for e in range(b_dst.size):
+        Bf[b_dst[e]] += vals[b_src[e]]
+    for e in range(diag_at.size):
+        Af[diag_at[e]] += diag[e]
+
+
 def one_blas_thread():
     """A context in which OpenBLAS runs on one thread (threadpoolctl), for the factorizations and
     solves: their blocks are small, and OpenBLAS's threads spin while another thread or process
@@ -438,19 +457,10 @@ class StageKKT:
                         EQUILIBRATE_TOL)  # fmt: skip
             vals = vals * d[self._na] * d[self._nb]
             dx, dc = dx * d[self._dn[: dx.size]] ** 2, dc * d[self._dn[dx.size :]] ** 2
-            # entries far below rounding next to their rows' largest (1 now) are dropped: chained
-            # through the factors (1e-25 · 1e-25 · …) they reached subnormal numbers, on which the
-            # processor is ~100 times slower (measured on luxo-no-tilt, HS 200: factorizations of the
-            # same pattern 82 ms, then 0.9 s, then 6.4 s); the refinement's residual is the
-            # original matrix's, so what they change is corrected there
-            vals[np.abs(vals) < DROP_BELOW] = 0.0
         else:
             d[:] = 1.0
-        A = np.bincount(self._a_dst, weights=vals[self._a_src], minlength=bt.A.size)
-        A[self.dx_at] += dx
-        A[self.dc_at] += dc
-        bt.A.reshape(-1)[:] = A
-        bt.B.reshape(-1)[:] = np.bincount(self._b_dst, weights=vals[self._b_src], minlength=bt.B.size)
+        _scatter(bt.A, bt.B, bt.sizes, vals, self._a_src, self._a_dst, self._b_src, self._b_dst,
+                 np.concatenate([dx, dc]), np.concatenate([self.dx_at, self.dc_at]))  # fmt: skip
 
     def rhs(self, r_x: np.ndarray, r_c: np.ndarray) -> np.ndarray:
         """(N, s) right-hand side from a variables' part (nw,) and a rows' part (ng,)."""
