@@ -281,6 +281,61 @@ def _ipopt_direction(scene_name: str, rep: str, steps: int) -> float | None:
     return 1e3 * float(sd.group(1)) / int(its.group(1))
 
 
+PEER_SCRIPT = Path(__file__).resolve().parents[3] / "benchmarks" / "peer_rockit_luxo.py"
+
+
+def peer(steps: int = 100) -> list[dict]:
+    """P3's jump by the peer (rockit + FATROP, rockit + IPOPT; each in its own process, when rockit
+    is installed and the script is there: a clone of the repository) and by spacetime's luxo-jump
+    on the same grid (fd, the replay ladder off, so that one NLP is solved; then as shipped). The
+    two formulations differ (docs/problems.md, P3): the objectives are each one's own."""
+    import importlib.util
+
+    rows = []
+    if importlib.util.find_spec("rockit") is None or not PEER_SCRIPT.exists():
+        print("(the peer needs rockit (pip install rockit-meco) and a clone of the repository)", flush=True)
+    else:
+        for solver in ("fatrop", "ipopt"):
+            r = subprocess.run([sys.executable, str(PEER_SCRIPT), str(steps), solver], capture_output=True, text=True)
+            lines = [ln for ln in r.stdout.splitlines() if ln.startswith("{")]
+            row = json.loads(lines[-1]) if lines else {"peer": f"rockit + {solver}", "status": "failed"}
+            rows.append(row)
+            print(row, flush=True)
+    for solver in ("stage-ip", "ipopt"):
+        for label, opts in (
+            (f"spacetime luxo-jump fd {steps}", {"refinements": 0, "refine": False}),
+            ("spacetime luxo-jump as shipped", {}),
+        ):
+            r = scene("luxo-jump", steps if opts else None, solver, "fd" if opts else None, **opts)
+            rows.append(
+                {
+                    "peer": f"{label}, {solver}",
+                    "steps": r["N"],
+                    "status": r["status"],
+                    "iterations": r["iterations"],
+                    "objective": r["objective"],
+                    "build_s": r["build_s"],
+                    "solve_s": r["solve_s"],
+                    "wall_s": r["wall_s"],
+                }
+            )
+            print(rows[-1], flush=True)
+    return rows
+
+
+def peer_table(rows: list[dict]) -> str:
+    out = ["| run | N | status | iterations | objective | build s | solve s |", "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        if "objective" not in r:
+            out.append(f"| {r['peer']} | – | {r['status']} | – | – | – | – |")
+            continue
+        out.append(
+            f"| {r['peer']} | {r['steps']} | {r['status']} | {r['iterations']} | {r['objective']:.4g} | "
+            f"{r['build_s']:.2f} | {r['solve_s']:.2f} |"
+        )
+    return "\n".join(out)
+
+
 def newton_table(rows: list[dict]) -> str:
     out = [
         "| scene | representation | N | KKT rows | blocks × size (coupled) | block LDLᵀ ms | fill ms | SuperLU ms "
@@ -438,7 +493,20 @@ def main(argv: list[str] | None = None) -> None:
         action="store_true",
         help="only the Newton step's linear algebra: the block-tridiagonal LDLᵀ against MUMPS on scenes' KKT matrices",
     )
+    ap.add_argument(
+        "--peer",
+        action="store_true",
+        help="only the peer: P3's jump written by hand in rockit (benchmarks/peer_rockit_luxo.py; needs "
+        "`pip install rockit-meco`) with FATROP and IPOPT, beside luxo-jump on stage-ip and IPOPT",
+    )
     a = ap.parse_args(argv)
+    if a.peer:
+        rows = peer()
+        a.out.parent.mkdir(parents=True, exist_ok=True)
+        a.out.write_text(json.dumps({"peer": rows, "when": time.strftime("%Y-%m-%d %H:%M:%S")}, indent=2) + "\n")
+        print()
+        print(peer_table(rows))
+        return
     if a.newton_step:
         rows = []
         for case in NEWTON_CASES:
