@@ -89,10 +89,13 @@ def run(N: int = 100, solver: str = "fatrop") -> dict:
         ocp.subject_to(0 <= (f[1] <= F_MAX * stance))
         ocp.subject_to(-MU * f[1] <= (f[0] <= MU * f[1]))
     # the sole held: heel (x, z) and toe z — three equations on the base's three freedoms (the
-    # fourth, toe x, repeats them and breaks LICQ: docs/problems.md)
-    ocp.subject_to(stance * (heel[0] - (-0.1 + shift)) == 0)
-    ocp.subject_to(stance * heel[1] == 0)
-    ocp.subject_to(stance * toe[1] == 0)
+    # fourth, toe x, repeats them and breaks LICQ: docs/problems.md); written as bounds that are
+    # equal in stance and far apart in flight (stance · (…) == 0 leaves rows 0 = 0 in flight,
+    # on which FATROP stalled: 1 000 iterations at N = 20)
+    free = 10.0 * (1 - stance)
+    ocp.subject_to(-free <= (heel[0] - (-0.1 + shift) <= free))
+    ocp.subject_to(-free <= (heel[1] <= free))
+    ocp.subject_to(-free <= (toe[1] <= free))
     ocp.subject_to(-LIMITS <= (q[3:] <= LIMITS))
     end = REST + np.array([JUMP, 0, 0, 0, 0, 0])
     ocp.subject_to(ocp.at_t0(q) == REST)
