@@ -282,6 +282,7 @@ def _ipopt_direction(scene_name: str, rep: str, steps: int) -> float | None:
 
 
 PEER_SCRIPT = Path(__file__).resolve().parents[3] / "benchmarks" / "peer_rockit_luxo.py"
+PEER_TIMEOUT = 600  # s (rockit + FATROP did not finish N = 100 in 20 minutes)
 
 
 def peer(steps: int = 100) -> list[dict]:
@@ -296,9 +297,13 @@ def peer(steps: int = 100) -> list[dict]:
         print("(the peer needs rockit (pip install rockit-meco) and a clone of the repository)", flush=True)
     else:
         for solver in ("fatrop", "ipopt"):
-            r = subprocess.run([sys.executable, str(PEER_SCRIPT), str(steps), solver], capture_output=True, text=True)
-            lines = [ln for ln in r.stdout.splitlines() if ln.startswith("{")]
-            row = json.loads(lines[-1]) if lines else {"peer": f"rockit + {solver}", "status": "failed"}
+            cmd = [sys.executable, str(PEER_SCRIPT), str(steps), solver]
+            try:
+                r = subprocess.run(cmd, capture_output=True, text=True, timeout=PEER_TIMEOUT)
+                lines = [ln for ln in r.stdout.splitlines() if ln.startswith("{")]
+            except subprocess.TimeoutExpired:
+                lines = []
+            row = json.loads(lines[-1]) if lines else {"peer": f"rockit + {solver}", "status": "did not finish"}
             rows.append(row)
             print(row, flush=True)
     for solver in ("stage-ip", "ipopt"):
