@@ -28,3 +28,39 @@ def test_stage_ip_reaches_ipopts_optimum(scene, rep, steps):
 def test_stage_ip_refuses_periodic_tasks_by_name():
     with pytest.raises(SolverError, match="periodic"):
         st.load_scene("biped5-walk").solve(solver="stage-ip", refinements=0)
+
+
+def test_the_refined_step_solves_the_kkt_system_assembled_apart():
+    """The step stage-ip takes (factorization in the Riccati order, equilibration, refinement) against
+    the KKT matrix assembled independently from the NLP's sparse Hessian and Jacobian (SciPy), at the
+    start of a contact task (its least-squares multipliers, random right-hand sides): the residual
+    within IPOPT's residual_ratio_max (1e-10 of ‖x‖ + ‖b‖), the fixed variables' zero step and the
+    slacks' step read back."""
+    import numpy as np
+    import scipy.sparse as sps
+
+    from spacetime.formulation.problem import build_problem
+    from spacetime.solvers.stage_ip import InteriorPoint
+
+    p = build_problem(st.load_scene("luxo-jump").with_steps(6), "hermite-simpson")
+    ip = InteriorPoint(p.nlp, p.initial_guess(), None, {})
+    rng = np.random.default_rng(1)
+    sig_w, sig_s = ip._sigmas()
+    d_c = np.zeros(ip.m)
+    d_c[ip.ineq] = 1.0 / sig_s
+    assert ip.factorize(ip._hessian(ip.lam), sig_w, d_c)
+    r_x, r_c, r_s = rng.standard_normal(p.nlp.nw), rng.standard_normal(ip.m), rng.standard_normal(int(ip.ineq.sum()))
+    dw, dlam, ds = ip.direction(r_x, r_c, r_s, sig_s)
+    H, d_x, d_cc = ip.matrix
+    f = np.flatnonzero(ip.free)
+    Hs = (H + sps.triu(H, 1).T).tocsc()[f][:, f] + sps.diags(d_x[f])
+    Js = (sps.diags(ip.dg) @ ip.J.tocsr()).tocsc()[:, f]
+    K = sps.bmat([[Hs, Js.T], [Js, -sps.diags(d_cc)]]).tocsr()
+    rc = r_c.copy()
+    rc[ip.ineq] -= r_s / sig_s
+    rhs = np.concatenate([r_x[f], rc])
+    residual = K @ np.concatenate([dw[f], dlam]) - rhs
+    x = np.concatenate([dw[f], dlam])
+    assert np.abs(residual).max() <= 1e-10 * (np.abs(x).max() + np.abs(rhs).max())
+    assert np.all(dw[ip.fixed] == 0)
+    np.testing.assert_allclose(ds, (dlam[ip.ineq] - r_s) / sig_s)
