@@ -1,24 +1,25 @@
-"""The Newton step of a stage NLP as a block-tridiagonal factorization (issue 18's first part).
+"""The Newton step of a stage NLP as a block-tridiagonal factorization (issue 18).
 
 A stage NLP's rows of stage k involve only z_k and z_{k+1} (``nlp.stage_nlp``), so its KKT
-matrix, ordered stage by stage — block k holds stage k's free variables, then stage k's rows —
-is block tridiagonal:
+matrix, ordered stage by stage — each block one stage's free variables and the rows placed with
+them (``StageKKT``: the blocks run from the last stage to the first) — is block tridiagonal:
 
     [ A_0  B̂_0ᵀ             ]
-    [ B̂_0  A_1   B̂_1ᵀ       ]      A_k: that stage's Hessian, Jacobian and diagonal terms
+    [ B̂_0  A_1   B̂_1ᵀ       ]      A_k: that block's Hessian, Jacobian and diagonal terms
     [      B̂_1   A_2   ⋱    ]      B̂_k: block k+1's rows × block k's columns (the Hessian between
-    [             ⋱    ⋱    ]           the two stages' variables, and stage k's rows on z_{k+1})
+    [             ⋱    ⋱    ]           the two stages' variables, and the rows across them)
 
 and K = L D Lᵀ with D_0 = A_0, D_{k+1} = A_{k+1} − B̂_k D_k⁻¹ B̂_kᵀ (each D_k factorized by
-LAPACK's Bunch–Kaufman ``dsytrf``). By Sylvester's law of inertia the inertia of K is the sum of
-the D_k's, which an interior point needs (n positive and m negative eigenvalues, or it
-regularizes). Only a few of block k+1's variables meet block k (the chain's state: for fd,
-c_{k+1} and v_{k+1}), so B̂_k is kept as its nonzero rows B_k (c × s) with their places
-``idx``; the Schur update then costs c² s, the factorization of each block s³/3.
+LAPACK's Bunch–Kaufman ``dsytrf``, converted once by ``dsyconv`` and applied by ``dtrsm``). By
+Sylvester's law of inertia the inertia of K is the sum of the D_k's, which an interior point
+needs (n positive and m negative eigenvalues, or it regularizes). Only a few of block k+1's
+entries meet block k, so B̂_k is kept as its nonzero rows B_k (c × s) with their places ``idx``;
+the Schur update then costs c s² + c² s, the factorization of each block s³/3 (on its used part).
 
-Compiled with numba; LAPACK is SciPy's (``scipy.linalg.cython_lapack``), bound by address so the
-compiled functions are cached on disk (``cache=True``: a second process loads them, measured
-0.7 s to 0.2 s for the first call). Measured on this machine: ``dsytrf`` of a 60 × 60 block, 30 µs.
+Compiled with numba; LAPACK and BLAS are SciPy's (``scipy.linalg.cython_lapack``,
+``cython_blas``), bound by address so the compiled functions are cached on disk (``cache=True``: a
+second process loads them, measured 0.7 s to 0.2 s for the first call). Measured on this
+machine: ``dsytrf`` of a 60 × 60 block, 30 µs.
 """
 
 from __future__ import annotations
@@ -353,16 +354,16 @@ class BlockTridiagonal:
 
 
 class StageKKT:
-    """The KKT matrix [H + D_x, Jᵀ; J, −D_c] of a stage NLP as a BlockTridiagonal: block k holds
-    stage k's free variables (``free``: a mask of the decision vector; fixed ones leave the
-    system) and then the rows placed there. A row of stage k that reaches stage k + 1's free
+    """The KKT matrix [H + D_x, Jᵀ; J, −D_c] of a stage NLP as a BlockTridiagonal: each block
+    holds one stage's free variables (``free``: a mask of the decision vector; fixed ones leave
+    the system) and then the rows placed there. A row of stage k that reaches stage k + 1's free
     variables (a chain link, a collocation equation) goes with them, and the blocks are
-    eliminated from the last stage back (``riccati``): a Riccati recursion's order, where the
+    eliminated from the last stage back: a Riccati recursion's order, where the
     dynamics' multiplier is eliminated with the x_k+1 it defines and the Schur complement lands
     on (x_k, u_k) as the cost-to-go's Hessian. Built once per NLP (the index arithmetic);
     ``fill`` places the values of an iteration."""
 
-    def __init__(self, nlp, free: np.ndarray, hess_rc: tuple, jac_rc: tuple, riccati: bool = True):
+    def __init__(self, nlp, free: np.ndarray, hess_rc: tuple, jac_rc: tuple):
         nz, nw = nlp.nz, nlp.nw
         free = np.asarray(free, dtype=bool)
         self.nlp, self.free = nlp, free
@@ -375,15 +376,12 @@ class StageKKT:
         self.h_keep, self.j_keep = hk, jk
         hr, hc, jr, jc = hr[hk], hc[hk], jr[jk], jc[jk]
         row_stage = nlp.row_stage().copy()
-        if riccati:
-            if jr.size:  # a row that reaches the next stage's variables goes with them
-                reach = np.zeros(nlp.ng, dtype=np.int64)
-                np.maximum.at(reach, jr, stage[jc])
-                row_stage = np.where(reach > row_stage, row_stage + 1, row_stage)
-            # and the blocks are eliminated from the last stage back
-            var_stage, row_block = (S - 1) - stage, (S - 1) - row_stage
-        else:
-            var_stage, row_block = stage, row_stage
+        if jr.size:  # a row that reaches the next stage's variables goes with them
+            reach = np.zeros(nlp.ng, dtype=np.int64)
+            np.maximum.at(reach, jr, stage[jc])
+            row_stage = np.where(reach > row_stage, row_stage + 1, row_stage)
+        # and the blocks are eliminated from the last stage back: block index (S − 1) − stage
+        var_stage, row_block = (S - 1) - stage, (S - 1) - row_stage
         nfree = np.bincount(var_stage[free], minlength=S)
         nrows = np.bincount(row_block, minlength=S)
         # local positions: a free variable's place in its block, a row's after its block's variables
