@@ -329,14 +329,18 @@ def peer(steps: int = 100) -> list[dict]:
 
 
 def peer_table(rows: list[dict]) -> str:
-    out = ["| run | N | status | iterations | objective | build s | solve s |", "|---|---|---|---|---|---|---|"]
+    out = [
+        "| run | N | status | iterations | objective | build s | solve s (the last solver run's) | end to end s |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for r in rows:
         if "objective" not in r:
-            out.append(f"| {r['peer']} | – | {r['status']} | – | – | – | – |")
+            out.append(f"| {r['peer']} | – | {r['status']} | – | – | – | – | – |")
             continue
+        wall = r.get("wall_s", r["build_s"] + r["solve_s"])
         out.append(
             f"| {r['peer']} | {r['steps']} | {r['status']} | {r['iterations']} | {r['objective']:.4g} | "
-            f"{r['build_s']:.2f} | {r['solve_s']:.2f} |"
+            f"{r['build_s']:.2f} | {r['solve_s']:.2f} | {wall:.2f} |"
         )
     return "\n".join(out)
 
