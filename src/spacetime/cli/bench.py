@@ -509,39 +509,17 @@ def main(argv: list[str] | None = None) -> None:
         "`pip install rockit-meco`) with FATROP and IPOPT, beside luxo-jump on stage-ip and IPOPT",
     )
     a = ap.parse_args(argv)
-    if a.peer:
-        rows = peer()
-        a.out.parent.mkdir(parents=True, exist_ok=True)
-        a.out.write_text(json.dumps({"peer": rows, "when": time.strftime("%Y-%m-%d %H:%M:%S")}, indent=2) + "\n")
-        print()
-        print(peer_table(rows))
-        return
-    if a.newton_step:
-        rows = []
-        for case in NEWTON_CASES:
-            rows.append(newton_step(*case))
-            print(rows[-1], flush=True)
-        a.out.parent.mkdir(parents=True, exist_ok=True)
-        a.out.write_text(json.dumps({"newton_step": rows, "when": time.strftime("%Y-%m-%d %H:%M:%S")}, indent=2) + "\n")
-        print()
-        print(newton_table(rows))
-        return
-    if a.representations:
-        rows = representations()
-        a.out.parent.mkdir(parents=True, exist_ok=True)
-        a.out.write_text(
-            json.dumps({"representations": rows, "when": time.strftime("%Y-%m-%d %H:%M:%S")}, indent=2) + "\n"
-        )
-        print()
-        print(representations_table(rows))
-        return
-    if a.validity:
-        rows = validity()
-        a.out.parent.mkdir(parents=True, exist_ok=True)
-        a.out.write_text(json.dumps({"validity": rows, "when": time.strftime("%Y-%m-%d %H:%M:%S")}, indent=2) + "\n")
-        print()
-        print(validity_table(rows))
-        return
+    only = [(a.peer, "peer", peer, peer_table), (a.newton_step, "newton_step", _newton_rows, newton_table)]
+    only += [(a.representations, "representations", representations, representations_table)]
+    only += [(a.validity, "validity", validity, validity_table)]
+    for asked, key, measure, tabulate in only:
+        if asked:
+            rows = measure()
+            a.out.parent.mkdir(parents=True, exist_ok=True)
+            a.out.write_text(json.dumps({key: rows, "when": time.strftime("%Y-%m-%d %H:%M:%S")}, indent=2) + "\n")
+            print()
+            print(tabulate(rows))
+            return
     if a.viewer_only:
         _viewer_only()
         return
@@ -568,6 +546,14 @@ def main(argv: list[str] | None = None) -> None:
     print()
     print(table(result, json.loads(a.compare.read_text()) if a.compare else None))
     print(f"\nwrote {a.out}")
+
+
+def _newton_rows() -> list[dict]:
+    rows = []
+    for case in NEWTON_CASES:
+        rows.append(newton_step(*case))
+        print(rows[-1], flush=True)
+    return rows
 
 
 def _viewer_only() -> None:

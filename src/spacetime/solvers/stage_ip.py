@@ -326,7 +326,7 @@ class InteriorPoint:
                 break
             x = x + self._solve(e)
         if best_err > bound(best, GMRES_FROM):
-            best = self._gmres(b, best, bound(best))
+            best = self._gmres(b, best, best_err, bound(best))
         nw = self.nlp.nw
         dw, dlam = best[:nw], best[nw:]
         return dw, dlam, (dlam[self.ineq] - r_s) / sig_s
@@ -344,16 +344,15 @@ class InteriorPoint:
         top[self.fixed] = x[:nw][self.fixed]
         return np.concatenate([top, bottom])
 
-    def _gmres(self, b, x0, atol):
+    def _gmres(self, b, x0, err0, atol):
         """GMRES (SciPy's) on the packed system, preconditioned by the factorization; the better of
-        its answer and x0."""
+        its answer and x0 (whose largest residual entry is err0)."""
         from scipy.sparse.linalg import LinearOperator, gmres
 
         n = b.size
         A = LinearOperator((n, n), matvec=self._apply, dtype=float)
         M = LinearOperator((n, n), matvec=self._solve, dtype=float)
         x, _ = gmres(A, b, x0=x0, M=M, rtol=0.0, atol=atol, restart=GMRES_RESTART, maxiter=GMRES_CYCLES)
-        err0 = np.abs(b - self._apply(x0)).max(initial=0.0)
         err = np.abs(b - self._apply(x)).max(initial=0.0)
         return x if err < err0 else x0
 
@@ -403,9 +402,13 @@ class InteriorPoint:
     # back to that point and searches along its direction. Measured: arm3-reach, Hermite–Simpson,
     # 200 steps from the 100-step optimum, both interior points crawl for dozens of iterations at
     # ‖c‖ ≈ 1 with steps of 1e-3; IPOPT's third watchdog gets out
-    def _start_watchdog(self, c, dw, dlam, ds, grad_phi, grad_phi_s, tau) -> None:
-        theta, phi = self.theta(c), self.barrier(self.f, self.w, self.s)
+    def _merit(self, c, dw, ds, grad_phi, grad_phi_s) -> tuple[float, float, float]:
+        """(θ, φ, the barrier objective's slope along the step) at the iterate."""
         slope = float(grad_phi[self.free] @ dw[self.free]) + float(grad_phi_s @ ds)
+        return self.theta(c), self.barrier(self.f, self.w, self.s), slope
+
+    def _start_watchdog(self, c, dw, dlam, ds, grad_phi, grad_phi_s, tau) -> None:
+        theta, phi, slope = self._merit(c, dw, ds, grad_phi, grad_phi_s)
         self.watchdog = {
             "iterate": (self.w, self.s, self.lam, self.z_l, self.z_u, self.v_l, self.v_u),
             "evaluation": (self.f, self.g, self.grad, self.J),
@@ -445,8 +448,7 @@ class InteriorPoint:
     def line_search(self, c, dw, dlam, ds, grad_phi, grad_phi_s, tau, resolve, skip_first=False):
         """(α, Δw, Δλ, Δs, shortened) of the accepted step (a second-order correction may replace
         the direction; ``resolve`` None: none), or None. ``skip_first``: from half the longest step."""
-        theta, phi = self.theta(c), self.barrier(self.f, self.w, self.s)
-        slope = float(grad_phi[self.free] @ dw[self.free]) + float(grad_phi_s @ ds)
+        theta, phi, slope = self._merit(c, dw, ds, grad_phi, grad_phi_s)
         if slope < 0 and theta <= self.theta_min:
             alpha_min = GAMMA_ALPHA * min(
                 GAMMA_THETA, GAMMA_PHI * theta / -slope, DELTA * theta**S_THETA / (-slope) ** S_PHI
