@@ -68,7 +68,12 @@ def test_padding_is_not_counted():
 
 @pytest.mark.parametrize(
     "scene,rep,steps",
-    [("luxo-jump", "fd", 12), ("luxo-jump", "hermite-simpson", 6), ("arm3-reach", "hermite-simpson", 5)],
+    [
+        ("luxo-jump", "fd", 12),
+        ("luxo-jump", "hermite-simpson", 6),
+        ("arm3-reach", "hermite-simpson", 5),
+        ("biped5-walk", "fd", 10),
+    ],
 )
 def test_a_stage_nlps_kkt_step_matches_a_sparse_solve(scene, rep, steps):
     """The KKT matrix of a real NLP (the luxo jump's contacts, Hermite–Simpson's copies) at its
@@ -95,9 +100,9 @@ def test_a_stage_nlps_kkt_step_matches_a_sparse_solve(scene, rep, steps):
     kkt = StageKKT(nlp, free, (H.row, H.col), (J.row, J.col))
     kkt.fill(H.data, J.data, d_x, d_c)
     r_x, r_c = rng.standard_normal(nlp.nw), rng.standard_normal(nlp.ng)
-    dense = kkt.bt.dense()
-    inertia = kkt.bt.factorize()
-    dw, dl = kkt.unpack(kkt.bt.solve(kkt.rhs(r_x, r_c)))
+    dense = kkt.dense()
+    inertia = kkt.factorize()
+    dw, dl = kkt.unpack(kkt.solve(kkt.rhs(r_x, r_c)))
     # the same system from the sparse matrices, fixed variables removed
     f = np.flatnonzero(free)
     Hf = (H + sps.triu(H, 1).T).tocsc()[f][:, f] + sps.diags(d_x[f])

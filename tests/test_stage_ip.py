@@ -2,16 +2,21 @@
 independent implementation of the same algorithm: the same optimum, the same verdict, and the
 motion checked by MuJoCo and the replay (every solve's summary)."""
 
+import numpy as np
 import pytest
 
 import spacetime as st
-from spacetime.core.errors import SolverError
 from spacetime.results.check import mujoco_residuals
 
 
 @pytest.mark.parametrize(
     "scene,rep,steps",
-    [("arm3-reach", "hermite-simpson", 100), ("luxo-jump", "fd", 100), ("luxo-jump", "hermite-simpson", 40)],
+    [
+        ("arm3-reach", "hermite-simpson", 100),
+        ("luxo-jump", "fd", 100),
+        ("luxo-jump", "hermite-simpson", 40),
+        ("biped5-walk", "fd", 40),  # periodic: the heel-strike map from the last sample to the first, the border
+    ],
 )
 def test_stage_ip_reaches_ipopts_optimum(scene, rep, steps):
     task = st.load_scene(scene).with_steps(steps)
@@ -25,9 +30,25 @@ def test_stage_ip_reaches_ipopts_optimum(scene, rep, steps):
     assert mujoco_residuals(ours.model_xml, ours)["max_dynamics_residual"] < 1e-6
 
 
-def test_stage_ip_refuses_periodic_tasks_by_name():
-    with pytest.raises(SolverError, match="periodic"):
-        st.load_scene("biped5-walk").solve(solver="stage-ip", refinements=0)
+def test_stage_ip_refuses_rows_between_far_stages_that_are_nonlinear_in_both_by_name():
+    """A row between stages far apart enters the Newton step as its border, which needs the
+    row's Hessian within stages (linear in one end, as a periodic map is in the start state)."""
+    import casadi as ca
+
+    from spacetime.nlp.stage_nlp import Block, StageNLP
+    from spacetime.solvers import get_solver
+
+    z, zn, p = ca.SX.sym("z", 1), ca.SX.sym("zn", 1), ca.SX.sym("p", 0)
+    nlp = StageNLP(1, 5)
+    nlp.add(Block("effort", ca.Function("e", [z, zn, p], [z**2]), np.arange(4), np.zeros((0, 4)), objective=True))
+    nlp.add(Block("ends", ca.Function("n", [z, zn, p], [z * zn]), [3], np.zeros((0, 1)), 1.0, 1.0, partner=[0]))
+    nlp.build()
+    assert "ends" in get_solver("stage-ip").accepts(nlp)
+    nlp = StageNLP(1, 5)
+    nlp.add(Block("effort", ca.Function("e", [z, zn, p], [z**2]), np.arange(4), np.zeros((0, 4)), objective=True))
+    nlp.add(Block("ends", ca.Function("n", [z, zn, p], [z**2 - zn]), [3], np.zeros((0, 1)), 0.0, 0.0, partner=[0]))
+    nlp.build()
+    assert get_solver("stage-ip").accepts(nlp) is None
 
 
 def test_the_refined_step_solves_the_kkt_system_assembled_apart():

@@ -223,8 +223,8 @@ def newton_step(scene_name: str, rep: str, steps: int, with_ipopt: bool = True, 
 
     def ours():
         kkt.fill(H.data, J.data, d_x, d_c)
-        inertia = kkt.bt.factorize()
-        return inertia, kkt.unpack(kkt.bt.solve(rhs))
+        inertia = kkt.factorize()
+        return inertia, kkt.unpack(kkt.solve(rhs))
 
     def best(fn):
         out, ts = None, []

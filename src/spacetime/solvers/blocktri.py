@@ -361,7 +361,20 @@ class StageKKT:
     eliminated from the last stage back: a Riccati recursion's order, where the
     dynamics' multiplier is eliminated with the x_k+1 it defines and the Schur complement lands
     on (x_k, u_k) as the cost-to-go's Hessian. Built once per NLP (the index arithmetic);
-    ``fill`` places the values of an iteration."""
+    ``fill`` places the values of an iteration, ``factorize`` and ``solve`` work on them.
+
+    Rows that tie stages far apart (a periodic gait's end to its start) are the matrix's border:
+
+        K = [ T   E ]     T: the block-tridiagonal rest, E: the border rows' Jacobian (its
+            [ Eᵀ  C ]        transpose), C = −D_c on them
+
+    factorized as T, then the border's Schur complement S = C − Eᵀ T⁻¹ E (dense, m_b × m_b), and
+    inertia(K) = inertia(T) + inertia(S) (Haynsworth). A border of m_b rows costs m_b solves
+    with T per factorization; lifting the start state into every stage instead (the textbook
+    way to make periodicity stage-local) would grow every block by the state and its link rows
+    (biped5-walk: 2 × 14 on blocks of ~60, the blocks' factorization ×2.5), for the same answer.
+    The border's Hessian must stay within stages (its rows linear in one of the two ends, as
+    the periodic map is in the start state); ``far_hessian`` says when it does not."""
 
     def __init__(self, nlp, free: np.ndarray, hess_rc: tuple, jac_rc: tuple):
         nz, nw = nlp.nz, nlp.nw
@@ -376,25 +389,40 @@ class StageKKT:
         self.h_keep, self.j_keep = hk, jk
         hr, hc, jr, jc = hr[hk], hc[hk], jr[jk], jc[jk]
         row_stage = nlp.row_stage().copy()
+        far = np.zeros(nlp.ng, dtype=bool)
         if jr.size:  # a row that reaches the next stage's variables goes with them
             reach = np.zeros(nlp.ng, dtype=np.int64)
             np.maximum.at(reach, jr, stage[jc])
+            first = np.full(nlp.ng, S, dtype=np.int64)
+            np.minimum.at(first, jr, stage[jc])
+            far = (reach - np.minimum(first, reach)) > 1  # the border: rows across stages far apart
             row_stage = np.where(reach > row_stage, row_stage + 1, row_stage)
+        self.border = np.flatnonzero(far)
+        mb = self.border.size
+        row_stage[far] = 0  # (not placed: counted nowhere below)
         # and the blocks are eliminated from the last stage back: block index (S − 1) − stage
         var_stage, row_block = (S - 1) - stage, (S - 1) - row_stage
         nfree = np.bincount(var_stage[free], minlength=S)
-        nrows = np.bincount(row_block, minlength=S)
+        nrows = np.bincount(row_block[~far], minlength=S)
         # local positions: a free variable's place in its block, a row's after its block's variables
         var_pos = np.full(nw, -1, dtype=np.int64)
         order = np.flatnonzero(free)
         order = order[np.argsort(var_stage[order], kind="stable")]
         var_pos[order] = np.arange(order.size) - np.concatenate([[0], np.cumsum(nfree)[:-1]])[var_stage[order]]
-        rank = np.empty(nlp.ng, dtype=np.int64)
-        by_block = np.argsort(row_block, kind="stable")
-        rank[by_block] = np.arange(nlp.ng) - np.concatenate([[0], np.cumsum(nrows)[:-1]])[row_block[by_block]]
+        rank = np.zeros(nlp.ng, dtype=np.int64)
+        inner = np.flatnonzero(~far)
+        by_block = inner[np.argsort(row_block[inner], kind="stable")]
+        rank[by_block] = np.arange(inner.size) - np.concatenate([[0], np.cumsum(nrows)[:-1]])[row_block[by_block]]
         row_pos = rank + nfree[row_block]
         self.sizes = nfree + nrows
         s = int(self.sizes.max())
+        # the border's Jacobian entries leave the blocks: (value index, border row, variable node)
+        jfar = far[jr]
+        self._e_src = hr.size + np.flatnonzero(jfar)
+        e_row = np.searchsorted(self.border, jr[jfar])
+        e_node = var_stage[jc[jfar]] * s + var_pos[jc[jfar]]
+        jr, jc = jr[~jfar], jc[~jfar]
+        j_inner = hr.size + np.flatnonzero(~jfar)
         # every entry of the upper triangle as a pair of nodes (block, position): the Hessian's
         # (variable, variable), the Jacobian's (row, variable)
         lo, hi = np.minimum(hr, hc), np.maximum(hr, hc)
@@ -402,8 +430,12 @@ class StageKKT:
         np_a = np.concatenate([var_pos[lo], row_pos[jr]])
         nb_b = np.concatenate([var_stage[hi], var_stage[jc]])
         np_b = np.concatenate([var_pos[hi], var_pos[jc]])
+        # the blocks' entries: position in the values [Hessian kept, Jacobian kept]
+        src = np.concatenate([np.arange(hr.size), j_inner])
         if np.any(np.abs(nb_a - nb_b) > 1):
-            raise ValueError("the NLP couples stages that are not neighbours (periodicity): not block tridiagonal")
+            raise ValueError(
+                "the Lagrangian's Hessian couples stages that are not neighbours: not block tridiagonal with a border"
+            )
         cross = nb_a != nb_b
         # of a crossing entry, the node in the later block (a row of B) and the one in the earlier (a column)
         up = nb_b > nb_a
@@ -429,46 +461,123 @@ class StageKKT:
         a_up = (kk * s + i) * s + j
         a_low = (kk * s + j) * s + i
         off = i != j
-        self._a_src = np.concatenate([np.flatnonzero(same), np.flatnonzero(same)[off]])
+        self._a_src = src[np.concatenate([np.flatnonzero(same), np.flatnonzero(same)[off]])]
         self._a_dst = np.concatenate([a_up, a_low[off]])
-        self._b_src = np.flatnonzero(cross)
+        self._b_src = src[np.flatnonzero(cross)]
         self._b_dst = ((kb - 1) * c + slot[kb, kp]) * s + cp
         fv = np.flatnonzero(free)
-        self.dx_at = (var_stage[fv] * s + var_pos[fv]) * s + var_pos[fv]
-        self.dc_at = (row_block * s + row_pos) * s + row_pos
-        self.x_at = (var_stage[fv] * s + var_pos[fv], row_block * s + row_pos)
-        # every value's two nodes (block × s + position) and the diagonals' nodes, for ``equilibrate``
-        self._na, self._nb = nb_a * s + np_a, nb_b * s + np_b
+        # nodes: block × s + position, then the border's rows (N s + their rank)
+        Ns = S * s
+        row_node = np.where(far, Ns + np.cumsum(far) - 1, row_block * s + row_pos)
+        self.x_at = (var_stage[fv] * s + var_pos[fv], row_node)
+        self._diag_at = np.concatenate([self.x_at[0] * s + var_pos[fv], (row_block * s + row_pos) * s + row_pos])
+        self._diag_in = np.concatenate([np.ones(fv.size, dtype=bool), ~far])  # diagonal terms inside the blocks
+        self._diag_at = self._diag_at[self._diag_in]
+        # every value's two nodes and the diagonals' nodes, for ``equilibrate``
+        self._na = np.empty(hr.size + jfar.size, dtype=np.int64)
+        self._nb = np.empty_like(self._na)
+        self._na[src], self._nb[src] = nb_a * s + np_a, nb_b * s + np_b
+        self._na[self._e_src], self._nb[self._e_src] = Ns + e_row, e_node
         self._dn = np.concatenate(self.x_at)
+        self.d = np.ones(Ns + mb)  # the scaling of every node; the blocks' part is bt.d
+        self.bt.d = self.d[:Ns].reshape(S, s)
+        self._e_dst = e_row * Ns + e_node
+        self.E = np.zeros((mb, S, s))  # the border's columns, each in the blocks' layout
+        self._c_diag = np.zeros(mb)
+        self.S_inv = np.zeros((mb, mb))
+        self.X = np.zeros((mb, S, s))  # T⁻¹ E
 
     def fill(self, h_vals, j_vals, d_x, d_c, equilibrate_passes: int = EQUILIBRATE_PASSES) -> None:
         """The matrix's values: Hessian entries and Jacobian entries in the orders given at
         construction, the diagonal d_x (on the free variables) and d_c (on the rows, subtracted);
         equilibrated (``equilibrate``, 0 passes: as they are)."""
-        bt = self.bt
         vals = np.concatenate([np.asarray(h_vals, float)[self.h_keep], np.asarray(j_vals, float)[self.j_keep]])
         dx = np.asarray(d_x, float)[self.free]
         dc = -np.asarray(d_c, float)
-        d = bt.d.reshape(-1)
+        d = self.d
         if equilibrate_passes:
             equilibrate(self._na, self._nb, vals, self._dn, np.concatenate([dx, dc]), d, equilibrate_passes,
                         EQUILIBRATE_TOL)  # fmt: skip
             vals = vals * d[self._na] * d[self._nb]
-            dx, dc = dx * d[self._dn[: dx.size]] ** 2, dc * d[self._dn[dx.size :]] ** 2
         else:
             d[:] = 1.0
-        _scatter(bt.A, bt.B, bt.sizes, vals, self._a_src, self._a_dst, self._b_src, self._b_dst,
-                 np.concatenate([dx, dc]), np.concatenate([self.dx_at, self.dc_at]))  # fmt: skip
+        self._scaled = vals
+        self._scatter(d_x, d_c)
+
+    def refill(self, d_x, d_c) -> None:
+        """The matrix of the last ``fill`` with other diagonals d_x and d_c, the entries and
+        their scaling kept (an inertia correction's next trial: the equilibration and the
+        entries' gathering were 40 % of such a trial on luxo-jump)."""
+        self._scatter(d_x, d_c)
+
+    def _scatter(self, d_x, d_c) -> None:
+        bt = self.bt
+        diag = np.concatenate([np.asarray(d_x, float)[self.free], -np.asarray(d_c, float)]) * self.d[self._dn] ** 2
+        _scatter(bt.A, bt.B, bt.sizes, self._scaled, self._a_src, self._a_dst, self._b_src, self._b_dst,
+                 diag[self._diag_in], self._diag_at)  # fmt: skip
+        if self.border.size:
+            E = self.E.reshape(-1)
+            E[:] = 0.0
+            E[self._e_dst] = self._scaled[self._e_src]
+            self._c_diag = diag[~self._diag_in]
+
+    def factorize(self) -> tuple[int, int, int]:
+        """(positive, negative, zero) eigenvalues of the filled matrix, factorized (the blocks, and
+        the border's Schur complement; see the class)."""
+        inertia = self.bt.factorize()
+        mb = self.border.size
+        if not mb or inertia[2]:
+            return inertia
+        bt = self.bt
+        X = self.X
+        X[:] = self.E
+        for i in range(mb):
+            solve(bt.A, bt.B, bt.idx, bt.sizes, bt.ipiv, bt.E, bt.Wt, X[i])
+        Sc = np.diag(self._c_diag) - self.E.reshape(mb, -1) @ X.reshape(mb, -1).T
+        ev, V = np.linalg.eigh(0.5 * (Sc + Sc.T))
+        zero = np.abs(ev) <= mb * np.finfo(float).eps * np.abs(ev).max(initial=0.0)
+        if zero.any():
+            return inertia[0] + int((ev > 0).sum()), inertia[1] + int((ev < 0).sum()), int(zero.sum())
+        self.S_inv = (V / ev) @ V.T
+        return inertia[0] + int((ev > 0).sum()), inertia[1] + int((ev < 0).sum()), 0
+
+    def solve(self, r: np.ndarray) -> np.ndarray:
+        """x with K x = r (both as ``rhs`` lays them out), after ``factorize``."""
+        bt = self.bt
+        Ns = bt.N * bt.s
+        r = np.asarray(r, dtype=float).reshape(-1) * self.d
+        y = r[:Ns].reshape(bt.N, bt.s).copy()
+        solve(bt.A, bt.B, bt.idx, bt.sizes, bt.ipiv, bt.E, bt.Wt, y)
+        mb = self.border.size
+        if not mb:
+            return y.reshape(-1) * self.d
+        yf = y.reshape(-1)
+        x_c = self.S_inv @ (r[Ns:] - self.E.reshape(mb, -1) @ yf)
+        x = np.concatenate([yf - self.X.reshape(mb, -1).T @ x_c, x_c])
+        return x * self.d
+
+    def dense(self) -> np.ndarray:
+        """The whole matrix in the nodes' order without the blocks' padding (before
+        factorizing), for tests."""
+        bt = self.bt
+        T = bt.dense()
+        mb = self.border.size
+        if not mb:
+            return T
+        used = np.concatenate([k * bt.s + np.arange(bt.sizes[k]) for k in range(bt.N)])
+        E = self.E.reshape(mb, -1)[:, used]
+        return np.block([[T, E.T], [E, np.diag(self._c_diag)]])
 
     def rhs(self, r_x: np.ndarray, r_c: np.ndarray) -> np.ndarray:
-        """(N, s) right-hand side from a variables' part (nw,) and a rows' part (ng,)."""
-        out = np.zeros(self.bt.N * self.bt.s)
+        """The right-hand side in the nodes' layout (N s + border,) from a variables' part (nw,)
+        and a rows' part (ng,)."""
+        out = np.zeros(self.d.size)
         out[self.x_at[0]] = np.asarray(r_x, float)[self.free]
         out[self.x_at[1]] = r_c
-        return out.reshape(self.bt.N, self.bt.s)
+        return out
 
     def unpack(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(Δw (nw,), Δλ (ng,)) from a solution (N, s); fixed variables' steps are zero."""
+        """(Δw (nw,), Δλ (ng,)) from a solution (``rhs``'s layout); fixed variables' steps are zero."""
         flat = x.reshape(-1)
         dw = np.zeros(self.nlp.nw)
         dw[self.free] = flat[self.x_at[0]]

@@ -69,14 +69,19 @@ class StageIP(Solver):
     )
 
     def accepts(self, nlp) -> str | None:
-        far = sorted(
-            {b.name.split("@")[0] for b in nlp.blocks if b.stages.size and not np.array_equal(b.partner, b.stages + 1)}
-        )
+        # rows between stages far apart (a periodic gait's) are the Newton step's border
+        # (blocktri.StageKKT); their Hessian must stay within the stages
+        far = set()
+        for g in nlp.groups:
+            if g.n and np.any(np.abs(g.partner - g.stages) > 1):
+                keep = g.places["h_keep"]
+                a, b = g.places["h_rows"][keep] // nlp.nz, g.places["h_cols"][keep] // nlp.nz
+                if np.any(np.abs(a - b) > 1):
+                    far |= {b.name.split("@")[0] for b in g.blocks}
         if far:
             return (
-                'solver "stage-ip" takes constraints between neighbouring stages only; this task\'s '
-                + ", ".join(far)
-                + ' tie stages far apart (periodicity): use solver "ipopt"'
+                'solver "stage-ip" takes constraints between stages far apart only when they are linear in '
+                "one of the two; " + ", ".join(sorted(far)) + ' are not: use solver "ipopt"'
             )
         return None
 
@@ -156,6 +161,7 @@ class InteriorPoint:
         self.delta_w_last = 0.0
         self.shortened = 0  # consecutive iterations whose step the line search shortened
         self.watchdog: dict | None = None
+        self.note: dict = {}  # what the last iteration did, for the progress rows (as IPOPT prints)
         theta0 = self.theta(self.constraint(self.g, self.s))
         self.theta_max, self.theta_min = 1e4 * max(1.0, theta0), 1e-4 * max(1.0, theta0)
 
@@ -213,11 +219,11 @@ class InteriorPoint:
         D = 0 on equalities and 1 on inequalities; zero when they come out larger than 1000."""
         J = self.J
         self.kkt.fill(self.h_zero, J.data * self.dg[J.row], np.ones(self.nlp.nw), np.where(self.eq, 1e-12, 1.0))
-        self.kkt.bt.factorize()
+        self.kkt.factorize()
         r_c = np.zeros(self.m)
         r_c[self.ineq] = self.v_l - self.v_u
         r_x = -(self.df * self.grad - self.z_l + self.z_u)
-        _, lam = self.kkt.unpack(self.kkt.bt.solve(self.kkt.rhs(r_x, r_c)))
+        _, lam = self.kkt.unpack(self.kkt.solve(self.kkt.rhs(r_x, r_c)))
         if not np.all(np.isfinite(lam)) or np.abs(lam).max(initial=0.0) > MULT_INIT_MAX:
             return np.zeros(self.m)
         return lam
@@ -270,9 +276,14 @@ class InteriorPoint:
         # the rows dependent at the solution without an exactly singular pivot (measured:
         # luxo-jump's last digits stalled, its steps 240 long)
         delta_w, delta_c = 0.0, DELTA_C_BAR * self.mu**KAPPA_C
+        first = True
         while True:
-            self.kkt.fill(h_vals, j_s, d_x + delta_w, d_c_base + delta_c)
-            pos, neg, zero = self.kkt.bt.factorize()
+            if first:
+                self.kkt.fill(h_vals, j_s, d_x + delta_w, d_c_base + delta_c)
+                first = False
+            else:
+                self.kkt.refill(d_x + delta_w, d_c_base + delta_c)
+            pos, neg, zero = self.kkt.factorize()
             if pos == self.n and neg == self.m and zero == 0:
                 break
             if (zero or neg > self.m) and delta_c == 0.0:
@@ -287,6 +298,7 @@ class InteriorPoint:
                 return False
         if delta_w > 0.0:
             self.delta_w_last = delta_w
+        self.note.setdefault("regularization", delta_w)
         self.matrix = (H, d_x + delta_w, d_c_base + delta_c)
         return True
 
@@ -334,7 +346,7 @@ class InteriorPoint:
     def _solve(self, b):
         """The factorization's solution of the packed system [Δw; Δλ] (fixed variables: identity)."""
         nw = self.nlp.nw
-        dw, dlam = self.kkt.unpack(self.kkt.bt.solve(self.kkt.rhs(b[:nw], b[nw:])))
+        dw, dlam = self.kkt.unpack(self.kkt.solve(self.kkt.rhs(b[:nw], b[nw:])))
         dw[self.fixed] = b[:nw][self.fixed]
         return np.concatenate([dw, dlam])
 
@@ -421,6 +433,7 @@ class InteriorPoint:
 
     def _watchdog_step(self, dw, dlam, ds, tau) -> str | None:
         wd = self.watchdog
+        self.note["step"] = "watchdog"
         theta, phi, slope, alpha_test = wd["reference"]
         alpha = self.longest(dw, ds, tau)
         verdict, _, theta_t = self.judge(self.w + alpha * dw, self.s + alpha * ds, alpha_test, theta, phi, slope)
@@ -474,6 +487,7 @@ class InteriorPoint:
                         self.w + a_c * dw_c, self.s + a_c * ds_c, alpha, theta, phi, slope
                     )
                     if verdict:
+                        self.note["step"] = "soc"
                         return (*self._accepted(verdict, theta, phi, (a_c, dw_c, dl_c, ds_c)), False)
                     if c_c is None or theta_c > KAPPA_SOC * theta_old:
                         break
@@ -511,6 +525,7 @@ class InteriorPoint:
         """Take the step: the primal one, λ with it, the bound multipliers by their own
         fraction to the boundary, kept within κ_Σ of μ / distance (IPOPT's safeguard)."""
         mu = self.mu
+        self.note["alpha_pr"] = float(alpha)
         a, b, cl, cu = self.distances(self.w, self.s)
         steps = [
             (self.z_l, self.has_l, mu / a - self.z_l - self.z_l / a * dw),
@@ -557,6 +572,7 @@ class InteriorPoint:
         """Where the line search fails: Gauss–Newton steps toward feasibility — the least-norm step
         in the barrier's metric (√μ I + Σ) with J Δw = −c, on the same structure — until a point
         the filter accepts and θ ≤ κ θ_start; None, or why not."""
+        self.note["step"] = "restoration"
         theta_start, phi_start = self.theta(c), self.barrier(self.f, self.w, self.s)
         self.filter.append(((1 - GAMMA_THETA) * theta_start, phi_start - GAMMA_PHI * theta_start))
         tau = max(TAU_MIN, 1 - self.mu)
@@ -599,6 +615,8 @@ class InteriorPoint:
             e0, e_mu, inf_pr, inf_du = self.errors()
             row = {"iteration": it, "objective": float(self.f), "inf_pr": inf_pr, "inf_du": float(inf_du)}
             row["elapsed"] = time.perf_counter() - self.t0
+            row.update(mu=self.mu, **self.note)
+            self.note = {}
             log.append(row)
             printer = show(printer, row)
             if e0 <= tol and inf_pr <= tol:
