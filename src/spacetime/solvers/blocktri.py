@@ -277,6 +277,39 @@ def solve(A, B, idx, sizes, ipiv, E, Wt, r):
 
 
 @njit(cache=True)
+def solve_many(A, B, idx, sizes, ipiv, E, Wt, R):
+    """``solve`` for m right-hand sides at once, R (m, N, s) overwritten by K⁻¹ R: one dtrsm
+    and one gemm a block for all of them (a border's T⁻¹ E)."""
+    m, N, s = R.shape[0], A.shape[0], A.shape[1]
+    c = B.shape[1]
+    ints = np.empty(7, dtype=np.int32)
+    one = np.ones(1)
+    v = np.empty((m, s))
+    x = np.zeros((m, c))
+    for k in range(N):
+        for j in range(m):
+            v[j, :] = R[j, k]
+        _solve_block(A[k], sizes[k], ipiv[k], E[k], v, ints, one)
+        for j in range(m):
+            R[j, k, :] = v[j]
+        if k < N - 1:
+            bv = np.dot(v, B[k].T)  # (m, c)
+            for i in range(c):
+                ii = idx[k, i]
+                if ii >= 0:
+                    for j in range(m):
+                        R[j, k + 1, ii] -= bv[j, i]
+    for k in range(N - 2, -1, -1):
+        for i in range(c):
+            ii = idx[k, i]
+            for j in range(m):
+                x[j, i] = R[j, k + 1, ii] if ii >= 0 else 0.0
+        upd = np.dot(x, Wt[k])  # (m, s)
+        for j in range(m):
+            R[j, k, :] -= upd[j]
+
+
+@njit(cache=True)
 def _scatter(A, B, sizes, vals, a_src, a_dst, b_src, b_dst, diag, diag_at):
     """The blocks' values from a matrix's entries: each block's used part and B zeroed, then
     vals[a_src] added at a_dst of A (flat), vals[b_src] at b_dst of B, diag at diag_at of A (in
@@ -531,8 +564,7 @@ class StageKKT:
         bt = self.bt
         X = self.X
         X[:] = self.E
-        for i in range(mb):
-            solve(bt.A, bt.B, bt.idx, bt.sizes, bt.ipiv, bt.E, bt.Wt, X[i])
+        solve_many(bt.A, bt.B, bt.idx, bt.sizes, bt.ipiv, bt.E, bt.Wt, X)
         Sc = np.diag(self._c_diag) - self.E.reshape(mb, -1) @ X.reshape(mb, -1).T
         ev, V = np.linalg.eigh(0.5 * (Sc + Sc.T))
         zero = np.abs(ev) <= mb * np.finfo(float).eps * np.abs(ev).max(initial=0.0)
