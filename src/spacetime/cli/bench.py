@@ -192,6 +192,7 @@ NEWTON_CASES = [
     ("luxo-jump", "hermite-simpson", 100, True),
     ("luxo-jump", "hermite-simpson", 200, True),
     ("humanoid-jump", "hermite-simpson", 60, False),
+    ("biped5-walk", "fd", 80, True),  # periodic: a border of 14 rows
 ]
 
 
@@ -253,6 +254,7 @@ def newton_step(scene_name: str, rep: str, steps: int, with_ipopt: bool = True, 
         "blocks": int(kkt.bt.N),
         "block_size": int(kkt.bt.s),
         "coupled": int(kkt.bt.c),
+        "border": int(kkt.border.size),
         "inertia": list(inertia),
         "ours_ms": 1e3 * (t_ours - t_fill),
         "fill_ms": 1e3 * t_fill,
@@ -347,14 +349,16 @@ def peer_table(rows: list[dict]) -> str:
 
 def newton_table(rows: list[dict]) -> str:
     out = [
-        "| scene | representation | N | KKT rows | blocks × size (coupled) | block LDLᵀ ms | fill ms | SuperLU ms "
+        "| scene | representation | N | KKT rows | blocks × size (coupled) + border | block LDLᵀ ms | fill ms | SuperLU ms "
         "| IPOPT + MUMPS direction ms / iteration | step difference |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         out.append(
             f"| {r['scene']} | {r['representation']} | {r['steps']} | {r['kkt_rows']} | {r['blocks']} × {r['block_size']} "
-            f"({r['coupled']}) | {r['ours_ms']:.2f} | {r['fill_ms']:.2f} | {r['superlu_ms']:.2f} | "
+            f"({r['coupled']})"
+            + (f" + {r['border']}" if r.get("border") else "")
+            + f" | {r['ours_ms']:.2f} | {r['fill_ms']:.2f} | {r['superlu_ms']:.2f} | "
             + (f"{r['ipopt_direction_ms']:.2f}" if r["ipopt_direction_ms"] is not None else "–")
             + f" | {r['difference']:.1e} |"
         )
