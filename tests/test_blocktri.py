@@ -114,3 +114,19 @@ def test_a_stage_nlps_kkt_step_matches_a_sparse_solve(scene, rep, steps):
     ev = np.linalg.eigvalsh(K.toarray())
     assert inertia == (int((ev > 0).sum()), int((ev < 0).sum()), 0)
     assert dense.shape[0] == K.shape[0]
+
+
+def test_an_exactly_singular_block_reports_a_zero_eigenvalue_not_an_error():
+    """A block with a zero pivot (a variable no term or row touches, before any regularization)
+    stops the factorization with a zero in the inertia: the interior point then regularizes
+    (it raised ZeroDivisionError inside the compiled solve before)."""
+    from spacetime.solvers.blocktri import BlockTridiagonal
+
+    bt = BlockTridiagonal(3, 2, 1)
+    bt.A[:] = np.eye(2)
+    bt.A[0] = np.diag([1.0, 0.0])  # exactly singular
+    bt.B[:, 0, :] = [0.5, 0.0]
+    bt.idx[:, 0] = 0
+    K = bt.dense()
+    assert np.linalg.matrix_rank(K) == 5
+    assert bt.factorize()[2] >= 1

@@ -186,7 +186,8 @@ def factor(A, B, idx, sizes, ipiv, E, Wt, zero_tol):
     Wt (N − 1, c, s) the rows of D_k⁻¹ B_kᵀ. B (N − 1, c, s): row i of B_k is block k + 1's row
     idx[k, i] (−1: an unused row, all zero). Block k is its leading sizes[k] rows and columns
     (the rest is not touched: padding). Returns (info, inertia (pos, neg, zero)); info ≠ 0 is
-    LAPACK's for the first block that failed."""
+    LAPACK's for the first block that failed: < 0 an illegal argument, > 0 a zero pivot (the
+    factorization stops there, the inertia so far has a zero: K is singular)."""
     N, s = A.shape[0], A.shape[1]
     c = B.shape[1]
     work = np.empty(64 * s)
@@ -199,6 +200,9 @@ def factor(A, B, idx, sizes, ipiv, E, Wt, zero_tol):
         if info < 0:
             return info, inertia
         _count(A[k], n, ipiv[k], zero_tol, inertia)
+        if info > 0:  # an exactly singular D_k: nothing to eliminate with (the caller regularizes)
+            inertia[2] = max(inertia[2], 1)
+            return info, inertia
         _convert(A[k], n, ipiv[k], E[k], ints)
         if k == N - 1:
             break
