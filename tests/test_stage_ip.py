@@ -85,3 +85,16 @@ def test_the_refined_step_solves_the_kkt_system_assembled_apart():
     assert np.abs(residual).max() <= 1e-10 * (np.abs(x).max() + np.abs(rhs).max())
     assert np.all(dw[ip.fixed] == 0)
     np.testing.assert_allclose(ds, (dlam[ip.ineq] - r_s) / sig_s)
+
+
+def test_bench_solvers_runs_both_solvers_each_in_its_process_and_tabulates_them():
+    """`spacetime bench --solvers` on one scene: two fresh processes, IPOPT's optimum and ours
+    agree (P1: a QP, one optimum), and the table has the scene's line with both."""
+    from spacetime.cli.bench import solvers, solvers_table
+
+    rows = solvers(["particle"])
+    assert [r["solver"] for r in rows] == ["stage-ip", "ipopt"]
+    assert all(r["status"] == "solved" for r in rows)
+    assert abs(rows[0]["objective"] - rows[1]["objective"]) <= 1e-6 * rows[1]["objective"]
+    line = [ln for ln in solvers_table(rows).splitlines() if ln.startswith("| particle |")]
+    assert len(line) == 1 and line[0].count(f"{rows[1]['objective']:.4f}") == 3

@@ -1,4 +1,4 @@
-"""Benchmarks: `spacetime bench [--quick] [--compare OLD.json] [--viewer-only] [--validity] [--representations] [--newton-step]` (`make bench`).
+"""Benchmarks: `spacetime bench [--quick] [--compare OLD.json] [--viewer-only] [--validity] [--representations] [--newton-step] [--peer] [--solvers]` (`make bench`).
 
 Measures P1 (the jet particle) on N = 100 … 100 000 steps for each solver, every built-in scene
 as `spacetime solve` runs it (iterations include continuation stages), luxo-jump at N = 100 …
@@ -347,6 +347,66 @@ def peer_table(rows: list[dict]) -> str:
     return "\n".join(out)
 
 
+SOLVER_TIMEOUT = 1800  # s, one scene on one solver (luxo-soup takes minutes on both)
+SOLVERS_COMPARED = ("stage-ip", "ipopt")
+
+
+def solvers(names: list[str] | None = None) -> list[dict]:
+    """Every built-in scene (or ``names``) as `spacetime solve SCENE --solver S` runs it (the
+    replay's ladder, the continuation), on stage-ip and on IPOPT, each solve in a fresh process
+    so that its seconds are a first solve's (numba's compiled code loaded, the kernels made, the
+    problem built: from ``task.solve`` on, the imports before it left out)."""
+    from spacetime.io.scene import examples
+
+    rows = []
+    for name in names or [n for n, _ in examples() if n != "humanoid-jump"]:
+        for solver in SOLVERS_COMPARED:
+            code = (
+                "import json, spacetime.cli.bench as b; "
+                f"r = b.scene({name!r}, None, {solver!r}, None); print(json.dumps(r, default=str))"
+            )
+            try:
+                out = subprocess.run(
+                    [sys.executable, "-c", code], capture_output=True, text=True, timeout=SOLVER_TIMEOUT
+                )
+                lines = [ln for ln in out.stdout.splitlines() if ln.startswith("{")]
+                row = json.loads(lines[-1]) if lines else {"error": (out.stderr.strip().splitlines() or ["?"])[-1]}
+            except subprocess.TimeoutExpired:
+                row = {"error": f"did not finish in {SOLVER_TIMEOUT} s"}
+            row.update(problem=name, solver=solver)
+            rows.append(row)
+            print(row, flush=True)
+    return rows
+
+
+def solvers_table(rows: list[dict]) -> str:
+    """One line a scene: each solver's objective / iterations / seconds end to end (and its
+    status when not solved), the best objective of the two, and stage-ip's seconds over IPOPT's."""
+    by = {}
+    for r in rows:
+        by.setdefault(r["problem"], {})[r["solver"]] = r
+    out = [
+        "| scene | " + " | ".join(f"{s} J / iterations / s" for s in SOLVERS_COMPARED) + " | best J | time ratio |",
+        "|---|" + "---|" * len(SOLVERS_COMPARED) + "---|---|",
+    ]
+    for name, got in by.items():
+        cells, best = [], None
+        for s in SOLVERS_COMPARED:
+            r = got.get(s, {"error": "not run"})
+            if "objective" not in r:
+                cells.append(r.get("error", "?"))
+                continue
+            tag = "" if r["status"] == "solved" else f" ({r['status']})"
+            cells.append(f"{r['objective']:.4f} / {r['iterations']} / {r['wall_s']:.2f}{tag}")
+            if r["status"] in ("solved", "unresolved") and (best is None or r["objective"] < best):
+                best = r["objective"]
+        a, b = (got.get(s, {}) for s in SOLVERS_COMPARED)
+        ratio = f"{a['wall_s'] / b['wall_s']:.2f}" if "wall_s" in a and "wall_s" in b and b["wall_s"] > 0 else "–"
+        out.append(f"| {name} | " + " | ".join(cells) + f" | {best:.4f} | {ratio} |" if best is not None else
+                   f"| {name} | " + " | ".join(cells) + f" | – | {ratio} |")  # fmt: skip
+    return "\n".join(out)
+
+
 def newton_table(rows: list[dict]) -> str:
     out = [
         "| scene | representation | N | KKT rows | blocks × size (coupled) + border | block LDLᵀ ms | fill ms | SuperLU ms "
@@ -512,8 +572,18 @@ def main(argv: list[str] | None = None) -> None:
         help="only the peer: P3's jump written by hand in rockit (benchmarks/peer_rockit_luxo.py; needs "
         "`pip install rockit-meco`) with FATROP and IPOPT, beside luxo-jump on stage-ip and IPOPT",
     )
+    ap.add_argument(
+        "--solvers",
+        action="store_true",
+        help="only the solvers compared: every built-in scene but the humanoid as shipped, on stage-ip and on IPOPT, "
+        "each solve in its own process",
+    )
     a = ap.parse_args(argv)
-    only = [(a.peer, "peer", peer, peer_table), (a.newton_step, "newton_step", _newton_rows, newton_table)]
+    only = [
+        (a.solvers, "solvers", solvers, solvers_table),
+        (a.peer, "peer", peer, peer_table),
+        (a.newton_step, "newton_step", _newton_rows, newton_table),
+    ]
     only += [(a.representations, "representations", representations, representations_table)]
     only += [(a.validity, "validity", validity, validity_table)]
     for asked, key, measure, tabulate in only:
