@@ -534,6 +534,7 @@ class InteriorPoint:
             (self.v_u, self.s_has_u, mu / cu - self.v_u + self.v_u / cu * ds),
         ]
         alpha_z = min(_to_boundary(z[h], dz[h], tau) for z, h, dz in steps)
+        self.note["alpha_du"] = float(alpha_z)
         self.w = self.w + alpha * dw
         self.s = self.s + alpha * ds
         self.lam = self.lam + alpha * dlam
