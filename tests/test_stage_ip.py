@@ -96,5 +96,13 @@ def test_bench_solvers_runs_both_solvers_each_in_its_process_and_tabulates_them(
     assert [r["solver"] for r in rows] == ["stage-ip", "ipopt"]
     assert all(r["status"] == "solved" for r in rows)
     assert abs(rows[0]["objective"] - rows[1]["objective"]) <= 1e-6 * rows[1]["objective"]
-    line = [ln for ln in solvers_table(rows).splitlines() if ln.startswith("| particle |")]
-    assert len(line) == 1 and line[0].count(f"{rows[1]['objective']:.4f}") == 3
+    line = [ln for ln in solvers_table(rows, known={}).splitlines() if ln.startswith("| particle |")]
+    assert len(line) == 1 and line[0].count(f"{rows[1]['objective']:.4f}") == 2
+    # against a best optimum known on the same grid: how far above it each stopped, or below it
+    J = rows[1]["objective"]
+    above = solvers_table(rows, known={"particle": {"objective": J / 1.1, "grid": "fd 100", "found_by": "-"}})
+    assert above.count("(+10.00 %)") == 2
+    below = solvers_table(rows, known={"particle": {"objective": J * 1.1, "grid": "fd 100", "found_by": "-"}})
+    assert below.count("below the best known") == 2
+    other_grid = solvers_table(rows, known={"particle": {"objective": J / 1.1, "grid": "fd 200", "found_by": "-"}})
+    assert "%" not in other_grid.splitlines()[-1]

@@ -347,6 +347,7 @@ def peer_table(rows: list[dict]) -> str:
     return "\n".join(out)
 
 
+BEST_OPTIMA = Path(__file__).resolve().parents[3] / "benchmarks" / "best_optima.json"
 SOLVER_TIMEOUT = 1800  # s, one scene on one solver (luxo-soup takes minutes on both)
 SOLVERS_COMPARED = ("stage-ip", "ipopt")
 
@@ -379,31 +380,43 @@ def solvers(names: list[str] | None = None) -> list[dict]:
     return rows
 
 
-def solvers_table(rows: list[dict]) -> str:
-    """One line a scene: each solver's objective / iterations / seconds end to end (and its
-    status when not solved), the best objective of the two, and stage-ip's seconds over IPOPT's."""
+def best_known() -> dict:
+    """{scene: {"objective", "grid", "found_by"}}: the best optima known (benchmarks/best_optima.json
+    in a clone of the repository; empty without it)."""
+    return json.loads(BEST_OPTIMA.read_text())["scenes"] if BEST_OPTIMA.exists() else {}
+
+
+def solvers_table(rows: list[dict], known: dict | None = None) -> str:
+    """One line a scene: each solver's objective / iterations / seconds end to end (its status
+    when not solved, and how far above the best optimum known on the same grid it stopped), the
+    best known and stage-ip's seconds over IPOPT's. A run below the best known says so."""
+    known = best_known() if known is None else known
     by = {}
     for r in rows:
         by.setdefault(r["problem"], {})[r["solver"]] = r
     out = [
-        "| scene | " + " | ".join(f"{s} J / iterations / s" for s in SOLVERS_COMPARED) + " | best J | time ratio |",
+        "| scene | " + " | ".join(f"{s} J / iterations / s (above the best)" for s in SOLVERS_COMPARED)
+        + " | best known J (grid) | time ratio |",
         "|---|" + "---|" * len(SOLVERS_COMPARED) + "---|---|",
-    ]
+    ]  # fmt: skip
     for name, got in by.items():
-        cells, best = [], None
+        best = known.get(name)
+        cells = []
         for s in SOLVERS_COMPARED:
             r = got.get(s, {"error": "not run"})
             if "objective" not in r:
                 cells.append(r.get("error", "?"))
                 continue
             tag = "" if r["status"] == "solved" else f" ({r['status']})"
-            cells.append(f"{r['objective']:.4f} / {r['iterations']} / {r['wall_s']:.2f}{tag}")
-            if r["status"] in ("solved", "unresolved") and (best is None or r["objective"] < best):
-                best = r["objective"]
+            cell = f"{r['objective']:.4f} / {r['iterations']} / {r['wall_s']:.2f}{tag}"
+            if best is not None and r.get("final") == best["grid"]:
+                gap = (r["objective"] - best["objective"]) / abs(best["objective"])
+                cell += " **below the best known**" if gap < -1e-6 else f" (+{100 * max(gap, 0.0):.2f} %)"
+            cells.append(cell)
         a, b = (got.get(s, {}) for s in SOLVERS_COMPARED)
         ratio = f"{a['wall_s'] / b['wall_s']:.2f}" if "wall_s" in a and "wall_s" in b and b["wall_s"] > 0 else "–"
-        out.append(f"| {name} | " + " | ".join(cells) + f" | {best:.4f} | {ratio} |" if best is not None else
-                   f"| {name} | " + " | ".join(cells) + f" | – | {ratio} |")  # fmt: skip
+        ref = f"{best['objective']:.4f} ({best['grid']})" if best is not None else "–"
+        out.append(f"| {name} | " + " | ".join(cells) + f" | {ref} | {ratio} |")
     return "\n".join(out)
 
 
