@@ -287,6 +287,17 @@ PEER_SCRIPT = Path(__file__).resolve().parents[3] / "benchmarks" / "peer_rockit_
 PEER_TIMEOUT = 600  # s (rockit + FATROP did not finish N = 100 in 20 minutes)
 
 
+def _last_json(cmd: list[str], timeout: float) -> tuple[dict | None, str]:
+    """(the last JSON line a subprocess printed, or None; why there is none: its last line on
+    stderr, or the timeout)."""
+    try:
+        r = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return None, f"did not finish in {timeout} s"
+    lines = [ln for ln in r.stdout.splitlines() if ln.startswith("{")]
+    return (json.loads(lines[-1]) if lines else None), (r.stderr.strip().splitlines() or ["?"])[-1]
+
+
 def peer(steps: int = 100) -> list[dict]:
     """P3's jump by the peer (rockit + FATROP, rockit + IPOPT; each in its own process, when rockit
     is installed and the script is there: a clone of the repository) and by spacetime's luxo-jump
@@ -299,13 +310,8 @@ def peer(steps: int = 100) -> list[dict]:
         print("(the peer needs rockit (pip install rockit-meco) and a clone of the repository)", flush=True)
     else:
         for solver in ("fatrop", "ipopt"):
-            cmd = [sys.executable, str(PEER_SCRIPT), str(steps), solver]
-            try:
-                r = subprocess.run(cmd, capture_output=True, text=True, timeout=PEER_TIMEOUT)
-                lines = [ln for ln in r.stdout.splitlines() if ln.startswith("{")]
-            except subprocess.TimeoutExpired:
-                lines = []
-            row = json.loads(lines[-1]) if lines else {"peer": f"rockit + {solver}", "status": "did not finish"}
+            row, _ = _last_json([sys.executable, str(PEER_SCRIPT), str(steps), solver], PEER_TIMEOUT)
+            row = row or {"peer": f"rockit + {solver}", "status": "did not finish"}
             rows.append(row)
             print(row, flush=True)
     for solver in ("stage-ip", "ipopt"):
@@ -366,14 +372,8 @@ def solvers(names: list[str] | None = None) -> list[dict]:
                 "import json, spacetime.cli.bench as b; "
                 f"r = b.scene({name!r}, None, {solver!r}, None); print(json.dumps(r, default=str))"
             )
-            try:
-                out = subprocess.run(
-                    [sys.executable, "-c", code], capture_output=True, text=True, timeout=SOLVER_TIMEOUT
-                )
-                lines = [ln for ln in out.stdout.splitlines() if ln.startswith("{")]
-                row = json.loads(lines[-1]) if lines else {"error": (out.stderr.strip().splitlines() or ["?"])[-1]}
-            except subprocess.TimeoutExpired:
-                row = {"error": f"did not finish in {SOLVER_TIMEOUT} s"}
+            row, why = _last_json([sys.executable, "-c", code], SOLVER_TIMEOUT)
+            row = row or {"error": why}
             row.update(problem=name, solver=solver)
             rows.append(row)
             print(row, flush=True)

@@ -411,7 +411,8 @@ class StageKKT:
     way to make periodicity stage-local) would grow every block by the state and its link rows
     (biped5-walk: 2 × 14 on blocks of ~60, the blocks' factorization ×2.5), for the same answer.
     The border's Hessian must stay within stages (its rows linear in one of the two ends, as
-    the periodic map is in the start state); ``far_hessian`` says when it does not."""
+    the periodic map is in the start state): construction raises ValueError otherwise
+    (``StageIP.accepts`` refuses such a task by its rows' names first)."""
 
     def __init__(self, nlp, free: np.ndarray, hess_rc: tuple, jac_rc: tuple):
         nz, nw = nlp.nz, nlp.nw
@@ -572,10 +573,10 @@ class StageKKT:
         Sc = np.diag(self._c_diag) - self.E.reshape(mb, -1) @ X.reshape(mb, -1).T
         ev, V = np.linalg.eigh(0.5 * (Sc + Sc.T))
         zero = np.abs(ev) <= mb * np.finfo(float).eps * np.abs(ev).max(initial=0.0)
-        if zero.any():
-            return inertia[0] + int((ev > 0).sum()), inertia[1] + int((ev < 0).sum()), int(zero.sum())
-        self.S_inv = (V / ev) @ V.T
-        return inertia[0] + int((ev > 0).sum()), inertia[1] + int((ev < 0).sum()), 0
+        pos, neg = int(((ev > 0) & ~zero).sum()), int(((ev < 0) & ~zero).sum())
+        if not zero.any():
+            self.S_inv = (V / ev) @ V.T
+        return inertia[0] + pos, inertia[1] + neg, int(zero.sum())
 
     def solve(self, r: np.ndarray) -> np.ndarray:
         """x with K x = r (both as ``rhs`` lays them out), after ``factorize``."""

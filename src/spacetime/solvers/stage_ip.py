@@ -75,8 +75,8 @@ class StageIP(Solver):
         for g in nlp.groups:
             if g.n and np.any(np.abs(g.partner - g.stages) > 1):
                 keep = g.places["h_keep"]
-                a, b = g.places["h_rows"][keep] // nlp.nz, g.places["h_cols"][keep] // nlp.nz
-                if np.any(np.abs(a - b) > 1):
+                row_stage, col_stage = g.places["h_rows"][keep] // nlp.nz, g.places["h_cols"][keep] // nlp.nz
+                if np.any(np.abs(row_stage - col_stage) > 1):
                     far |= {b.name.split("@")[0] for b in g.blocks}
         if far:
             return (
@@ -276,13 +276,8 @@ class InteriorPoint:
         # the rows dependent at the solution without an exactly singular pivot (measured:
         # luxo-jump's last digits stalled, its steps 240 long)
         delta_w, delta_c = 0.0, DELTA_C_BAR * self.mu**KAPPA_C
-        first = True
+        self.kkt.fill(h_vals, j_s, d_x, d_c_base + delta_c)
         while True:
-            if first:
-                self.kkt.fill(h_vals, j_s, d_x + delta_w, d_c_base + delta_c)
-                first = False
-            else:
-                self.kkt.refill(d_x + delta_w, d_c_base + delta_c)
             pos, neg, zero = self.kkt.factorize()
             if pos == self.n and neg == self.m and zero == 0:
                 break
@@ -296,6 +291,7 @@ class InteriorPoint:
                 delta_w *= KAPPA_W_PLUS_FIRST if self.delta_w_last == 0.0 else KAPPA_W_PLUS
             if delta_w > DELTA_W_MAX:
                 return False
+            self.kkt.refill(d_x + delta_w, d_c_base + delta_c)  # the entries and their scaling kept
         if delta_w > 0.0:
             self.delta_w_last = delta_w
         self.note.setdefault("regularization", delta_w)
