@@ -11,6 +11,7 @@ from spacetime.formulation import build_problem
 from spacetime.io.export import export as export_motion
 from spacetime.io.scene import load_scene, task_to_toml
 from spacetime.pipeline import solve_task
+from spacetime.results import folder
 from spacetime.viz.plots import plot_jacobian_sparsity, plot_motion
 from spacetime.viz.viewer import BUNDLE, open_viewer, write_viewer
 
@@ -35,17 +36,26 @@ def plot_sparsity(pattern, ax=None, **kwargs):
     return plot_jacobian_sparsity(pattern, ax=ax, **kwargs)
 
 
-def save(motion, out, viewer: bool = True) -> Path:
-    """``Motion.save``: the motion's own files, task.toml, and viewer.html."""
-    out = motion.write_data(out)
-    if motion.task is not None:
-        (out / "task.toml").write_text(task_to_toml(motion.task))
-    if viewer and motion.model_xml is not None:
-        if BUNDLE.exists():
-            write_viewer(motion, out / "viewer.html")
-        else:
-            print("note: no viewer.html: the viewer's script is not built (run `make viewer`)", file=sys.stderr)
-    return out
+def save(motion, out, viewer: bool = True, replace_solved: bool = False) -> Path:
+    """``Motion.save``: the motion's own files, task.toml, and viewer.html, as one whole folder
+    (``results.folder``); a motion that is not solved goes beside a solved result, not over it."""
+    target, note = folder.destination(Path(out), motion.status, replace_solved)
+
+    def fill(into: Path) -> None:
+        motion.write_data(into)
+        if motion.task is not None:
+            (into / "task.toml").write_text(task_to_toml(motion.task))
+        if viewer and motion.model_xml is not None:
+            if BUNDLE.exists():
+                write_viewer(motion, into / "viewer.html")
+            else:
+                print("note: no viewer.html: the viewer's script is not built (run `make viewer`)", file=sys.stderr)
+
+    with folder.Lock(Path(out)):
+        folder.replace(target, fill)
+    if note is not None:
+        print(f"note: {note}", file=sys.stderr)
+    return target
 
 
 def view(motion, path=None, open_browser: bool = True) -> Path:

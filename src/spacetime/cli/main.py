@@ -7,6 +7,8 @@ written), 2 bad input. Heavy modules load inside the commands, so ``--help`` sta
 from __future__ import annotations
 
 import os
+import shlex
+import signal
 import sys
 from pathlib import Path
 from typing import Annotated, Optional
@@ -67,11 +69,25 @@ def solve(
             "the first grid's verdict [default: the scene's, else 3]",
         ),
     ] = None,
+    replace: Annotated[
+        bool,
+        typer.Option(
+            "--replace",
+            help="let a result that is not solved replace a solved one in OUT (otherwise it goes to OUT.<status>)",
+        ),
+    ] = False,
 ) -> None:
-    """Solve a scene and write summary.json, motion.npz, model.xml, task.toml and viewer.html into OUT."""
+    """Solve a scene and write summary.json, motion.npz, model.xml, task.toml and viewer.html into OUT.
+
+    OUT is replaced whole when the solve ends (never half-written, one writer at a time); a result
+    that is not solved goes beside a solved one (OUT.<status>) unless --replace. Ctrl-C or SIGTERM
+    stops the solver at its next iteration, saves its last iterate as "interrupted" and exits 130
+    (143); a second one exits at once."""
     from spacetime.cli.progress import progress_printer
+    from spacetime.core import interrupt
     from spacetime.core.errors import SpacetimeError
     from spacetime.io.scene import load_scene
+    from spacetime.results.folder import Lock, writable
 
     try:
         task = load_scene(scene)
@@ -81,8 +97,12 @@ def solve(
             task = task.with_steps(steps)
         if refinements is not None and refinements < 0:
             _fail_input(f"--refinements: must be 0 (off) or more, got {refinements}")
+        if max_iterations is not None and max_iterations < 1:
+            _fail_input(f"--max-iterations: must be at least 1, got {max_iterations}")
         opts = _solve_options(task, solver, representation, max_iterations, compile, refinements)
         out = out or Path("out") / task.name
+        writable(out)  # before anything is built: a bad -o fails now, not after the solve
+        lock = Lock(out).acquire()  # a second writer of OUT is refused while this one lives
         display, printer = progress_printer(task.name, quiet)
 
         def announce(name: str) -> None:  # the solver that runs ("ipopt (auto)"), once it is chosen
@@ -95,12 +115,28 @@ def solve(
                     file=sys.stderr,
                 )
 
-        with display:
-            motion = task.solve(progress=printer if printer is not None else False, announce=announce)
     except SpacetimeError as e:
         _fail_input(str(e))
-    motion.save(out, viewer=viewer)
-    _report(motion, out, viewer, quiet)
+    try:
+        with interrupt.stop_on_signals():
+            try:
+                with display:
+                    motion = task.solve(progress=printer if printer is not None else False, announce=announce)
+            except interrupt.Interrupted as e:
+                print(
+                    f"interrupted ({interrupt.name(e.signum)}) before the first iteration: nothing written",
+                    file=sys.stderr,
+                )
+                raise typer.Exit(e.exit_code) from None
+            except SpacetimeError as e:
+                _fail_input(str(e))
+            with interrupt.deferred():  # the result is written whole; a second signal exits at once
+                written = motion.save(out, viewer=viewer, replace_solved=replace)
+    finally:
+        lock.release()
+    _report(motion, written, viewer, quiet)
+    if motion.status == "interrupted":
+        raise typer.Exit(128 + int(getattr(signal.Signals, motion.summary.get("signal", "SIGINT"))))
     raise typer.Exit(0 if motion.solved else 1)
 
 
@@ -133,12 +169,18 @@ def _solve_options(task, solver, representation, max_iterations, compile, refine
 def _report(motion, out: Path, viewer: bool, quiet: bool) -> None:
     """The solve's last lines on stderr: what it reached and where it wrote; why, if it failed."""
     s = motion.summary
+    if s["status"] == "interrupted":
+        try:
+            print(f"{s['reason']}; saved in {out}/", file=sys.stderr)
+        except BrokenPipeError:
+            pass
+        return
     line = (
-        f"{s['status']}: objective {s['objective']:.8g} in {s['iterations']} iterations "
+        f"{s['status']}: objective {_number(s['objective'])} in {s['iterations']} iterations "
         f"(build {s['build_seconds']:.2f} s, solve {s['solve_seconds']:.2f} s); wrote {out}/"
     )
     if (out / "viewer.html").exists() and viewer:
-        line += f"; watch it: open {out / 'viewer.html'} (or spacetime view {out})"
+        line += f"; watch it: open {shlex.quote(str(out / 'viewer.html'))} (or spacetime view {shlex.quote(str(out))})"
     try:  # (the results are written: a closed stderr pipe changes nothing but these lines)
         if not motion.solved or not quiet:
             print(line, file=sys.stderr)
@@ -152,6 +194,10 @@ def _report(motion, out: Path, viewer: bool, quiet: bool) -> None:
             print(f"error: {s.get('reason', s['status'])}", file=sys.stderr)
     except BrokenPipeError:
         pass
+
+
+def _number(x) -> str:
+    return "NaN" if x is None or x != x else f"{x:.8g}"
 
 
 @app.command()
@@ -347,7 +393,16 @@ def examples() -> None:
 
 
 def main() -> None:
-    app()
+    """The command, with Ctrl-C and SIGTERM answered in one line and exit 128 + the signal's
+    number wherever they come (``solve`` itself saves what it has first)."""
+    from spacetime.core import interrupt
+
+    with interrupt.stop_on_signals():
+        try:
+            app()
+        except interrupt.Interrupted as e:
+            print(f"interrupted ({interrupt.name(e.signum)}): stopped", file=sys.stderr)
+            sys.exit(e.exit_code)
 
 
 if __name__ == "__main__":

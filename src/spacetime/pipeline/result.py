@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import signal
 import time
 
 import numpy as np
 
+from spacetime.core import interrupt
 from spacetime.dynamics import actuator_controls, inverse_dynamics
 from spacetime.formulation.impacts import impact_phases
 from spacetime.model import to_mjcf
@@ -166,6 +168,28 @@ def _reason(status: str, res, resid) -> str:
     if res.success:
         return f"the solver reported success but the residuals exceed {TOLERANCE:g}: {detail}"
     return f"the solver stopped without converging ({res.message}); {detail}"
+
+
+def mark_interrupted(motion: Motion, signum: int, between: bool = False) -> Motion:
+    """The motion of a solve stopped by a signal: status "interrupted", the signal's name, and
+    the reason. ``between``: the signal came after this stage's solver had finished (while the
+    next stage was being prepared), so the motion is that stage's result as it stood."""
+    s = motion.summary
+    was = s["status"]
+    s["status"] = "interrupted"
+    s["signal"] = signal.Signals(signum).name
+    where = f"{s['solver']} on {s['representation']}, {s['steps']} steps"
+    if between:
+        s["reason"] = (
+            f"interrupted ({interrupt.name(signum)}) between two stages of the solve: this is the last "
+            f"finished stage's motion ({where}, which ended {was})"
+        )
+    else:
+        s["reason"] = (
+            f"interrupted ({interrupt.name(signum)}) after {s['iterations']} iterations ({where}): the motion is "
+            "the solver's last iterate, not a solution"
+        )
+    return motion
 
 
 def needs_diagnosis(motion: Motion) -> bool:

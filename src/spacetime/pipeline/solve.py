@@ -5,13 +5,14 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
+from spacetime.core import interrupt
 from spacetime.core.errors import SolverError, TaskError
 from spacetime.formulation import Problem
 from spacetime.nlp.compiled import Compiler
 from spacetime.pipeline import continuation as cont
 from spacetime.pipeline import refinement as mesh
 from spacetime.pipeline.choice import choose_solver, solver_choices
-from spacetime.pipeline.result import diagnose, make_motion, needs_diagnosis
+from spacetime.pipeline.result import diagnose, make_motion, mark_interrupted, needs_diagnosis
 from spacetime.results import Motion
 from spacetime.solvers import get_solver, run_solver
 
@@ -28,6 +29,7 @@ class _Options:
     solver_options: dict | None
     compile: bool
     built: dict  # {id(task): (problem, compiler, seconds)}: problems already built, to reuse
+    last: Motion | None = None  # the last stage's motion (what an interrupt keeps)
 
 
 def solve_task(
@@ -63,7 +65,28 @@ def solve_task(
 
     Then the replay (``pipeline.refinement``): a motion that does not replay is "unresolved", and
     is re-solved on twice the steps, warm, up to ``refinements`` times (default REFINEMENTS; 0:
-    the first grid's verdict)."""
+    the first grid's verdict).
+
+    Ctrl-C (SIGINT) or SIGTERM stops the solver at its next iteration and the solve there: the
+    Motion's status is "interrupted" and its arrays the last iterate (``core.interrupt``); an
+    interrupt before any solver has run raises ``core.interrupt.Interrupted``."""
+    opts = _Options(solver, "fd", max_iterations, tolerance, progress, solver_options, compile, {})
+    with interrupt.stop_on_signals():
+        try:
+            return _solve_task(task, opts, representation, guess, refine, residuals, announce, refinements)
+        except Exception:
+            if not interrupt.requested():
+                raise
+            stopped = interrupt.Interrupted(interrupt.requested())
+        except (interrupt.Interrupted, KeyboardInterrupt) as e:
+            stopped = e if isinstance(e, interrupt.Interrupted) else interrupt.Interrupted()
+        if opts.last is None:
+            raise stopped from None
+        return mark_interrupted(opts.last, stopped.signum, between=opts.last.status != "interrupted")
+
+
+def _solve_task(task, opts: _Options, representation, guess, refine, residuals, announce, refinements) -> Motion:
+    solver = opts.solver
     if solver not in solver_choices():
         raise TaskError(f"unknown solver {solver!r}; choose one of " + ", ".join(solver_choices()), "solver")
     if not task.objectives:
@@ -71,10 +94,11 @@ def solve_task(
     limit = mesh.REFINEMENTS if refinements is None else int(refinements)
     if limit < 0:
         raise TaskError(f"refinements must be 0 (off) or more, got {refinements!r}", "refinements")
-    first_rep = mesh.first_representation(representation, task)
-    opts = _Options(solver, first_rep, max_iterations, tolerance, progress, solver_options, compile, {})
+    opts.representation = mesh.first_representation(representation, task)
     t0 = time.perf_counter()
     motion = _solve_grid(task, opts, guess, refine, residuals, announce)
+    if motion.status == "interrupted":
+        return motion
     grids = [mesh.entry(motion, time.perf_counter() - t0)]
     first = motion
     while nexts := mesh.next_grids(motion, representation, limit, len(grids) - 1):
@@ -93,6 +117,10 @@ def solve_task(
         if finer_task is None:
             break
         finer = _solve_grid(finer_task, opts, guess if retry else motion, refine if retry else False, residuals, None)
+        if finer.status == "interrupted":
+            finer.summary["iterations"] += motion.summary["iterations"]
+            finer.summary["refinements"] = grids
+            return finer
         grids.append(mesh.entry(finer, time.perf_counter() - t0))
         if finer.status not in ("solved", "unresolved") and motion.status in ("unresolved", *mesh.RETRY):
             # the finer grid's solve failed: keep the coarser motion (which met its equations, or is
@@ -146,7 +174,8 @@ def _solve_grid(task, opts: _Options, guess, refine, residuals, announce) -> Mot
         if announce is not None:
             announce(opts.solver)
         motion = _solve(task, opts, guess, refine, residuals)
-    mesh.judge(motion)
+    if motion.status != "interrupted":  # (stopping stays quick: no replay of a partial iterate)
+        mesh.judge(motion)
     return motion
 
 
@@ -174,7 +203,7 @@ def _solve_auto(task, opts: _Options, guess, refine, residuals, announce) -> Mot
         if chosen == "ipopt":
             raise
         motion, why = None, str(e)
-    if motion is not None and (motion.solved or chosen == "ipopt"):
+    if motion is not None and (motion.solved or chosen == "ipopt" or motion.status == "interrupted"):
         motion.summary["solver_choice"] = choice
         return motion
     why = why if motion is None else motion.summary.get("reason", motion.status)
@@ -198,6 +227,8 @@ def _solve(task, opts: _Options, guess, refine, residuals) -> Motion:
         n = cont.coarse_steps(task, cont.coarse_target(task))
         if n is not None:  # solve on a coarse grid first; its motion is the start here
             coarse = _solve(task.with_steps(n), opts, None, None if floating else False, residuals)
+            if coarse.status == "interrupted":
+                return coarse
             stages.append((f"coarse grid, {n} steps", coarse))
             if coarse.solved:
                 guess = coarse
@@ -206,12 +237,14 @@ def _solve(task, opts: _Options, guess, refine, residuals) -> Motion:
     motion = None
     if not (first and helped is not None and guess is None):
         motion = _solve_once(task, opts, guess)
-    if helped is not None and (motion is None or (not motion.solved and residuals is not False)):
+    if motion is not None and motion.status == "interrupted":
+        pass
+    elif helped is not None and (motion is None or (not motion.solved and residuals is not False)):
         if motion is not None:
             stages.append(("without root residuals", motion))
         start = _solve_once(helped, opts, guess)
         stages.append(("root residuals", start))
-        motion = _solve_once(task, opts, start)
+        motion = start if start.status == "interrupted" else _solve_once(task, opts, start)
     cont.record(motion, stages)
     return motion
 
@@ -227,6 +260,8 @@ def _build(task, opts: _Options, stage_local: bool):
 
 
 def _solve_once(task, opts: _Options, guess) -> Motion:
+    if interrupt.requested():  # recorded where nothing raised it (a loop that polls): stop here
+        raise interrupt.Interrupted(interrupt.requested())
     solver = get_solver(opts.solver)
     problem, compiler, seconds = _build(task, opts, solver.stage_local)
     t0 = time.perf_counter()
@@ -252,6 +287,9 @@ def _solve_once(task, opts: _Options, guess) -> Motion:
             "seconds": compiler.seconds,
             "cache": str(compiler.dir),
         }
+    opts.last = motion
+    if interrupt.requested():
+        return mark_interrupted(motion, interrupt.requested())
     if solver.diagnose and needs_diagnosis(motion):
         diagnose(problem, res, motion)
     return motion

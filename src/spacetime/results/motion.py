@@ -11,7 +11,7 @@ import numpy as np
 from spacetime.core.errors import SpacetimeError
 from spacetime.core.hooks import implementation
 
-STATUSES = ("solved", "unresolved", "infeasible", "iteration_limit", "diverged", "not_converged")
+STATUSES = ("solved", "unresolved", "infeasible", "iteration_limit", "diverged", "not_converged", "interrupted")
 
 ARRAY_KEYS = (
     "t",
@@ -108,20 +108,25 @@ class Motion:
         )
 
     # ------------------------------------------------------------------ files
-    def save(self, out, viewer: bool = True) -> Path:
+    def save(self, out, viewer: bool = True, replace_solved: bool = False) -> Path:
         """Write summary.json, motion.npz, model.xml and task.toml into the folder ``out``, and
-        viewer.html (the motion in a browser, offline) unless ``viewer`` is False."""
-        return implementation("save")(self, out, viewer=viewer)
+        viewer.html (the motion in a browser, offline) unless ``viewer`` is False; returns the
+        folder written. The folder is replaced whole (written beside it, then renamed into
+        place), never by a motion that is not solved when it holds a solved one: that motion goes
+        to ``<out>.<status>`` instead, unless ``replace_solved``."""
+        return implementation("save")(self, out, viewer=viewer, replace_solved=replace_solved)
 
     def write_data(self, out) -> Path:
-        """Write the motion's own files into the folder ``out``: summary.json, motion.npz and
-        model.xml (``save`` adds task.toml and viewer.html)."""
+        """Write the motion's own files into the folder ``out``: motion.npz, model.xml and, last,
+        summary.json (``save`` adds task.toml and viewer.html). Non-finite numbers of the
+        summary are written as null (JSON has no NaN)."""
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
-        (out / "summary.json").write_text(json.dumps(self.summary, indent=2, default=_json_default) + "\n")
         np.savez(out / "motion.npz", **{k: getattr(self, k) for k in ARRAY_KEYS})
         if self.model_xml is not None:
             (out / "model.xml").write_text(self.model_xml)
+        text = json.dumps(_finite(self.summary), indent=2, default=_json_default, allow_nan=False)
+        (out / "summary.json").write_text(text + "\n")
         return out
 
     @classmethod
@@ -155,6 +160,19 @@ class Motion:
         """Write the motion as glTF binary (.glb), BVH (.bvh) or CSV (.csv), chosen by
         ``format`` or the file's suffix; every sample unless ``fps`` resamples it."""
         return implementation("export")(self, path, format=format, fps=fps)
+
+
+def _finite(o):
+    """The summary with every non-finite float as None (JSON's null)."""
+    if isinstance(o, dict):
+        return {k: _finite(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_finite(v) for v in o]
+    if isinstance(o, np.ndarray):
+        return _finite(o.tolist())
+    if isinstance(o, (float, np.floating)):
+        return float(o) if np.isfinite(o) else None
+    return o
 
 
 def _json_default(o):

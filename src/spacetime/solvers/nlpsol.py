@@ -5,10 +5,12 @@ from __future__ import annotations
 
 import sys
 import time
+from contextlib import contextmanager
 
 import casadi as ca
 import numpy as np
 
+from spacetime.core import interrupt
 from spacetime.core.errors import SolverError
 from spacetime.solvers.base import SolverResult
 from spacetime.solvers.progress import Progress
@@ -69,12 +71,15 @@ def run_nlpsol(
         args["lam_g0"] = lam_g0
     if lam_x0 is not None:
         args["lam_x0"] = lam_x0
-    r = S(**args)
+    with _without_interrupt_warning():
+        r = S(**args)
     t2 = time.perf_counter()
     st = S.stats()
     status = str(st.get(status_key, st.get("return_status", "unknown")))
     success = bool(st.get("success", False)) and status not in ("Solved_To_Acceptable_Level",)
     result = outcome(status, success)
+    if interrupt.requested():  # CasADi caught the signal's exception and returned its last iterate
+        result, success = "interrupted", False
     log = _log(st, cb)
     fn_keys = [k for k in st if k.startswith("t_wall_nlp_")]
     return SolverResult(
@@ -90,6 +95,45 @@ def run_nlpsol(
         solve_seconds=t2 - t1,
         function_seconds=float(sum(st[k] for k in fn_keys)) if fn_keys else None,
     )
+
+
+class _Filter:
+    """sys.stderr without CasADi's warning line about the interrupt it caught (the solve's own
+    line says what happened); everything else passes as it is written."""
+
+    def __init__(self, stream):
+        self.stream, self.held = stream, ""
+
+    def write(self, s: str) -> int:
+        if self.held or s.startswith("CasADi - "):
+            self.held += s
+            if "\n" in self.held:
+                line, _, rest = self.held.partition("\n")
+                self.held = ""
+                if "KeyboardInterruptException" not in line:
+                    self.stream.write(line + "\n")
+                if rest:
+                    self.write(rest)
+            return len(s)
+        return self.stream.write(s)
+
+    def flush(self) -> None:
+        self.stream.flush()
+
+    def __getattr__(self, name):
+        return getattr(self.stream, name)
+
+
+@contextmanager
+def _without_interrupt_warning():
+    before = sys.stderr
+    sys.stderr = _Filter(before)
+    try:
+        yield
+    finally:
+        if sys.stderr.held:
+            before.write(sys.stderr.held)
+        sys.stderr = before
 
 
 def _log(st: dict, cb) -> list[dict]:

@@ -8,6 +8,8 @@ import time
 import casadi as ca
 import numpy as np
 
+from spacetime.core import interrupt
+
 
 class Progress(ca.Callback):
     """Called by the solver after every iteration: records objective and primal infeasibility,
@@ -47,6 +49,13 @@ class Progress(ca.Callback):
         return ca.Sparsity(0, 0)
 
     def eval(self, arg):
+        try:
+            self._record(arg)
+        except interrupt.Interrupted:  # Ctrl-C while in this callback: ask the solver to stop
+            return [1]
+        return [0]
+
+    def _record(self, arg):
         f = float(arg[1])
         g = np.asarray(arg[2]).ravel()
         inf_pr = float(np.max(np.maximum(self.lbg - g, 0) + np.maximum(g - self.ubg, 0), initial=0.0))
@@ -61,7 +70,6 @@ class Progress(ca.Callback):
             row["inf_du"] = float(np.max(np.abs(r), initial=0.0))
         self.rows.append(row)
         self.printer = show(self.printer, row)
-        return [0]
 
 
 def show(printer, row: dict):

@@ -26,6 +26,7 @@ import time
 
 import numpy as np
 
+from spacetime.core import interrupt
 from spacetime.nlp.numeric import upper_times
 from spacetime.solvers.base import Solver, SolverResult, solver
 from spacetime.solvers.blocktri import StageKKT, one_blas_thread
@@ -88,7 +89,8 @@ class StageIP(Solver):
     def solve(self, problem, w0, lam_g0, lam_x0, max_iterations, tolerance, printer, solver_options):
         with one_blas_thread():
             ip = InteriorPoint(problem.nlp, w0, lam_g0, dict(solver_options or {}))
-            return ip.run(int(max_iterations), float(tolerance), printer)
+            with interrupt.deferred():  # a signal stops the loop between iterations (it polls)
+                return ip.run(int(max_iterations), float(tolerance), printer)
 
 
 def _push(w, lo, hi, has_l, has_u):
@@ -620,6 +622,9 @@ class InteriorPoint:
                 outcome, message, success = "solved", "Solve_Succeeded", True
                 break
             if it >= max_iterations:
+                break
+            if interrupt.requested():
+                outcome, message = "interrupted", f"Interrupted ({interrupt.name()})"
                 break
             # the barrier parameter: decreased while the barrier problem is solved to κ_ε μ
             while self.mu > tol / 10 and e_mu <= KAPPA_EPS * self.mu:

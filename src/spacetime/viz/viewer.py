@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from spacetime.core import interrupt
 from spacetime.core.errors import SpacetimeError
 from spacetime.model.load import geoms_of
 from spacetime.results.units import coord_units
@@ -351,5 +352,5 @@ def serve(folder, port: int = 0, open_browser: bool = True):
             webbrowser.open(url)
         try:
             httpd.serve_forever()
-        except KeyboardInterrupt:
+        except (KeyboardInterrupt, interrupt.Interrupted):  # (the command's handler raises the latter)
             pass
