@@ -69,6 +69,13 @@ def solve(
             "the first grid's verdict [default: the scene's, else 3]",
         ),
     ] = None,
+    memory_check: Annotated[
+        bool,
+        typer.Option(
+            "--memory-check/--no-memory-check",
+            help="refuse a task whose solve would not fit in memory (estimated from its size)",
+        ),
+    ] = True,
     replace: Annotated[
         bool,
         typer.Option(
@@ -121,7 +128,11 @@ def solve(
         with interrupt.stop_on_signals():
             try:
                 with display:
-                    motion = task.solve(progress=printer if printer is not None else False, announce=announce)
+                    motion = task.solve(
+                        progress=printer if printer is not None else False,
+                        announce=announce,
+                        memory_check=memory_check,
+                    )
             except interrupt.Interrupted as e:
                 print(
                     f"interrupted ({interrupt.name(e.signum)}) before the first iteration: nothing written",
@@ -292,6 +303,8 @@ def view(
     from spacetime.viz.viewer import open_viewer
     from spacetime.viz.viewer import serve as serve_folder
 
+    if not 0 <= port <= 65535:
+        _fail_input(f"--port: must be 0 (any free one) to 65535, got {port}")
     motion = _load(out)
     try:
         file = out / "viewer.html"

@@ -15,6 +15,7 @@ import os
 import signal
 import sys
 import threading
+import time
 from contextlib import contextmanager
 
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
@@ -74,12 +75,77 @@ def stop_on_signals():
     _state.update(signal=None, active=1)
     for s in SIGNALS:
         signal.signal(s, _handler)
+    watchdog = _Watchdog()
     try:
         yield
     finally:
+        watchdog.stop()
         for s, h in before.items():
             signal.signal(s, h)
         _state["active"] = 0
+
+
+GRACE = 1.5  # s: how long the interpreter may take to see a signal before the process ends anyway
+
+
+class _Watchdog:
+    """Python runs a signal's handler only between bytecodes: a main thread inside one long
+    compiled call (CasADi building a very large problem) would not see Ctrl-C until it returns.
+    The signal's number also reaches this thread at once (``signal.set_wakeup_fd``); when the
+    handler has not run GRACE seconds later, the process ends with one line (nothing to save:
+    no solver is iterating, or it would have seen the signal)."""
+
+    def __init__(self):
+        self.r, self.w = os.pipe()
+        os.set_blocking(self.w, False)
+        try:
+            self.previous = signal.set_wakeup_fd(self.w, warn_on_full_buffer=False)
+        except ValueError:  # (not the main thread of the main interpreter)
+            self.previous = None
+            os.close(self.r)
+            os.close(self.w)
+            self.r = None
+            return
+        self.thread = threading.Thread(
+            target=self._watch, args=(self.r,), name="spacetime-interrupt-watchdog", daemon=True
+        )
+        self.thread.start()
+
+    def _watch(self, fd: int) -> None:
+        while True:
+            try:
+                data = os.read(fd, 16)
+            except OSError:
+                return
+            if not data:
+                return
+            signums = [b for b in data if b in (int(signal.SIGINT), int(signal.SIGTERM))]
+            if not signums:
+                continue
+            deadline = time.monotonic() + GRACE
+            while time.monotonic() < deadline:
+                if _state["signal"] is not None or self.r is None:
+                    break
+                time.sleep(0.02)
+            else:
+                s = signums[0]
+                try:
+                    sys.stderr.write(
+                        f"\n{name(s)}: stopped at once (the process was inside a step that does not check for "
+                        "interrupts, such as building a very large problem); nothing more was saved\n"
+                    )
+                    sys.stderr.flush()
+                finally:
+                    os._exit(128 + s)
+
+    def stop(self) -> None:
+        if self.r is None:
+            return
+        signal.set_wakeup_fd(self.previous if self.previous is not None else -1)
+        r, self.r = self.r, None
+        os.close(self.w)  # the thread reads the end of the pipe and returns
+        self.thread.join(1.0)
+        os.close(r)
 
 
 def clear() -> None:

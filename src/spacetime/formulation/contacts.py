@@ -178,12 +178,15 @@ def _force_bounds(lo, hi, i: int, ks, ph, planar: bool) -> None:
     bounds it; planar characters have no y force)."""
     lo[3 * i + 2, ks] = 0.0
     hi[3 * i + 2, ks] = np.inf if ph.max_force is None else ph.max_force
+    free = 0.0 if ph.friction == 0.0 else np.inf  # a frictionless floor: no tangential force at all
     for a in (0,) if planar else (0, 1):
-        lo[3 * i + a, ks] = -np.inf
-        hi[3 * i + a, ks] = np.inf
+        lo[3 * i + a, ks] = -free
+        hi[3 * i + a, ks] = free
 
 
 def _friction_cone(problem, s, name: str, i: int, ks, mu: float) -> None:
+    if mu == 0.0:  # (the bounds hold the tangential force at zero: no rows of a degenerate cone)
+        return
     fc = s.function("cone", cone_rows(s.lam[3 * i : 3 * i + 3], mu, problem.character.planar))
     problem.nlp.add(Block(f"friction_cone:{name}", fc, ks, problem.sample_params[:, ks], -np.inf, 0.0))
 

@@ -13,13 +13,20 @@ def residuals(problem, w) -> dict:
     nlp = problem.nlp
     f, g, terms = nlp.numeric.fg(w)
     viol = np.maximum(nlp.lbg - g, 0) + np.maximum(g - nlp.ubg, 0)
+    viol[~np.isfinite(g)] = np.inf  # a NaN row is violated without bound, never "0"
     by_kind = {}
+    worst = (0.0, None, None)  # (violation, constraint, time) of the worst row but the dynamics
     for b in nlp.cons:
         v = viol[b.rows.ravel()]
         key = b.name.split("@")[0]
         by_kind[key] = max(by_kind.get(key, 0.0), float(v.max()) if v.size else 0.0)
+        if v.size and key != "dynamics" and float(v.max()) > worst[0]:
+            r, c = np.unravel_index(int(np.argmax(viol[b.rows])), b.rows.shape)
+            k = int(b.stages[c])
+            worst = (float(v.max()), b.name, float(problem.tr.times[min(k, len(problem.tr.times) - 1)]))
     wv = np.asarray(w, float)
     xv = np.maximum(nlp.flat(nlp.lbx) - wv, 0) + np.maximum(wv - nlp.flat(nlp.ubx), 0)
+    xv[~np.isfinite(wv)] = np.inf
     by_kind["variable_bounds"] = float(xv.max()) if xv.size else 0.0
     dyn = by_kind.pop("dynamics", 0.0)
     return {
@@ -28,6 +35,8 @@ def residuals(problem, w) -> dict:
         "max_dynamics_residual": dyn,
         "max_constraint_violation": max(by_kind.values()) if by_kind else 0.0,
         "constraint_violation_by_kind": by_kind,
+        # where the largest violation (other than the dynamics and the variables' bounds) is
+        "worst_constraint": {"name": worst[1], "time": worst[2], "violation": worst[0]} if worst[1] else None,
     }
 
 

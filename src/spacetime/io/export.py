@@ -11,6 +11,7 @@ handedness and angles are preserved. Lengths stay in metres, times in seconds.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +20,7 @@ from spacetime.core import quaternion
 from spacetime.core.errors import SpacetimeError
 from spacetime.io.shapes import geom_triangles
 from spacetime.model.load import geoms_of
+from spacetime.results.check import mujoco_model
 from spacetime.results.units import coord_units
 
 FORMATS = ("glb", "bvh", "csv")
@@ -27,9 +29,12 @@ C = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
 
 
 def export(motion, path, format: str | None = None, fps: float | None = None) -> Path:
-    """Write ``motion`` to ``path`` as ``format`` (default: the file's suffix)."""
+    """Write ``motion`` to ``path`` as ``format`` (default: the file's suffix). The file is
+    written beside its name and renamed into place: never a partial file. An export that would
+    not fit the free disk space or the memory is refused before anything is written."""
     path = Path(path)
-    fmt = (format or path.suffix.lstrip(".")).lower()
+    suffix = path.suffix.lstrip(".").lower()
+    fmt = (format or suffix).lower()
     if fmt == "gltf":
         fmt = "glb"
     if fmt not in FORMATS:
@@ -37,20 +42,104 @@ def export(motion, path, format: str | None = None, fps: float | None = None) ->
             f"export format {fmt or path.name!r} is not one of {', '.join(FORMATS)}; "
             "give --format glb|bvh|csv or a file name ending in one of them"
         )
+    if format is not None and suffix in (*FORMATS, "gltf") and (suffix if suffix != "gltf" else "glb") != fmt:
+        raise SpacetimeError(
+            f"-o {path.name!r} names a .{suffix} file but --format is {format!r}; give a name ending in .{fmt} "
+            "(or drop --format)"
+        )
+    if path.is_dir():
+        raise SpacetimeError(f"-o: {str(path)!r} is a folder; give a file name ending in .{fmt}")
     if motion.model_xml is None:
         raise SpacetimeError("the motion has no model.xml; save it with motion.save(out) or solve it again")
     if fps is not None:
+        if not (isinstance(fps, (int, float)) and np.isfinite(fps) and fps > 0):
+            raise SpacetimeError(f"--fps: must be a finite number of frames per second above 0, got {fps!r}")
+        _fits(motion, fmt, fps, path)
         motion = resample(motion, fps)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    {"glb": write_glb, "bvh": write_bvh, "csv": write_csv}[fmt](motion, path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise SpacetimeError(f"-o: cannot create the folder of {str(path)!r} ({e.strerror or e})") from None
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        WRITERS[fmt](motion, tmp)
+        os.replace(tmp, path)
+    except OSError as e:
+        raise SpacetimeError(f"-o: cannot write {str(path)!r} ({e.strerror or e}); nothing was written") from None
+    finally:
+        if tmp.exists():
+            tmp.unlink()
     return path
+
+
+def frames_at(motion, fps: float) -> int:
+    """How many frames ``resample(motion, fps)`` has."""
+    span = float(motion.t[-1] - motion.t[0])
+    n = max(int(np.floor(span * fps + 1e-9)) + 1, 2)
+    return n + int((n - 1) / fps < span - 1e-12)
+
+
+def estimate(motion, fmt: str, fps: float) -> tuple[int, float, float]:
+    """(frames, file bytes, memory bytes) of exporting ``motion`` at ``fps`` as ``fmt``. The
+    file's size is measured: the motion's first samples written twice (4 and 12 frames), scaled
+    to the frames asked for."""
+    import tempfile
+
+    frames = frames_at(motion, fps)
+    sizes = []
+    with tempfile.TemporaryDirectory() as d:
+        for n in (4, 12):
+            f = Path(d) / f"head{n}.{fmt}"
+            WRITERS[fmt](_head(motion, n), f)
+            sizes.append(f.stat().st_size)
+    per_frame = (sizes[1] - sizes[0]) / 8
+    file_bytes = sizes[0] + per_frame * (frames - 4)
+    floats = sum(np.asarray(getattr(motion, k)).size for k in _PER_SAMPLE) / motion.t.size
+    memory = 4 * 8 * floats * frames + 2 * per_frame * frames  # the arrays, their copies, the text
+    return frames, file_bytes, memory
+
+
+def _fits(motion, fmt: str, fps: float, path: Path) -> None:
+    """Refuse an export whose file would not fit the free disk space, or whose frames would not
+    fit the memory, with the estimates and what the machine has."""
+    import shutil
+
+    from spacetime.core.machine import available_memory, gigabytes
+
+    frames, file_bytes, memory = estimate(motion, fmt, fps)
+    parent = path.parent if path.parent.exists() else Path.cwd()
+    free = shutil.disk_usage(parent).free
+    avail = available_memory()
+    if file_bytes > 0.9 * free or (avail is not None and memory > 0.8 * avail):
+        raise SpacetimeError(
+            f"--fps {fps:g}: {frames:,} frames would write about {gigabytes(file_bytes)} "
+            f"(free in {parent}: {gigabytes(free)}) and need about {gigabytes(memory)} of memory"
+            + (f" (available: {gigabytes(avail)})" if avail is not None else "")
+            + "; ask for fewer frames per second"
+        )
+
+
+_PER_SAMPLE = ("t", "q", "qd", "qdd", "tau", "contact_point", "contact_force", "muscle_rest")
+
+
+def _head(motion, n: int):
+    """The motion's first n samples (repeated when it has fewer), for measuring a file's size."""
+    from dataclasses import fields, replace
+
+    idx = np.minimum(np.arange(n), motion.t.size - 1)
+    K = motion.t.size
+    change = {}
+    for f in fields(motion):
+        a = getattr(motion, f.name)
+        if isinstance(a, np.ndarray) and a.ndim >= 1 and a.shape[0] == K and a.dtype.kind not in "USO":
+            change[f.name] = a[idx]
+    change["t"] = motion.t[0] + np.arange(n) * max(float(motion.t[-1] - motion.t[0]) / max(K - 1, 1), 1e-3)
+    return replace(motion, **change)
 
 
 # ------------------------------------------------------------------ shared
 def _model(motion):
-    import mujoco
-
-    return mujoco.MjModel.from_xml_string(motion.model_xml)
+    return mujoco_model(motion.model_xml, motion)[1]
 
 
 def _quat_slices(m) -> list[slice]:
@@ -387,3 +476,6 @@ def _body_primitives(g, buf: _Buffer, m, body: int, materials: list) -> list:
             g.Primitive(attributes=g.Attributes(POSITION=pa, NORMAL=na), indices=ia, material=len(materials) - 1)
         )
     return prims
+
+
+WRITERS = {"glb": write_glb, "bvh": write_bvh, "csv": write_csv}

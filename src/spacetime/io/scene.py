@@ -11,6 +11,7 @@ import dataclasses
 import inspect
 import math
 import tomllib
+import typing
 from pathlib import Path
 from typing import Any, Literal
 
@@ -36,8 +37,34 @@ def _one_of(value: str, names) -> str:
     return value
 
 
+def _wants_number(annotation) -> bool:
+    """Whether a field's type is a number, or holds numbers (optional, a list, a mapping)."""
+    if annotation in (int, float):
+        return True
+    return any(_wants_number(a) for a in typing.get_args(annotation) if a is not type(None))
+
+
+def _bools_in(v) -> bool:
+    if isinstance(v, bool):
+        return True
+    if isinstance(v, dict):
+        return any(isinstance(x, bool) for x in v.values())
+    if isinstance(v, list):
+        return any(isinstance(x, bool) for x in v)
+    return False
+
+
 class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", strict=False)
+
+    @field_validator("*", mode="before")
+    @classmethod
+    def _no_bool_numbers(cls, v, info):
+        # TOML's true/false is no number (pydantic would read `duration = true` as 1 s)
+        field = cls.model_fields.get(info.field_name)
+        if field is not None and _bools_in(v) and _wants_number(field.annotation) and field.annotation is not bool:
+            raise PydanticCustomError("bool_number", "should be a number, not true or false")
+        return v
 
 
 class MuscleSpec(_Strict):
@@ -90,7 +117,7 @@ class PeriodicSpec(_Strict):
     swap_bodies: list[list[str]] = Field([], description="pairs of bodies whose angles are exchanged (planar)")
     shift: dict[str, float] = Field({}, description="subtracted from the end pose: { x = step length }")
     impact: str | None = Field(None, description="the point that strikes the ground at the end (heel strike)")
-    friction: float = Field(1.0, gt=0)
+    friction: float = Field(1.0, ge=0, description="the friction coefficient μ (0: frictionless)")
 
 
 class ContactSpec(_Strict):
@@ -98,7 +125,7 @@ class ContactSpec(_Strict):
     end: float = Field(description="s")
     points: list[str] = Field(min_length=1)
     ground: float = Field(0.0, description="height of the ground plane, m")
-    friction: float = Field(1.0, gt=0)
+    friction: float = Field(1.0, ge=0, description="the friction coefficient μ (0: frictionless)")
     max_force: float | None = Field(None, gt=0, description="largest normal force per point, N")
     impact: StrictBool = Field(False, description="the points arrive with a plastic impact instead of at rest")
 
@@ -428,9 +455,15 @@ def load_scene(name_or_path: str | Path):
     """A ``Task`` from a TOML scene file or a built-in example name (``spacetime examples``)."""
     p = scene_path(name_or_path)
     try:
-        data = tomllib.loads(p.read_text())
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as e:
         raise SceneError(f"is not valid TOML: {e}", str(p)) from None
+    except UnicodeDecodeError as e:
+        raise SceneError(
+            f"is not UTF-8 text (byte {e.object[e.start]:#04x} at offset {e.start}); a scene is a TOML file", str(p)
+        ) from None
+    except OSError as e:
+        raise SceneError(f"cannot be read ({e.strerror or e})", str(p)) from None
     return parse_scene(data, str(p))
 
 

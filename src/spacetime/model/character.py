@@ -68,6 +68,9 @@ class Character:
         """A pose as an (nq,) array, from a sequence, a scalar, or a mapping name -> value."""
         names = self.coord_names if names is None else names
         n = len(names)
+        values = value.values() if isinstance(value, dict) else value if isinstance(value, (list, tuple)) else [value]
+        if any(isinstance(v, (bool, np.bool_)) for v in values):
+            raise ModelError(f"{what} holds true or false where a number belongs: {value!r}")
         if isinstance(value, dict):
             unknown = [k for k in value if k not in names]
             if unknown:

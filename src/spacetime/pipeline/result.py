@@ -155,10 +155,20 @@ def _summary(problem, res, solver: str, build_seconds: float, resid: dict, kin: 
 
 def _reason(status: str, res, resid) -> str:
     worst = max(resid["constraint_violation_by_kind"].items(), key=lambda kv: kv[1], default=("none", 0.0))
+    where = resid.get("worst_constraint")
+    at = ""
+    if where is not None and where["violation"] > TOLERANCE and worst[0] != "variable_bounds":
+        at = f", largest at the {where['name']} constraint near t = {where['time']:.4g} s"
     detail = (
         f"largest dynamics residual {resid['max_dynamics_residual']:.2e}, "
-        f"largest constraint violation {worst[1]:.2e} ({worst[0]})"
+        f"largest constraint violation {worst[1]:.2e} ({worst[0]}{at})"
     )
+    if "Not_Enough_Degrees_Of_Freedom" in str(res.message):
+        return (
+            f"the task prescribes more than a motion has freedom for ({res.message}): more independent equality "
+            "constraints than unknowns — a constraint given twice in another form (a pose and a point at the same "
+            f"time, a pose at a sample a contact also fixes), or more steps needed; {detail}"
+        )
     if status == "infeasible":
         return f"the solver found no motion that meets every constraint ({res.message}); {detail}"
     if status == "iteration_limit":

@@ -11,6 +11,7 @@ from spacetime.formulation import Problem
 from spacetime.nlp.compiled import Compiler
 from spacetime.pipeline import continuation as cont
 from spacetime.pipeline import refinement as mesh
+from spacetime.pipeline import size
 from spacetime.pipeline.choice import choose_solver, solver_choices
 from spacetime.pipeline.result import diagnose, make_motion, mark_interrupted, needs_diagnosis
 from spacetime.results import Motion
@@ -30,6 +31,7 @@ class _Options:
     compile: bool
     built: dict  # {id(task): (problem, compiler, seconds)}: problems already built, to reuse
     last: Motion | None = None  # the last stage's motion (what an interrupt keeps)
+    memory_check: bool = True  # refuse a grid whose solve would not fit in memory (pipeline.size)
 
 
 def solve_task(
@@ -46,6 +48,7 @@ def solve_task(
     compile: bool = False,
     announce=None,
     refinements: int | None = None,
+    memory_check: bool = True,
 ) -> Motion:
     """Solve a task; see ``Task.solve``. Never raises for a failed solve: the Motion's status
     says why, and its arrays hold the solver's last iterate. ``announce``: called with the name
@@ -67,10 +70,14 @@ def solve_task(
     is re-solved on twice the steps, warm, up to ``refinements`` times (default REFINEMENTS; 0:
     the first grid's verdict).
 
+    ``memory_check``: refuse (TaskError, field "steps") a task whose solve would not fit in the
+    memory available (``pipeline.size``'s estimate), and refine no further than what fits.
+
     Ctrl-C (SIGINT) or SIGTERM stops the solver at its next iteration and the solve there: the
     Motion's status is "interrupted" and its arrays the last iterate (``core.interrupt``); an
     interrupt before any solver has run raises ``core.interrupt.Interrupted``."""
     opts = _Options(solver, "fd", max_iterations, tolerance, progress, solver_options, compile, {})
+    opts.memory_check = memory_check
     with interrupt.stop_on_signals():
         try:
             return _solve_task(task, opts, representation, guess, refine, residuals, announce, refinements)
@@ -95,6 +102,8 @@ def _solve_task(task, opts: _Options, representation, guess, refine, residuals, 
     if limit < 0:
         raise TaskError(f"refinements must be 0 (off) or more, got {refinements!r}", "refinements")
     opts.representation = mesh.first_representation(representation, task)
+    if opts.memory_check:
+        size.check(task, opts.representation)
     t0 = time.perf_counter()
     motion = _solve_grid(task, opts, guess, refine, residuals, announce)
     if motion.status == "interrupted":
@@ -110,6 +119,10 @@ def _solve_task(task, opts: _Options, representation, guess, refine, residuals, 
                 f"; refinement stopped after {len(grids) - 1} of {limit}: the next grid would take the solve past "
                 f"{max(mesh.MIN_BUDGET, mesh.BUDGET * grids[0]['seconds']):.0f} s (give --steps to start finer)"
             )
+            break
+        fit, say = size.fits(task, nexts[0][0], nexts[0][1])
+        if opts.memory_check and not fit:
+            motion.summary["reason"] += f"; refinement stopped: {say}"
             break
         t0 = time.perf_counter()
         opts.solver = solver

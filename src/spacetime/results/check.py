@@ -16,7 +16,8 @@ def mujoco_model(model_xml: str, motion):
     try:
         model = mujoco.MjModel.from_xml_string(model_xml)
     except ValueError as e:
-        raise ModelError(f"model.xml does not load in MuJoCo: {e}") from None
+        why = " ".join(str(e).split())
+        raise ModelError(f"model.xml does not load in MuJoCo ({why}); solve the scene again to rewrite it") from None
     if model.nq != motion.q.shape[1] or model.nv != motion.qd.shape[1]:
         raise ModelError(
             f"model.xml has nq = {model.nq}, nv = {model.nv} but motion.npz has {motion.q.shape[1]} "

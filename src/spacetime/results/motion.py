@@ -102,8 +102,9 @@ class Motion:
 
     def __repr__(self) -> str:
         s = self.summary
+        objective = s["objective"] if isinstance(s["objective"], (int, float)) else float("nan")
         return (
-            f"<Motion {s.get('character')} {s['status']}: K={self.t.size}, objective={s['objective']:.6g}, "
+            f"<Motion {s.get('character')} {s['status']}: K={self.t.size}, objective={objective:.6g}, "
             f"{s['iterations']} iterations of {s['solver']}>"
         )
 
@@ -133,14 +134,17 @@ class Motion:
     def load(cls, out) -> Motion:
         """Read a folder written by ``save`` (the task itself stays as task.toml)."""
         out = Path(out)
-        if not (out / "motion.npz").exists() or not (out / "summary.json").exists():
+        if not (out / "motion.npz").is_file() or not (out / "summary.json").is_file():
             raise SpacetimeError(
                 f"{str(out)!r} holds no motion (motion.npz and summary.json); give the folder `spacetime solve` wrote"
             )
-        data = np.load(out / "motion.npz", allow_pickle=False)
-        summary = json.loads((out / "summary.json").read_text())
-        xml = (out / "model.xml").read_text() if (out / "model.xml").exists() else None
-        motion = cls(**{k: data[k] for k in ARRAY_KEYS if k in data.files}, summary=summary, model_xml=xml)
+        arrays = _read_arrays(out / "motion.npz")
+        summary = _read_summary(out / "summary.json")
+        try:
+            xml = (out / "model.xml").read_text(encoding="utf-8") if (out / "model.xml").exists() else None
+        except (OSError, UnicodeDecodeError) as e:
+            raise SpacetimeError(f"{out / 'model.xml'}: cannot be read ({e}); solve the scene again") from None
+        motion = cls(**arrays, summary=summary, model_xml=xml)
         motion.folder = out
         return motion
 
@@ -160,6 +164,58 @@ class Motion:
         """Write the motion as glTF binary (.glb), BVH (.bvh) or CSV (.csv), chosen by
         ``format`` or the file's suffix; every sample unless ``fps`` resamples it."""
         return implementation("export")(self, path, format=format, fps=fps)
+
+
+_REQUIRED = ("t", "q", "qd", "qdd", "tau", "coord_names", "dof_names")
+
+
+def _damaged(path: Path, why: str) -> SpacetimeError:
+    return SpacetimeError(
+        f"{path}: {why}; the file is damaged or was not written by spacetime (solve the scene again to rewrite it)"
+    )
+
+
+def _read_arrays(path: Path) -> dict:
+    """motion.npz's arrays, every one read and its shape checked (a truncated or foreign file is
+    refused with the reason, never a traceback)."""
+    import zipfile
+    import zlib
+
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            arrays = {k: data[k] for k in ARRAY_KEYS if k in data.files}
+    except EOFError:
+        raise _damaged(path, "it is empty") from None
+    except (OSError, ValueError, zipfile.BadZipFile, zlib.error, KeyError) as e:
+        raise _damaged(path, f"it cannot be read as NumPy arrays ({str(e).split('. ')[0]})") from None
+    missing = [k for k in _REQUIRED if k not in arrays]
+    if missing:
+        raise _damaged(path, f"it has no {', '.join(missing)}")
+    t, q = arrays["t"], arrays["q"]
+    K = t.shape[0] if t.ndim == 1 else -1
+    nq, nv = arrays["coord_names"].size, arrays["dof_names"].size
+    shapes = {"t": (K,), "q": (K, nq), "qd": (K, nv), "qdd": (K, nv), "tau": (K, nv)}
+    for k, want in shapes.items():
+        a = arrays[k]
+        if K < 1 or a.shape != want or not np.issubdtype(a.dtype, np.floating):
+            raise _damaged(path, f"its {k} has shape {a.shape} ({a.dtype}), not {want} floats")
+    if q.size and not np.isfinite(arrays["t"]).all():
+        raise _damaged(path, "its times t are not all finite")
+    return arrays
+
+
+def _read_summary(path: Path) -> dict:
+    try:
+        summary = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as e:
+        raise _damaged(path, f"it is not valid JSON ({e})") from None
+    if not isinstance(summary, dict) or summary.get("status") not in STATUSES:
+        got = summary.get("status") if isinstance(summary, dict) else type(summary).__name__
+        raise _damaged(path, f"it has no status of {', '.join(STATUSES)} (got {got!r})")
+    summary.setdefault("objective", None)
+    summary.setdefault("iterations", 0)
+    summary.setdefault("solver", "?")
+    return summary
 
 
 def _finite(o):

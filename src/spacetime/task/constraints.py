@@ -115,7 +115,7 @@ class Objective:
     weight: float
 
 
-def _number(value, field: str, what: str, positive: bool = False) -> float:
+def _number(value, field: str, what: str, positive: bool = False, nonnegative: bool = False) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
         raise TaskError(f"{what} must be a number, got {value!r}", field)
     v = float(value)
@@ -123,6 +123,8 @@ def _number(value, field: str, what: str, positive: bool = False) -> float:
         raise TaskError(f"{what} must be finite, got {value!r}", field)
     if positive and v <= 0:
         raise TaskError(f"{what} must be positive, got {value!r}", field)
+    if nonnegative and v < 0:
+        raise TaskError(f"{what} must be 0 or more, got {value!r}", field)
     return v
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -41,7 +42,8 @@ class During:
     ):
         """The named points stick to the ground z = ``ground`` (m) over the interval, each pushed by
         a ground force (N) that is unilateral, at most ``max_force`` along the normal and inside
-        the friction cone |f_t| ≤ ``friction`` f_n. Outside its phases a point's force is zero and
+        the friction cone |f_t| ≤ ``friction`` f_n (0: a frictionless floor, no tangential force,
+        so the motion itself must keep the held points from sliding). Outside its phases a point's force is zero and
         it stays above the ground. They arrive at rest, or with ``impact=True`` at any speed: a
         plastic impact at the phase's start stops them under an impulse (N·s), unilateral and in
         the cone, and the rest of the body's velocity jumps with it (representation
@@ -51,7 +53,7 @@ class During:
             raise TaskError('name at least one point, e.g. contact("heel", "toe")', fld)
         for p in points:
             self._task._check_point(p, fld)
-        mu = _number(friction, fld + ".friction", "friction coefficient", positive=True)
+        mu = _number(friction, fld + ".friction", "friction coefficient", nonnegative=True)
         fmax = None if max_force is None else _number(max_force, fld + ".max_force", "max_force (N)", positive=True)
         g = _number(ground, fld + ".ground", "ground height (m)")
         if not isinstance(impact, bool):
@@ -71,6 +73,38 @@ class During:
         phase = ContactPhase(self.start, self.end, tuple(points), g, mu, fmax, fld, impact=impact)
         self._task.contacts.append(phase)
         return self
+
+
+QUATERNION_SLACK = 1e-3  # a pose's quaternion this close to unit length is normalized (typed digits)
+
+
+def _unit_quaternions(ch, cdict: dict, field: str) -> None:
+    """A pose's quaternions (free roots, ball joints) must have unit length: within
+    QUATERNION_SLACK they are normalized in place, otherwise refused (a zero quaternion is no
+    rotation: the solve would end in NaN)."""
+    slices = ch.quaternion_slices() if callable(getattr(ch, "quaternion_slices", None)) else []
+    for sl in slices:
+        idx = list(range(sl.start, sl.stop))
+        names = ", ".join(ch.coord_names[i] for i in idx)
+        given = [i for i in idx if i in cdict]
+        if len(given) == 4:
+            v = np.array([cdict[i] for i in idx])
+            n = float(np.linalg.norm(v))
+            if abs(n - 1.0) > QUATERNION_SLACK:
+                raise TaskError(
+                    f"the quaternion ({names}) = {v.tolist()} has length {n:.6g}; a rotation needs length 1 "
+                    "(e.g. 1, 0, 0, 0 for none)",
+                    field,
+                )
+            if abs(n - 1.0) > 1e-6:  # (closer, it is unit to the solve's tolerance and kept exactly as given)
+                for i, x in zip(idx, v / n):
+                    cdict[i] = float(x)
+        else:
+            for i in given:
+                if abs(cdict[i]) > 1.0:
+                    raise TaskError(
+                        f"{ch.coord_names[i]} = {cdict[i]:g} is a quaternion component, which lies in [-1, 1]", field
+                    )
 
 
 class At:
@@ -113,6 +147,7 @@ class At:
                 vdict = {i: float(v) for i, v in enumerate(vvec)}
         except ModelError as e:
             raise TaskError(str(e), fld + (".velocity" if "velocity" in str(e) else ".pose")) from None
+        _unit_quaternions(ch, cdict, fld + ".pose")
         self._add_pose(PoseConstraint(self.time, cdict, vdict, fld))
         return self
 
@@ -418,7 +453,7 @@ class Task:
             )
         if impact is not None:
             self._check_point(impact, fld + ".impact")
-        mu = _number(friction, fld + ".friction", "friction coefficient", positive=True)
+        mu = _number(friction, fld + ".friction", "friction coefficient", nonnegative=True)
         nq = ch.nq
         P = np.eye(nq)
         for i, j in pairs:
@@ -462,7 +497,27 @@ class Task:
         return At(self, self.check_time(t, fld + ".at" if field else fld), fld, hint=True)
 
     def _add_pose(self, c: PoseConstraint) -> None:
-        self.poses.append(c)
+        """Add a pose; what an earlier pose at the same time already prescribes, with the same
+        value, is dropped (a repeated constraint makes the rows dependent: IPOPT stops with
+        Not_Enough_Degrees_Of_Freedom), and a different value there is refused."""
+        coords, vel = dict(c.coords), dict(c.velocity)
+        for e in self.poses:
+            if abs(e.time - c.time) > 1e-12:
+                continue
+            for mine, theirs, what, names in (
+                (coords, e.coords, "coordinate", self.character.coord_names),
+                (vel, e.velocity, "velocity of", self.character.dof_names),
+            ):
+                for i in [i for i in mine if i in theirs]:
+                    if mine[i] != theirs[i]:
+                        raise TaskError(
+                            f"the {what} {names[i]} at t = {c.time:g} s is prescribed twice, as {theirs[i]:g} "
+                            f"({e.field}) and as {mine[i]:g}; give it once",
+                            c.field,
+                        )
+                    del mine[i]
+        if coords or vel or not (c.coords or c.velocity):
+            self.poses.append(dataclasses.replace(c, coords=coords, velocity=vel))
 
     def bound(self, coordinate: str, lower: float | None = None, upper: float | None = None) -> Task:
         """Keep a coordinate within [lower, upper] (m or rad) over the whole motion."""

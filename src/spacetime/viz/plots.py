@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from spacetime.core.errors import SpacetimeError
+from spacetime.results.check import mujoco_model
 from spacetime.results.units import coord_units
 
 
@@ -72,9 +73,7 @@ def _figure(nrows: int = 1, height: float = 3.2):
 
 def _rotational(motion) -> np.ndarray:
     """Per coordinate: True for angles and quaternion components, False for lengths (m)."""
-    import mujoco
-
-    return np.array([u != "m" for u in coord_units(mujoco.MjModel.from_xml_string(motion.model_xml))[0]])
+    return np.array([u != "m" for u in coord_units(mujoco_model(motion.model_xml, motion)[1])[0]])
 
 
 def plot_trajectories(motion):

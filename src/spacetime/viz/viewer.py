@@ -18,6 +18,7 @@ import numpy as np
 from spacetime.core import interrupt
 from spacetime.core.errors import SpacetimeError
 from spacetime.model.load import geoms_of
+from spacetime.results.check import mujoco_model
 from spacetime.results.units import coord_units
 
 MAX_FRAMES = 2000  # the viewer downsamples longer motions for display (docs/design.md)
@@ -56,7 +57,7 @@ def body_poses(motion, frames=None):
 
     if motion.model_xml is None:
         raise SpacetimeError("the motion has no model.xml; save it with motion.save(out) or solve it again")
-    m = mujoco.MjModel.from_xml_string(motion.model_xml)
+    m = mujoco_model(motion.model_xml, motion)[1]
     d = mujoco.MjData(m)
     idx = np.arange(motion.t.size) if frames is None else np.asarray(frames)
     B = m.nbody - 1
@@ -345,7 +346,13 @@ def serve(folder, port: int = 0, open_browser: bool = True):
     import webbrowser
 
     handler = functools.partial(http.server.SimpleHTTPRequestHandler, directory=str(folder))
-    with http.server.ThreadingHTTPServer(("127.0.0.1", port), handler) as httpd:
+    try:
+        server = http.server.ThreadingHTTPServer(("127.0.0.1", port), handler)
+    except OSError as e:
+        raise SpacetimeError(
+            f"--port: cannot serve on 127.0.0.1:{port} ({e.strerror or e}); give another port, or 0"
+        ) from None
+    with server as httpd:
         url = f"http://127.0.0.1:{httpd.server_address[1]}/viewer.html"
         print(f"serving {folder} at {url} (Ctrl-C stops)", flush=True)
         if open_browser:
