@@ -591,8 +591,14 @@ def main(argv: list[str] | None = None) -> None:
         help="only the solvers compared: every built-in scene but the humanoid as shipped, on stage-ip and on IPOPT, "
         "each solve in its own process",
     )
+    ap.add_argument(
+        "--interrupt",
+        action="store_true",
+        help="only Ctrl-C to exit: every built-in scene as `spacetime solve` runs it, interrupted at a random point",
+    )
     a = ap.parse_args(argv)
     only = [
+        (a.interrupt, "interrupt", interrupt_rows, interrupt_table),
         (a.solvers, "solvers", solvers, solvers_table),
         (a.peer, "peer", peer, peer_table),
         (a.newton_step, "newton_step", _newton_rows, newton_table),
@@ -633,6 +639,69 @@ def main(argv: list[str] | None = None) -> None:
     print()
     print(table(result, json.loads(a.compare.read_text()) if a.compare else None))
     print(f"\nwrote {a.out}")
+
+
+INTERRUPT_AFTER = (0.3, 0.9)  # where in a scene's solve Ctrl-C comes: a uniform fraction of its length
+
+
+def interrupt_rows(seed: int = 0) -> list[dict]:
+    """Ctrl-C to exit, on every built-in scene as `spacetime solve` runs it: the scene solved once
+    to learn its length, then again with SIGINT at a random fraction of it; the seconds from the
+    signal to the process's exit, its exit code, and what it saved (the stage it stopped in)."""
+    import random
+    import signal
+    import tempfile
+
+    from spacetime.io.scene import examples
+
+    rng = random.Random(seed)
+    rows = []
+    for name, _ in examples():
+        with tempfile.TemporaryDirectory() as d:
+            cmd = [sys.executable, "-m", "spacetime.cli.main", "solve", name, "-q", "--no-viewer", "-o", f"{d}/out"]
+            t0 = time.perf_counter()
+            subprocess.run(cmd, capture_output=True, timeout=3600)
+            length = time.perf_counter() - t0
+            at = rng.uniform(*INTERRUPT_AFTER) * length
+            p = subprocess.Popen(
+                cmd,
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.PIPE,
+                text=True,
+                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+            )
+            time.sleep(at)
+            t1 = time.perf_counter()
+            p.send_signal(signal.SIGINT)
+            _, err = p.communicate(timeout=600)
+            exit_s = time.perf_counter() - t1
+            line = next((ln for ln in err.splitlines() if ln.startswith("interrupted")), err.strip()[-160:])
+            summary = Path(d) / "out" / "summary.json"
+            saved = json.loads(summary.read_text()) if summary.exists() else None
+        row = {
+            "scene": name,
+            "solve_s": length,
+            "signal_at_s": at,
+            "exit_s": exit_s,
+            "exit_code": p.returncode,
+            "saved": None if saved is None else f"{saved['representation']} {saved['steps']}, {saved['status']}",
+            "line": line,
+        }
+        rows.append(row)
+        print(row, flush=True)
+    return rows
+
+
+def interrupt_table(rows: list[dict]) -> str:
+    out = ["| scene | solve s | Ctrl-C at s | to exit s | exit | saved |", "|---|---|---|---|---|---|"]
+    for r in rows:
+        out.append(
+            f"| {r['scene']} | {r['solve_s']:.1f} | {r['signal_at_s']:.2f} | {r['exit_s']:.3f} | {r['exit_code']} | "
+            f"{r['saved'] or 'nothing'} |"
+        )
+    worst = max(rows, key=lambda r: r["exit_s"])
+    out.append(f"\nworst: {worst['exit_s']:.3f} s ({worst['scene']})")
+    return "\n".join(out)
 
 
 def _newton_rows() -> list[dict]:
