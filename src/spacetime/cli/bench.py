@@ -658,13 +658,13 @@ def interrupt_rows(seed: int = 0) -> list[dict]:
     rows = []
     for name, _ in examples():
         with tempfile.TemporaryDirectory() as d:
-            cmd = [sys.executable, "-m", "spacetime.cli.main", "solve", name, "-q", "--no-viewer", "-o", f"{d}/out"]
+            cmd = [sys.executable, "-m", "spacetime.cli.main", "solve", name, "-q", "--no-viewer", "-o"]
             t0 = time.perf_counter()
-            subprocess.run(cmd, capture_output=True, timeout=3600)
+            subprocess.run([*cmd, f"{d}/first"], capture_output=True, timeout=3600)
             length = time.perf_counter() - t0
             at = rng.uniform(*INTERRUPT_AFTER) * length
             p = subprocess.Popen(
-                cmd,
+                [*cmd, f"{d}/out"],
                 stdout=subprocess.DEVNULL,
                 stderr=subprocess.PIPE,
                 text=True,

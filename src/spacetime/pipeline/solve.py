@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numbers
 import time
 from dataclasses import dataclass
 
@@ -98,6 +99,12 @@ def _solve_task(task, opts: _Options, representation, guess, refine, residuals, 
         raise TaskError(f"unknown solver {solver!r}; choose one of " + ", ".join(solver_choices()), "solver")
     if not task.objectives:
         raise TaskError("the task has no objective; add one, e.g. task.minimize(spacetime.effort())", "objective")
+    its = opts.max_iterations
+    if isinstance(its, bool) or not isinstance(its, numbers.Integral) or its < 1:
+        raise TaskError(f"must be a whole number of at least 1, got {its!r}", "max_iterations")
+    tol = opts.tolerance
+    if isinstance(tol, bool) or not isinstance(tol, numbers.Real) or not 0 < tol < 1:
+        raise TaskError(f"must be a number between 0 and 1, got {tol!r}", "tolerance")
     limit = mesh.REFINEMENTS if refinements is None else int(refinements)
     if limit < 0:
         raise TaskError(f"refinements must be 0 (off) or more, got {refinements!r}", "refinements")
