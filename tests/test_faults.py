@@ -402,13 +402,16 @@ def test_the_memory_estimate_is_above_what_a_solve_takes(scene, steps, rep):
     from spacetime.io.scene import load_scene
     from spacetime.pipeline.size import estimate_bytes
 
+    # the peak of this process image (VmHWM; ru_maxrss would carry the forking test runner's over exec)
     code = (
-        "import resource, spacetime as st\n"
+        "import spacetime as st\n"
         "from spacetime.io.scene import load_scene\n"
+        "def peak():\n"
+        "    return next(int(x.split()[1]) for x in open('/proc/self/status') if x.startswith('VmHWM:'))\n"
         f"t = load_scene({scene!r}).with_steps({steps})\n"
-        "base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss\n"
+        "base = peak()\n"
         f"t.solve(representation={rep!r}, refinements=0, max_iterations=2, refine=False, residuals=False)\n"
-        "print(1024 * (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - base))\n"
+        "print(1024 * (peak() - base))\n"
     )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
     used = int(r.stdout.split()[-1])

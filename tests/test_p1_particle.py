@@ -1,5 +1,7 @@
 """P1 and P1b against their analytic answers (docs/problems.md), for every representation and solver."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -193,7 +195,9 @@ def test_auto_falls_back_to_ipopt_when_the_direct_step_fails():
     # (which regularizes) solves the task, and the summary says so and counts the failed attempt
     task = p1_task(5000)  # auto takes QPs from 5 000 steps to the direct step
     task.at(0.5).position(x=0.5)
-    task.at(0.5).position(x=0.5)
+    # (Task merges a repeated pose; appended by hand, the row is there twice, as from a loaded model's
+    # own dependent rows)
+    task.poses.append(task.poses[-1])
     direct = task.solve(solver="direct")
     assert direct.status == "not_converged" and "singular KKT" in direct.summary["reason"]
     m = task.solve(solver="auto")
@@ -223,7 +227,8 @@ def test_phase1_check_tells_redundant_from_contradictory_on_a_fine_grid():
     for second, expect in ((0.5, 0.0), (0.6, 0.05)):
         task = p1_task(2000)
         task.at(0.5).position(x=0.5)
-        task.at(0.5).position(x=second)
+        # (Task merges a repeated pose and refuses a conflicting one: appended by hand, both rows stay)
+        task.poses.append(dataclasses.replace(task.poses[-1], coords={0: second}))
         problem = Problem(task, "fd")
         total, _ = least_violation(problem, np.zeros(problem.nlp.nw), max_seconds=60)
         assert total == pytest.approx(expect, abs=1e-6)

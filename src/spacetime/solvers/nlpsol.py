@@ -71,10 +71,15 @@ def run_nlpsol(
         args["lam_g0"] = lam_g0
     if lam_x0 is not None:
         args["lam_x0"] = lam_x0
-    with _without_interrupt_warning():
-        r = S(**args)
+    try:
+        with _without_interrupt_warning():
+            r = S(**args)
+        st = S.stats()
+    except (interrupt.Interrupted, RuntimeError):  # sqpmethod lets it escape (as CasADi's error); IPOPT returns
+        if not interrupt.requested() or cb is None or cb.last is None:
+            raise
+        r, st = cb.last, {"return_status": "Interrupted", "iter_count": max(len(cb.rows) - 1, 0)}
     t2 = time.perf_counter()
-    st = S.stats()
     status = str(st.get(status_key, st.get("return_status", "unknown")))
     success = bool(st.get("success", False)) and status not in ("Solved_To_Acceptable_Level",)
     result = outcome(status, success)

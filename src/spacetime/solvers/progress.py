@@ -23,6 +23,7 @@ class Progress(ca.Callback):
         self.lbg, self.ubg = nlp.lbg, nlp.ubg
         self.printer = printer
         self.rows: list[dict] = []
+        self.last: dict | None = None
         self.t0 = time.perf_counter()
         self.construct("progress", {})
 
@@ -56,6 +57,8 @@ class Progress(ca.Callback):
         return [0]
 
     def _record(self, arg):
+        # the iterate, kept for a solver that lets an interrupt escape (sqpmethod): its last one
+        self.last = {k: np.asarray(arg[i]).ravel().copy() for k, i in (("x", 0), ("lam_x", 3), ("lam_g", 4))}
         f = float(arg[1])
         g = np.asarray(arg[2]).ravel()
         inf_pr = float(np.max(np.maximum(self.lbg - g, 0) + np.maximum(g - self.ubg, 0), initial=0.0))
