@@ -10,6 +10,7 @@ runs a longer campaign."""
 import json
 import math
 import os
+import shutil
 import tomllib
 
 import hypothesis.strategies as hs
@@ -133,8 +134,6 @@ def test_fuzzed_scenes(previous, tmp_path_factory, case):
     scene = work / "scene.toml"
     scene.write_text(text)
     out = work / "out"
-    import shutil
-
     shutil.copytree(previous / "good", out)
     before = _snapshot(out)
     runner = CliRunner()

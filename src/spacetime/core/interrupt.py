@@ -148,11 +148,6 @@ class _Watchdog:
         os.close(r)
 
 
-def clear() -> None:
-    """Forget a recorded signal (after the interrupted solve has been saved and reported)."""
-    _state["signal"] = None
-
-
 @contextmanager
 def deferred():
     """Within: a signal is recorded only; the code polls ``requested()`` at safe points."""

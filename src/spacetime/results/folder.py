@@ -50,15 +50,10 @@ def writable(out, option: str = "-o") -> Path:
         absolute = out.resolve()
     except (OSError, RuntimeError) as e:
         raise OutputError(f"{option}: cannot use {str(out)!r} ({e}); give a folder to write the result into") from None
-    for p in [absolute, *absolute.parents]:
+    for p in absolute.parents:
         if p.exists() and not p.is_dir():
-            what = "is" if p == absolute else "is inside"
-            raise OutputError(f"{option}: {str(out)!r} {what} a file ({p}); give a folder to write the result into")
-    if absolute.is_dir() and any(absolute.iterdir()) and not is_result(absolute):
-        raise OutputError(
-            f"{option}: {str(out)!r} is a folder that holds no spacetime result ({_first(absolute)} …); a result "
-            "replaces its folder whole, so give a new or empty folder (e.g. out/<name>)"
-        )
+            raise OutputError(f"{option}: {str(out)!r} is inside a file ({p}); give a folder to write the result into")
+    _refuse_other(absolute, f"{option}: {str(out)!r}")
     parent = absolute.parent
     try:
         parent.mkdir(parents=True, exist_ok=True)
@@ -73,8 +68,17 @@ def writable(out, option: str = "-o") -> Path:
     return absolute
 
 
-def _first(folder: Path) -> str:
-    return sorted(p.name for p in folder.iterdir())[0]
+def _refuse_other(out: Path, name: str) -> None:
+    """An OutputError when ``out`` is a file, or a folder of something other than a result
+    (which a result, replacing its folder whole, would delete)."""
+    if out.exists() and not out.is_dir():
+        raise OutputError(f"{name} is a file ({out}); give a folder to write the result into")
+    if out.is_dir() and any(out.iterdir()) and not is_result(out):
+        first = sorted(p.name for p in out.iterdir())[0]
+        raise OutputError(
+            f"{name} is a folder that holds no spacetime result ({first} …); a result replaces its folder "
+            "whole, so give a new or empty folder (e.g. out/<name>)"
+        )
 
 
 def destination(out: Path, status: str, replace_solved: bool = False) -> tuple[Path, str | None]:
@@ -94,13 +98,7 @@ def replace(out: Path, fill) -> Path:
     sibling, which then takes ``out``'s place (the old folder removed after). On any error —
     or an interrupt — the temporary folder is removed and ``out`` is left as it was."""
     out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise OutputError(f"{str(out)!r} is a file; give a folder to write the result into")
-    if out.is_dir() and any(out.iterdir()) and not is_result(out):
-        raise OutputError(
-            f"{str(out)!r} is a folder that holds no spacetime result; a result replaces its folder whole, "
-            "so give a new or empty folder"
-        )
+    _refuse_other(out, repr(str(out)))
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(f".{out.name}.tmp-{os.getpid()}")
     old = out.with_name(f".{out.name}.old-{os.getpid()}")
