@@ -19,11 +19,12 @@ def residuals(problem, w) -> dict:
     for b in nlp.cons:
         v = viol[b.rows.ravel()]
         key = b.name.split("@")[0]
-        by_kind[key] = max(by_kind.get(key, 0.0), float(v.max()) if v.size else 0.0)
-        if v.size and key != "dynamics" and float(v.max()) > worst[0]:
-            r, c = np.unravel_index(int(np.argmax(viol[b.rows])), b.rows.shape)
+        largest = float(v.max()) if v.size else 0.0
+        by_kind[key] = max(by_kind.get(key, 0.0), largest)
+        if key != "dynamics" and largest > worst[0]:
+            _, c = np.unravel_index(int(np.argmax(viol[b.rows])), b.rows.shape)
             k = int(b.stages[c])
-            worst = (float(v.max()), b.name, float(problem.tr.times[min(k, len(problem.tr.times) - 1)]))
+            worst = (largest, b.name, float(problem.tr.times[min(k, len(problem.tr.times) - 1)]))
     wv = np.asarray(w, float)
     xv = np.maximum(nlp.flat(nlp.lbx) - wv, 0) + np.maximum(wv - nlp.flat(nlp.ubx), 0)
     xv[~np.isfinite(wv)] = np.inf

@@ -77,8 +77,10 @@ def solve_task(
     Ctrl-C (SIGINT) or SIGTERM stops the solver at its next iteration and the solve there: the
     Motion's status is "interrupted" and its arrays the last iterate (``core.interrupt``); an
     interrupt before any solver has run raises ``core.interrupt.Interrupted``."""
-    opts = _Options(solver, "fd", max_iterations, tolerance, progress, solver_options, compile, {})
-    opts.memory_check = memory_check
+    # (the representation is set once the task is checked: mesh.first_representation)
+    opts = _Options(
+        solver, "fd", max_iterations, tolerance, progress, solver_options, compile, {}, memory_check=memory_check
+    )
     with interrupt.stop_on_signals():
         try:
             return _solve_task(task, opts, representation, guess, refine, residuals, announce, refinements)
@@ -127,10 +129,11 @@ def _solve_task(task, opts: _Options, representation, guess, refine, residuals, 
                 f"{max(mesh.MIN_BUDGET, mesh.BUDGET * grids[0]['seconds']):.0f} s (give --steps to start finer)"
             )
             break
-        fit, say = size.fits(task, nexts[0][0], nexts[0][1])
-        if opts.memory_check and not fit:
-            motion.summary["reason"] += f"; refinement stopped: {say}"
-            break
+        if opts.memory_check:
+            fit, say = size.fits(task, nexts[0][0], nexts[0][1])
+            if not fit:
+                motion.summary["reason"] += f"; refinement stopped: {say}"
+                break
         t0 = time.perf_counter()
         opts.solver = solver
         finer_task = _takes(task, nexts, opts)

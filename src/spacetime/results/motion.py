@@ -191,7 +191,7 @@ def _read_arrays(path: Path) -> dict:
     missing = [k for k in _REQUIRED if k not in arrays]
     if missing:
         raise _damaged(path, f"it has no {', '.join(missing)}")
-    t, q = arrays["t"], arrays["q"]
+    t = arrays["t"]
     K = t.shape[0] if t.ndim == 1 else -1
     nq, nv = arrays["coord_names"].size, arrays["dof_names"].size
     shapes = {"t": (K,), "q": (K, nq), "qd": (K, nv), "qdd": (K, nv), "tau": (K, nv)}
@@ -199,7 +199,7 @@ def _read_arrays(path: Path) -> dict:
         a = arrays[k]
         if K < 1 or a.shape != want or not np.issubdtype(a.dtype, np.floating):
             raise _damaged(path, f"its {k} has shape {a.shape} ({a.dtype}), not {want} floats")
-    if q.size and not np.isfinite(arrays["t"]).all():
+    if not np.isfinite(t).all():
         raise _damaged(path, "its times t are not all finite")
     return arrays
 
