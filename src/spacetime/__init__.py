@@ -39,6 +39,7 @@ _LAZY = {
     "mass_matrix": "spacetime.dynamics",
     "point_jacobian": "spacetime.dynamics",
     "load_scene": "spacetime.io.scene",
+    "sweep": "spacetime.sweeps",
     "characters": "spacetime.model.characters",
     "SpacetimeError": "spacetime.core.errors",
     "TaskError": "spacetime.core.errors",

@@ -324,6 +324,20 @@ window.addEventListener("keydown", (e) => {
   }
 });
 
+// a page that holds this one in a frame (a sweep's gallery) plays, pauses and seeks it:
+// postMessage({ spacetime: "play" | "pause" }) or ({ spacetime: "time", t: seconds })
+window.addEventListener("message", (e) => {
+  const m = e.data;
+  if (!m || typeof m !== "object" || typeof m.spacetime !== "string") return;
+  if (m.spacetime === "play" || m.spacetime === "pause") {
+    playing = m.spacetime === "play";
+    if (playing && frame === F - 1) simTime = data.t[0];
+    updateButton();
+  } else if (m.spacetime === "time" && Number.isFinite(Number(m.t))) {
+    setTime(Math.max(data.t[0], Math.min(data.t[F - 1], data.t[0] + Number(m.t))));
+  }
+});
+
 function render() {
   renderer.render(scene, camera);
 }
@@ -382,6 +396,8 @@ setTimeout(() => {
 window.spacetime = {
   frames: F,
   frame: (k) => showFrame(Math.max(0, Math.min(F - 1, k))),
+  playing: () => playing,
+  time: () => simTime,
   ready: true,
   readyMs: performance.now(), // milliseconds from navigation to the first drawn frame
   scriptMs: T_START,

@@ -596,8 +596,15 @@ def main(argv: list[str] | None = None) -> None:
         action="store_true",
         help="only Ctrl-C to exit: every built-in scene as `spacetime solve` runs it, interrupted at a random point",
     )
+    ap.add_argument(
+        "--sweep",
+        action="store_true",
+        help="only the sweeps: luxo-jump's landing over 21 points with and without continuation, and a 40-point "
+        "sweep on 1 and 2 workers (about 20 minutes on 2 cores)",
+    )
     a = ap.parse_args(argv)
     only = [
+        (a.sweep, "sweep", sweep_rows, sweep_table),
         (a.interrupt, "interrupt", interrupt_rows, interrupt_table),
         (a.solvers, "solvers", solvers, solvers_table),
         (a.peer, "peer", peer, peer_table),
@@ -639,6 +646,72 @@ def main(argv: list[str] | None = None) -> None:
     print()
     print(table(result, json.loads(a.compare.read_text()) if a.compare else None))
     print(f"\nwrote {a.out}")
+
+
+# the sweeps measured: (what, the command's arguments after `spacetime sweep`)
+SWEEPS = (
+    ("21 landings, continuation", ["luxo-jump", "--vary", "constraint[1].pose.x=0.2:1.2:21"]),
+    ("21 landings, every point cold", ["luxo-jump", "--vary", "constraint[1].pose.x=0.2:1.2:21", "--no-continuation"]),
+    ("40 landings, 1 worker", ["luxo-jump", "--vary", "constraint[1].pose.x=0.3:0.7:40", "--workers", "1"]),
+    ("40 landings, 2 workers", ["luxo-jump", "--vary", "constraint[1].pose.x=0.3:0.7:40", "--workers", "2"]),
+)
+
+
+def sweep_rows() -> list[dict]:
+    """Each sweep of SWEEPS as a user runs it (`spacetime sweep … --no-viewer`, each point checked),
+    in its own process: its wall time, and from its table the statuses, checks, iterations and
+    cold starts."""
+    import csv
+    import tempfile
+
+    rows = []
+    for what, args in SWEEPS:
+        with tempfile.TemporaryDirectory() as d:
+            cmd = [sys.executable, "-m", "spacetime.cli.main", "sweep", *args, "--no-viewer", "-q", "-o", f"{d}/s"]
+            t0 = time.perf_counter()
+            p = subprocess.run(cmd, capture_output=True, text=True, timeout=7200)
+            wall = time.perf_counter() - t0
+            with open(f"{d}/s/sweep.csv", newline="") as f:
+                table = list(csv.DictReader(f))
+        statuses: dict = {}
+        for r in table:
+            statuses[r["status"]] = statuses.get(r["status"], 0) + 1
+        row = {
+            "sweep": what,
+            "points": len(table),
+            "wall_s": wall,
+            "exit_code": p.returncode,
+            "statuses": statuses,
+            "checked": sum(r["check"] == "passed" for r in table),
+            "cold": sum(r["start"] == "cold" for r in table),
+            "iterations": sum(int(r["iterations"] or 0) for r in table),
+            "point_s": sum(float(r["seconds"] or 0) for r in table),
+            "objectives": [float(r["objective"]) if r["objective"] else None for r in table],
+        }
+        rows.append(row)
+        print({k: v for k, v in row.items() if k != "objectives"}, flush=True)
+    return rows
+
+
+def sweep_table(rows: list[dict]) -> str:
+    out = [
+        "| sweep | points | wall s | statuses | check passed | cold starts | iterations |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        told = ", ".join(f"{v} {k}" for k, v in sorted(r["statuses"].items()))
+        out.append(
+            f"| {r['sweep']} | {r['points']} | {r['wall_s']:.0f} | {told} | {r['checked']} | {r['cold']} | {r['iterations']} |"
+        )
+    by = {r["sweep"]: r for r in rows}
+    pairs = [
+        ("continuation against cold starts", "21 landings, every point cold", "21 landings, continuation"),
+        ("2 workers against 1", "40 landings, 1 worker", "40 landings, 2 workers"),
+    ]
+    for name, slow, fast in pairs:
+        if slow in by and fast in by:
+            out.append(f"\n{name}: {by[slow]['wall_s'] / by[fast]['wall_s']:.2f}× the throughput")
+    return "\n".join(out)
 
 
 INTERRUPT_AFTER = (0.3, 0.9)  # where in a scene's solve Ctrl-C comes: a uniform fraction of its length

@@ -219,43 +219,29 @@ def check(
     """Recompute OUT's dynamics with MuJoCo and its task's constraints, and replay each interval in
     MuJoCo; exit 0 only when both are within tolerance."""
     from spacetime.core.errors import SpacetimeError
-    from spacetime.formulation import constraint_residuals
     from spacetime.io.scene import load_scene
+    from spacetime.pipeline.verify import check_motion
     from spacetime.results import Motion
-    from spacetime.results.check import mujoco_residuals
-    from spacetime.results.replay import impact_holds, replay, replays
+    from spacetime.results.replay import impact_holds
 
     for name in ("motion.npz", "model.xml", "summary.json", "task.toml"):
         if not (out / name).exists():
             _fail_input(f"{out}: no {name}; give a folder written by `spacetime solve`")
     try:
         motion = Motion.load(out)
-        physics = mujoco_residuals(motion.model_xml, motion)
         task = load_scene(out / "task.toml")
-        rep = motion.summary.get("representation", task.solver_defaults.get("representation", "fd"))
-        own = constraint_residuals(task, motion, rep)
+        c = check_motion(task, motion, tolerance)
     except SpacetimeError as e:
         _fail_input(str(e))
-    rows = [
-        (
-            "dynamics (MuJoCo mj_inverse)",
-            physics["max_dynamics_residual"],
-            f"sample {physics['at_sample']}, {physics['dof']}" if physics["dof"] else "",
-        )
-    ]
-    rows.append(("dynamics (spacetime)", own["max_dynamics_residual"], ""))
-    for kind, v in sorted(own["constraint_violation_by_kind"].items()):
-        rows.append((kind, v, ""))
-    ok = all(v <= tolerance for _, v, _ in rows)
+    rows, physics, r = c["rows"], c["physics"], c["replay"]
     for name, v, where in rows:
         mark = "ok " if v <= tolerance else "BAD"
         print(f"{mark} {name:32s} {v:10.3e}  {where}")
     print(
-        f"{'passed' if ok else 'FAILED'}: largest residual {max(v for _, v, _ in rows):.3e} (tolerance {tolerance:g}); "
-        f"{physics['samples_checked']} samples checked against MuJoCo"
+        f"{'passed' if c['residuals_ok'] else 'FAILED'}: largest residual {max(v for _, v, _ in rows):.3e} "
+        f"(tolerance {tolerance:g}); {physics['samples_checked']} samples checked against MuJoCo"
     )
-    r = replay(motion.model_xml, motion)
-    print(("ok  " if replays(r) else "BAD ") + _replay_line(r, motion))
+    print(("ok  " if c["replays"] else "BAD ") + _replay_line(r, motion))
     for i in r.get("impacts", []):
         print(
             ("ok  " if impact_holds(i, r["tolerance"]) else "BAD ")
@@ -263,7 +249,7 @@ def check(
             f"({100 * i['relative_residual']:.3g} % of M Δq̇); struck points {i['speed_before']:.3g} m/s before, "
             f"{i['speed_after']:.3g} m/s after"
         )
-    raise typer.Exit(0 if ok and replays(r) else 1)
+    raise typer.Exit(0 if c["passed"] else 1)
 
 
 def _replay_line(r: dict, motion) -> str:
@@ -380,6 +366,150 @@ def bench(ctx: typer.Context) -> None:
 
     args = ["--help" if a == "--help-bench" else a for a in ctx.args]
     bench_main(args)
+
+
+@app.command()
+def sweep(
+    scene: Annotated[str, typer.Argument(help="a scene file (.toml) or a built-in example name")],
+    vary: Annotated[
+        Optional[list[str]],
+        typer.Option(
+            "--vary",
+            help="KEY=START:STOP:COUNT or KEY=V1,V2,…: a scene value by its TOML path (time.duration, "
+            "character.head_mass, objective[0].weight, constraint[1].pose[0] or constraint[1].pose.x); repeat for more axes",
+        ),
+    ] = None,
+    zip_axes: Annotated[
+        bool, typer.Option("--zip/--grid", help="take the axes' values together (--zip) or every combination (--grid)")
+    ] = False,
+    out: Annotated[
+        Optional[Path], typer.Option("-o", "--out", help="output folder [default: out/<scene name>-sweep]")
+    ] = None,
+    workers: Annotated[int, typer.Option("--workers", help="local processes solving points at once")] = 1,
+    ray: Annotated[
+        Optional[str],
+        typer.Option("--ray", help="solve the points on the Ray cluster at ADDRESS (host:port, or auto)"),
+    ] = None,
+    roots: Annotated[
+        Optional[int],
+        typer.Option(
+            "--roots",
+            help="how many points start cold [default: one per worker]; the others start from a solved neighbour",
+        ),
+    ] = None,
+    resume: Annotated[
+        bool, typer.Option("--resume", help="finish the sweep in OUT, keeping its finished points")
+    ] = False,
+    replace: Annotated[bool, typer.Option("--replace", help="start over when OUT holds a sweep")] = False,
+    timeout: Annotated[
+        Optional[float], typer.Option("--timeout", help="seconds a point may take; then it is recorded as timeout")
+    ] = None,
+    steps: Annotated[Optional[int], typer.Option("--steps", help="number of time steps N of every point")] = None,
+    solver: Annotated[Optional[str], typer.Option("--solver", help="as for `spacetime solve`")] = None,
+    representation: Annotated[Optional[str], typer.Option("--representation", help="as for `spacetime solve`")] = None,
+    max_iterations: Annotated[Optional[int], typer.Option("--max-iterations", help="iteration limit per solve")] = None,
+    refinements: Annotated[Optional[int], typer.Option("--refinements", help="as for `spacetime solve`")] = None,
+    viewer: Annotated[bool, typer.Option("--viewer/--no-viewer", help="a viewer.html in every point's folder")] = True,
+    check: Annotated[
+        bool, typer.Option("--check/--no-check", help="run `spacetime check` on every point (MuJoCo, replay)")
+    ] = True,
+    continuation: Annotated[
+        bool,
+        typer.Option(
+            "--continuation/--no-continuation", help="start points from solved neighbours (or every one cold)"
+        ),
+    ] = True,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="no line per point")] = False,
+) -> None:
+    """Solve a scene over a grid of its parameters: every point's folder as `spacetime solve`
+    writes it, OUT/sweep.csv (and sweep.parquet with pyarrow), and OUT/index.html (the motions
+    side by side, the objective against the parameters).
+
+    Points start from a solved neighbour (the first of each part cold). A point that fails or
+    passes --timeout is recorded and the sweep goes on. Ctrl-C keeps the finished points; run
+    again with --resume to solve the rest. Exit 0 when every point solved, 1 when some did not,
+    2 for bad input, 130 (143) when interrupted."""
+    from spacetime.core.errors import SpacetimeError
+    from spacetime.sweeps import SweepError, from_scene, run
+
+    if not vary:
+        _fail_input("--vary: give at least one, e.g. --vary constraint[1].pose[0]=0.2:1.2:21")
+    if workers < 1:
+        _fail_input(f"--workers: must be at least 1, got {workers}")
+    if roots is not None and roots < 1:
+        _fail_input(f"--roots: must be at least 1, got {roots}")
+    if timeout is not None and not timeout > 0:
+        _fail_input(f"--timeout: must be a number of seconds above 0, got {timeout}")
+    if steps is not None and steps < 2:
+        _fail_input(f"--steps: must be at least 2, got {steps}")
+    if resume and replace:
+        _fail_input("--resume and --replace: give one (finish the sweep in OUT, or start it over)")
+    if max_iterations is not None and max_iterations < 1:
+        _fail_input(f"--max-iterations: must be at least 1, got {max_iterations}")
+    if refinements is not None and refinements < 0:
+        _fail_input(f"--refinements: must be 0 (off) or more, got {refinements}")
+    from spacetime.pipeline import solver_choices
+    from spacetime.transcription import REPRESENTATIONS
+
+    if solver is not None and solver not in solver_choices():
+        _fail_input(f"--solver: unknown solver {solver!r}; choose one of {', '.join(solver_choices())}")
+    if representation is not None and representation not in [*REPRESENTATIONS, "auto"]:
+        _fail_input(
+            f"--representation: unknown representation {representation!r}; choose one of "
+            f"{', '.join([*REPRESENTATIONS, 'auto'])}"
+        )
+    given = {"solver": solver, "representation": representation, "max_iterations": max_iterations}
+    options = {k: v for k, v in given.items() if v is not None}
+    if refinements is not None:
+        options["refinements"] = refinements
+    if ray is None and workers == 1:  # solved here, one point at a time on one core, as a worker would
+        from spacetime.sweeps.point import one_thread
+
+        one_thread()
+    try:
+        sw = from_scene(scene, vary, "zip" if zip_axes else "grid", steps)
+        out = out or Path("out") / f"{sw.name}-sweep"
+        if not quiet:
+            where = f"the Ray cluster at {ray}" if ray else (f"{workers} processes" if workers > 1 else "this process")
+            print(
+                f"sweeping {sw.name}: {len(sw.points)} points ({', '.join(a.key for a in sw.axes)}) on {where}",
+                file=sys.stderr,
+            )
+        report = None if quiet else (lambda line: print(line, file=sys.stderr, flush=True))
+        result = run(
+            sw,
+            out,
+            workers=workers,
+            ray=ray,
+            roots=roots,
+            resume=resume,
+            replace=replace,
+            timeout=timeout,
+            options=options,
+            viewer=viewer,
+            check=check,
+            report=report,
+            continuation=continuation,
+        )
+    except (SweepError, SpacetimeError) as e:
+        _fail_input(str(e))
+    rows = list(result.rows.values())
+    counts: dict = {}
+    for r in rows:
+        counts[r["status"]] = counts.get(r["status"], 0) + 1
+    told = ", ".join(f"{v} {k}" for k, v in sorted(counts.items(), key=lambda kv: (kv[0] != "solved", kv[0])))
+    cold = sum(r.get("start") == "cold" for r in rows)
+    files = ", ".join(result.files)
+    line = f"{len(rows)} of {len(sw.points)} points: {told or 'none finished'}; {result.seconds:.1f} s, {cold} cold starts; wrote {result.out}/ ({files})"
+    if result.interrupted:
+        from spacetime.core import interrupt
+
+        print(f"interrupted ({interrupt.name(result.interrupted)}): {line}; --resume solves the rest", file=sys.stderr)
+        raise typer.Exit(128 + int(result.interrupted))
+    print(line, file=sys.stderr)
+    if rows and (result.out / "index.html").exists() and not quiet:
+        print(f"gallery: open {shlex.quote(str(result.out / 'index.html'))}", file=sys.stderr)
+    raise typer.Exit(0 if counts.get("solved", 0) == len(sw.points) else 1)
 
 
 @app.command()

@@ -19,7 +19,7 @@ import time
 from contextlib import contextmanager
 
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
-NAMES = {signal.SIGINT: "Ctrl-C", signal.SIGTERM: "SIGTERM"}
+NAMES = {signal.SIGINT: "Ctrl-C", signal.SIGTERM: "SIGTERM", signal.SIGALRM: "the time limit"}
 
 _state = {"signal": None, "defer": 0, "active": 0}
 
@@ -146,6 +146,25 @@ class _Watchdog:
         os.close(self.w)  # the thread reads the end of the pipe and returns
         self.thread.join(1.0)
         os.close(r)
+
+
+@contextmanager
+def time_limit(seconds: float | None):
+    """Within (and within ``stop_on_signals``): after ``seconds`` of wall time the solve stops as
+    on a signal (SIGALRM, named "the time limit"), at the solver's next iteration. None or 0: no
+    limit; outside the main thread (where no timer signal can be caught) it does nothing."""
+    if not seconds or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    before = signal.signal(signal.SIGALRM, _handler)
+    signal.setitimer(signal.ITIMER_REAL, float(seconds))
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0.0)
+        signal.signal(signal.SIGALRM, before)
+        if _state["signal"] == signal.SIGALRM:  # spent: the next solve within the same signals starts afresh
+            _state["signal"] = None
 
 
 @contextmanager
