@@ -422,3 +422,19 @@ def test_gallery_plays_the_motions_together(gallery):
         browser.close()
     assert errors == []
     assert all(u.startswith("file://") for u in requests), requests
+
+
+def test_python_points_given_as_a_list():
+    from spacetime.sweeps import from_factory
+
+    def task(d):
+        t = st.Task(st.characters.particle(), duration=1.0, steps=20)
+        t.at(0.0).pose([0.0, 0.0], velocity=0)
+        t.at(1.0).pose([d, 0.0], velocity=0)
+        return t.minimize(st.effort())
+
+    sw = from_factory(task, [{"d": 0.5}, {"d": 0.7}, {"d": 0.9}])
+    assert sw.mode == "zip" and [p.values for p in sw.points] == [(0.5,), (0.7,), (0.9,)]
+    assert [p.scene["constraint"][1]["pose"]["x"] for p in sw.points] == [0.5, 0.7, 0.9]  # each point's own task
+    with pytest.raises(SweepError, match="give every point the same names"):
+        from_factory(task, [{"d": 0.5}, {"e": 0.7}])

@@ -660,37 +660,47 @@ SWEEPS = (
 def sweep_rows() -> list[dict]:
     """Each sweep of SWEEPS as a user runs it (`spacetime sweep … --no-viewer`, each point checked),
     in its own process: its wall time, and from its table the statuses, checks, iterations and
-    cold starts."""
-    import csv
+    cold starts. The two 21-point sweeps (one thread each) run side by side, one per core, so that
+    both see the same machine; the 40-point ones alone (the second takes both cores)."""
     import tempfile
 
     rows = []
-    for what, args in SWEEPS:
-        with tempfile.TemporaryDirectory() as d:
-            cmd = [sys.executable, "-m", "spacetime.cli.main", "sweep", *args, "--no-viewer", "-q", "-o", f"{d}/s"]
-            t0 = time.perf_counter()
-            p = subprocess.run(cmd, capture_output=True, text=True, timeout=7200)
-            wall = time.perf_counter() - t0
-            with open(f"{d}/s/sweep.csv", newline="") as f:
-                table = list(csv.DictReader(f))
-        statuses: dict = {}
-        for r in table:
-            statuses[r["status"]] = statuses.get(r["status"], 0) + 1
-        row = {
-            "sweep": what,
-            "points": len(table),
-            "wall_s": wall,
-            "exit_code": p.returncode,
-            "statuses": statuses,
-            "checked": sum(r["check"] == "passed" for r in table),
-            "cold": sum(r["start"] == "cold" for r in table),
-            "iterations": sum(int(r["iterations"] or 0) for r in table),
-            "point_s": sum(float(r["seconds"] or 0) for r in table),
-            "objectives": [float(r["objective"]) if r["objective"] else None for r in table],
-        }
-        rows.append(row)
-        print({k: v for k, v in row.items() if k != "objectives"}, flush=True)
+    with tempfile.TemporaryDirectory() as d:
+        for batch in (SWEEPS[:2], SWEEPS[2:3], SWEEPS[3:]):
+            running = []
+            for what, args in batch:
+                out = f"{d}/{len(rows) + len(running)}"
+                cmd = [sys.executable, "-m", "spacetime.cli.main", "sweep", *args, "--no-viewer", "-q", "-o", out]
+                running.append(
+                    (what, out, time.perf_counter(), subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True))
+                )
+            for what, out, t0, p in running:
+                p.communicate(timeout=7200)
+                rows.append(_sweep_row(what, out, time.perf_counter() - t0, p.returncode))
+                print({k: v for k, v in rows[-1].items() if k != "objectives"}, flush=True)
     return rows
+
+
+def _sweep_row(what: str, out: str, wall: float, code: int) -> dict:
+    import csv
+
+    with open(f"{out}/sweep.csv", newline="") as f:
+        table = list(csv.DictReader(f))
+    statuses: dict = {}
+    for r in table:
+        statuses[r["status"]] = statuses.get(r["status"], 0) + 1
+    return {
+        "sweep": what,
+        "points": len(table),
+        "wall_s": wall,
+        "exit_code": code,
+        "statuses": statuses,
+        "checked": sum(r["check"] == "passed" for r in table),
+        "cold": sum(r["start"].startswith("cold") for r in table),
+        "iterations": sum(int(r["iterations"] or 0) for r in table),
+        "point_s": sum(float(r["seconds"] or 0) for r in table),
+        "objectives": [float(r["objective"]) if r["objective"] else None for r in table],
+    }
 
 
 def sweep_table(rows: list[dict]) -> str:

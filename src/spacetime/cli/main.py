@@ -155,6 +155,16 @@ def _solve_options(task, solver, representation, max_iterations, compile, refine
     """The task's solver defaults with the command's options on top; written back into the task
     (so task.toml says what ran). The command's default solver is "auto": the one measured fastest
     for the task's kind (the same motion); the Python API's stays IPOPT."""
+    opts = dict(task.solver_defaults) | _given_options(solver, representation, max_iterations, refinements)
+    if compile:
+        opts["compile"] = True
+    opts.setdefault("solver", "auto")
+    task.solver_defaults = {**task.solver_defaults, **opts}
+    return opts
+
+
+def _given_options(solver, representation, max_iterations, refinements) -> dict:
+    """The solve options a command was given, the names checked against the registries."""
     from spacetime.pipeline import solver_choices
     from spacetime.transcription import REPRESENTATIONS
 
@@ -165,16 +175,9 @@ def _solve_options(task, solver, representation, max_iterations, compile, refine
             f"--representation: unknown representation {representation!r}; choose one of "
             f"{', '.join([*REPRESENTATIONS, 'auto'])}"
         )
-    opts = dict(task.solver_defaults)
     given = {"solver": solver, "representation": representation, "max_iterations": max_iterations}
-    opts |= {k: v for k, v in given.items() if v}
-    if refinements is not None:
-        opts["refinements"] = refinements
-    if compile:
-        opts["compile"] = True
-    opts.setdefault("solver", "auto")
-    task.solver_defaults = {**task.solver_defaults, **opts}
-    return opts
+    out = {k: v for k, v in given.items() if v}
+    return out | ({} if refinements is None else {"refinements": refinements})
 
 
 def _report(motion, out: Path, viewer: bool, quiet: bool) -> None:
@@ -448,20 +451,7 @@ def sweep(
         _fail_input(f"--max-iterations: must be at least 1, got {max_iterations}")
     if refinements is not None and refinements < 0:
         _fail_input(f"--refinements: must be 0 (off) or more, got {refinements}")
-    from spacetime.pipeline import solver_choices
-    from spacetime.transcription import REPRESENTATIONS
-
-    if solver is not None and solver not in solver_choices():
-        _fail_input(f"--solver: unknown solver {solver!r}; choose one of {', '.join(solver_choices())}")
-    if representation is not None and representation not in [*REPRESENTATIONS, "auto"]:
-        _fail_input(
-            f"--representation: unknown representation {representation!r}; choose one of "
-            f"{', '.join([*REPRESENTATIONS, 'auto'])}"
-        )
-    given = {"solver": solver, "representation": representation, "max_iterations": max_iterations}
-    options = {k: v for k, v in given.items() if v is not None}
-    if refinements is not None:
-        options["refinements"] = refinements
+    options = _given_options(solver, representation, max_iterations, refinements)
     if ray is None and workers == 1:  # solved here, one point at a time on one core, as a worker would
         from spacetime.sweeps.point import one_thread
 
