@@ -293,7 +293,7 @@ def _same_table(a: list[dict], b: list[dict]) -> None:
 
 
 def test_two_local_workers_give_the_same_table(tmp_path, particle_sweep):
-    p = sweep(*PARTICLE, "--workers", "2", "--roots", "1", "-o", str(tmp_path / "w2"))
+    p = sweep(*PARTICLE, "--workers", "2", "-o", str(tmp_path / "w2"))  # one root per two workers: the same plan
     assert p.returncode == 0, p.stderr
     assert "on 2 processes" in p.stderr
     _same_table(read_csv(tmp_path / "w2" / "sweep.csv"), read_csv(particle_sweep[0] / "sweep.csv"))
@@ -324,7 +324,7 @@ def ray_head(tmp_path_factory):
 
 def test_ray_cluster_gives_the_same_table(tmp_path, ray_head, particle_sweep):
     env = os.environ | {"RAY_USAGE_STATS_ENABLED": "0"}
-    p = sweep(*PARTICLE, "--ray", ray_head, "--roots", "1", "-o", str(tmp_path / "ray"), env=env)
+    p = sweep(*PARTICLE, "--ray", ray_head, "-o", str(tmp_path / "ray"), env=env)
     assert p.returncode == 0, p.stderr
     assert f"the Ray cluster at {ray_head}" in p.stderr
     _same_table(read_csv(tmp_path / "ray" / "sweep.csv"), read_csv(particle_sweep[0] / "sweep.csv"))

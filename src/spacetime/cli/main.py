@@ -397,7 +397,7 @@ def sweep(
         Optional[int],
         typer.Option(
             "--roots",
-            help="how many points start cold [default: one per worker]; the others start from a solved neighbour",
+            help="how many points start cold [default: one per two workers]; the others start from a solved neighbour",
         ),
     ] = None,
     resume: Annotated[

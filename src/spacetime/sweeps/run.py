@@ -114,7 +114,9 @@ def _run(sw, store, finished, workers, ray, roots, timeout, options, viewer, che
     try:
         with interrupt.stop_on_signals():
             eng = engines.engine(workers, ray, working_dir)
-            pl = make_plan([p.grid for p in sw.points], numeric, sw.mode, roots or eng.capacity)
+            # a root has two sides that run at once: one root per two workers keeps the plan (and so the
+            # table) of a single worker for two
+            pl = make_plan([p.grid for p in sw.points], numeric, sw.mode, roots or max(1, (eng.capacity + 1) // 2))
             submitted = set(rows)
             ready = [i for i in pl.order if i not in rows and (pl.parent[i] is None or pl.parent[i] in rows)]
 
