@@ -178,6 +178,10 @@ def test_python_sweep_returns_the_table(tmp_path):
     assert len(cold) == 1 and rows[1 - cold[0]]["start"] == rows[cold[0]]["folder"]  # one from the other
     with pytest.raises(SweepError, match="holds a sweep"):
         st.sweep(particle_task, {"d": [0.5, 1.0], "m": [2.0]}, **opts)
+    cold = st.sweep(
+        particle_task, {"d": [0.5, 1.0], "m": [2.0]}, **(opts | {"out": tmp_path / "cold"}), continuation=False
+    )
+    assert list(cold["start"] if hasattr(cold, "to_dict") else [r["start"] for r in cold]) == ["cold", "cold"]
 
 
 def test_continuation_cuts_iterations(tmp_path):

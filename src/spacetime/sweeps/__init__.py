@@ -94,7 +94,7 @@ def from_factory(task_factory, params, mode: str = "grid", name: str | None = No
 
 def _plain(values):
     try:
-        return [v.item() if hasattr(v, "item") else v for v in values]
+        return [_json(v) for v in values]
     except TypeError:
         raise SweepError(f"params: {values!r} is not a list of values") from None
 
@@ -152,6 +152,7 @@ def sweep(
         options=options,
         viewer=viewer,
         check=check,
+        continuation=continuation,
     )
     if result.interrupted:
         raise interrupt.Interrupted(result.interrupted)

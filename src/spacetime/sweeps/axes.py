@@ -16,7 +16,7 @@ import math
 import re
 from dataclasses import dataclass
 
-from spacetime.core.errors import SceneError, SpacetimeError
+from spacetime.core.errors import SpacetimeError
 
 _PART = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)")
 
@@ -236,7 +236,3 @@ def point_scene(data: dict, axes: list[Axis], values: tuple) -> dict:
 def describe(axes: list[Axis], values: tuple) -> str:
     """``constraint[1].pose[0] = 0.45, time.duration = 1.2`` (for messages)."""
     return ", ".join(f"{a.key} = {v:g}" if isinstance(v, float) else f"{a.key} = {v}" for a, v in zip(axes, values))
-
-
-def scene_error(e: SceneError, axes: list[Axis], values: tuple, index: int) -> SweepError:
-    return SweepError(f"point {index} ({describe(axes, values)}): {e}")

@@ -13,7 +13,6 @@ import concurrent.futures as cf
 import multiprocessing
 import os
 import signal
-import time
 from pathlib import Path
 
 from spacetime.sweeps.axes import SweepError
@@ -194,12 +193,11 @@ def engine(workers: int = 1, ray: str | None = None, working_dir: Path | None = 
     return InProcess() if workers == 1 else Pool(workers)
 
 
-def wait_some(eng, poll: float = 0.0) -> list[dict]:
-    """The next finished answers (waits for at least one while any point is out)."""
+def wait_some(eng) -> list[dict]:
+    """The next finished answers (waits for at least one while any point is out: each engine's
+    ``wait`` blocks a quarter of a second at most)."""
     while eng.busy():
         got = eng.wait()
         if got:
             return got
-        if poll:
-            time.sleep(poll)
     return []

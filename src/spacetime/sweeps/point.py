@@ -12,7 +12,7 @@ from __future__ import annotations
 import os
 import time
 import traceback
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 WARM_LIMIT = 2.0  # a warm start gets this many times its neighbour's iterations (at least WARM_FLOOR) …
 WARM_FLOOR = 100  # … before the point is solved cold instead
@@ -33,7 +33,6 @@ class Job:
     own_steps: bool = False  # the sweep varies time.steps: keep the point's own grid
     own_representation: bool = False  # the sweep varies solver.representation
     check: bool = True  # run `spacetime check`'s tests on the motion
-    extra: dict = field(default_factory=dict)
 
 
 def one_thread() -> None:

@@ -17,6 +17,7 @@ import csv
 import json
 import math
 import os
+import shutil
 from pathlib import Path
 
 from spacetime.results import folder
@@ -127,8 +128,6 @@ class Store:
 
     def _tidy(self) -> None:
         """What a killed sweep left half-written (temporary folders and files) goes."""
-        import shutil
-
         for d in (self.out, self.out / "rows"):
             for p in d.glob(".*.tmp-*"):
                 if p.is_dir():
@@ -139,8 +138,6 @@ class Store:
                 shutil.rmtree(p, ignore_errors=True)
 
     def _clear(self) -> None:
-        import shutil
-
         for p in self.out.iterdir():
             if p.is_dir():
                 shutil.rmtree(p)
