@@ -131,6 +131,7 @@ def test_simulate_a_free_root_on_the_rotation_manifold():
     # stay unit, and the centre of mass follows the parabola
     h = st.characters.humanoid()
     model = mujoco.MjModel.from_xml_string(st.model.to_mjcf(h))
+    model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONSTRAINT  # the shipped file's limits
     model.opt.timestep = 1e-3
     model.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
     data = mujoco.MjData(model)
@@ -151,6 +152,7 @@ def test_point_forces_on_a_free_root_use_the_velocity_jacobian():
 
     h = st.characters.humanoid()
     model = mujoco.MjModel.from_xml_string(st.model.to_mjcf(h))
+    model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONSTRAINT  # the shipped file's limits
     data = mujoco.MjData(model)
     rng = np.random.default_rng(12)
     q, v, a = _random_state(h, rng)

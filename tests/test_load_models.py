@@ -76,6 +76,7 @@ def test_loaded_model_agrees_with_mujoco(tmp_path, text, suffix):
         np.testing.assert_allclose(np.asarray(f(x, v, a)).ravel(), data.qfrc_inverse, atol=1e-9, rtol=0)
     # and our own export of it loads in MuJoCo with the same dynamics
     again = mujoco.MjModel.from_xml_string(st.model.to_mjcf(robot))
+    again.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
     d2 = mujoco.MjData(again)
     d2.qpos[:], d2.qvel[:], d2.qacc[:] = x, v, a
     mujoco.mj_inverse(again, d2)
@@ -106,8 +107,19 @@ def test_urdf_fixed_joint_is_merged(tmp_path):
     "text,words",
     [
         (
-            "<mujoco><worldbody><body><joint type='hinge' damping='1'/><geom size='0.1'/></body></worldbody></mujoco>",
-            "damping",
+            "<mujoco><worldbody><body><joint name='a' type='hinge'/><geom size='0.1'/><body><joint name='b'/>"
+            "<geom size='0.1'/></body></body></worldbody><equality><joint joint1='a' joint2='b'/></equality></mujoco>",
+            "equality constraint",
+        ),
+        (
+            "<mujoco><worldbody><body><joint name='a' type='hinge'/><geom size='0.1'/></body></worldbody>"
+            "<actuator><general joint='a' dyntype='integrator' ctrlrange='-1 1'/></actuator></mujoco>",
+            'an actuator with a state of its own.*actuators="unlimited"',
+        ),
+        (
+            "<mujoco><option density='1.2'/><worldbody><body><joint type='hinge'/><geom size='0.1'/></body>"
+            "</worldbody></mujoco>",
+            'fluid forces.*passive="ignore"',
         ),
         ("<mujoco><worldbody><bodi/></worldbody></mujoco>", "MuJoCo cannot load it"),
     ],

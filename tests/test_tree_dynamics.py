@@ -236,7 +236,8 @@ def test_humanoid_equals_mujoco():
     assert len([n for b in h.bodies for n, _ in b.points]) == 8
     from spacetime.model.load import load_character  # noqa: F401  (the builtin is the shipped file)
 
-    model = mujoco.MjModel.from_xml_string(to_mjcf(h))
+    model = mujoco.MjModel.from_xml_string(to_mjcf(h))  # the shipped file itself, limits included
+    model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
     data = mujoco.MjData(model)
     q, qd, qdd = ca.SX.sym("q", h.nq), ca.SX.sym("qd", h.nv), ca.SX.sym("qdd", h.nv)
     e = inverse_dynamics_tree(h, q, qd, qdd)

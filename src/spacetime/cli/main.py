@@ -76,6 +76,14 @@ def solve(
             help="refuse a task whose solve would not fit in memory (estimated from its size)",
         ),
     ] = True,
+    time_limit: Annotated[
+        Optional[float],
+        typer.Option(
+            "--time-limit",
+            help="seconds of wall time: stop there, status timeout, and save the best motion so far "
+            "[default: the scene's, else none]",
+        ),
+    ] = None,
     replace: Annotated[
         bool,
         typer.Option(
@@ -106,7 +114,11 @@ def solve(
             _fail_input(f"--refinements: must be 0 (off) or more, got {refinements}")
         if max_iterations is not None and max_iterations < 1:
             _fail_input(f"--max-iterations: must be at least 1, got {max_iterations}")
+        if time_limit is not None and not 0 < time_limit < float("inf"):  # (nan, inf and negatives)
+            _fail_input(f"--time-limit: must be a number of seconds above 0, got {time_limit}")
         opts = _solve_options(task, solver, representation, max_iterations, compile, refinements)
+        if time_limit is not None:
+            task.solver_defaults["time_limit"] = opts["time_limit"] = float(time_limit)
         out = out or Path("out") / task.name
         writable(out)  # before anything is built: a bad -o fails now, not after the solve
         lock = Lock(out).acquire()  # a second writer of OUT is refused while this one lives

@@ -11,6 +11,7 @@ from spacetime.dynamics.tools import (
     inverse_kinematics,
     mass_matrix,
     motion_controls,
+    place_on_ground,
     point_jacobian,
     simulate,
 )
@@ -26,6 +27,7 @@ __all__ = [
     "inverse_dynamics",
     "inverse_dynamics_expr",
     "inverse_kinematics",
+    "place_on_ground",
     "mass_matrix",
     "motion_controls",
     "point_jacobian",

@@ -29,9 +29,9 @@ def _fk_fn(robot: Tree) -> ca.Function:
     states, _ = forward_kinematics_sx(robot, q)
     pts = []
     for b_i, b in enumerate(robot.bodies):
-        for _, local in b.points:
+        for name, local in b.points:
             s = states[b_i]
-            pts.append(s.p + s.R @ ca.DM(local))
+            pts.append(s.p + s.R @ ca.DM(local) - ca.DM([0.0, 0.0, robot.radius(name)]))
     pos = ca.horzcat(*[s.p for s in states])
     rot = ca.horzcat(*[ca.vec(s.R) for s in states])
     return ca.Function("fk", [q], [pos, rot, ca.horzcat(*pts) if pts else ca.SX(3, 0)])
@@ -111,7 +111,8 @@ def _ik_functions(robot: Tree, names: tuple) -> tuple:
     for i, name in enumerate(names):
         bi, local = robot.point(name)
         s = states[bi]
-        resid.append(s.p + s.R @ ca.DM(local) - targets[3 * i : 3 * i + 3])
+        low = ca.DM([0.0, 0.0, robot.radius(name)])  # a rolling point's lowest point
+        resid.append(s.p + s.R @ ca.DM(local) - low - targets[3 * i : 3 * i + 3])
     r = ca.vertcat(*resid)
     opts = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-14, "ipopt.max_iter": 500}
     p = ca.vertcat(targets, q0, pull)
@@ -300,3 +301,65 @@ def simulate(robot: Character, q0, qd0, tau, duration: float, dt: float = 1e-3) 
         if mf.quats:  # back onto the unit sphere after each step
             X[k + 1, :nq] = robot.normalized(X[k + 1, :nq])
     return Simulation(T, X[:, :nq], X[:, nq:], U)
+
+
+def place_on_ground(robot: Character, q, points, ground: float = 0.0, tolerance: float = 1e-9) -> np.ndarray:
+    """The pose q (nq,) with its root lowered or raised and tilted so that the named points touch
+    the ground z = ``ground`` (m): only the root's height and tilt change — its vertical slide or
+    the height of a free root, and its hinges about horizontal axes or a free root's roll and
+    pitch — never its horizontal place, its heading or any other joint. Least squares: with fewer
+    points than those coordinates the smallest change does it; a pose no such change can put on
+    the ground (a foot held above the other by its joints) is refused, saying how far off it is."""
+    from scipy.optimize import least_squares
+
+    from spacetime.core import quaternion
+
+    t = _tree(robot)
+    q = np.asarray(q, dtype=float).copy()
+    names = list(points)
+    if not names:
+        raise ModelError("name the points to put on the ground")
+    for n in names:
+        t.point(n)
+    root = t.bodies[0]
+    iq, cols, free = 0, [], None
+    for j in root.joints:
+        axis = np.asarray(j.axis, float) / max(np.linalg.norm(j.axis), 1e-300)
+        if j.type == "slide" and abs(axis[2]) > 1e-9:
+            cols.append(("slide", iq, axis[2]))
+        elif j.type == "hinge" and abs(axis[2]) < 1 - 1e-9:
+            cols.append(("hinge", iq, 0.0))
+        elif j.type == "free":
+            free = iq
+        iq += len(coordinate_names(j))
+    n_free = 3 if free is not None else 0
+    if not cols and not n_free:
+        raise ModelError(f"{t.name}'s root has no vertical slide, tilting hinge or free joint to place it with")
+
+    def pose(x):
+        out = q.copy()
+        for (kind, i, az), dx in zip(cols, x):
+            out[i] += dx / az if kind == "slide" else dx
+        if n_free:
+            dz, rx, ry = x[len(cols) :]
+            out[free + 2] += dz
+            tilt = quaternion.exp(np.array([rx, ry, 0.0]))  # about world axes: premultiplied
+            out[free + 3 : free + 7] = quaternion.multiply(tilt, out[free + 3 : free + 7])
+        return out
+
+    def heights(x):
+        fk = forward_kinematics(t, pose(x))["point"]
+        return np.array([fk[n][2] - ground for n in names])
+
+    def residual(x):
+        return np.concatenate([heights(x), 1e-6 * x])
+
+    sol = least_squares(residual, np.zeros(len(cols) + n_free), xtol=1e-15, ftol=1e-15, gtol=1e-15)
+    off = np.abs(heights(sol.x))
+    if off.max() > tolerance:
+        worst = names[int(np.argmax(off))]
+        raise ModelError(
+            f"no height and tilt of the root puts {', '.join(names)} on the ground z = {ground:g} m: "
+            f"{worst!r} stays {off.max():.3g} m off; change the pose's joints"
+        )
+    return t.normalized(pose(sol.x))

@@ -97,8 +97,8 @@ def forward_kinematics_sx(tree: Tree, q, qd=None, qdd=None):
                     dw_new = s.dw + Rn @ dw_loc + ca.cross(s.w, Rn @ w_loc)
                     joints.append(("ball", Rn, c))
                     iq, iv = iq + 4, iv + 3
-                else:
-                    Rn = s.R @ _local_rotation(axis, q[iq])
+                else:  # the body turns by q − ref (MuJoCo's qpos0 is ref)
+                    Rn = s.R @ _local_rotation(axis, q[iq] - j.ref if j.ref else q[iq])
                     w_new = s.w + u * qd[iv]
                     dw_new = s.dw + u * qdd[iv] + ca.cross(s.w, u) * qd[iv]
                     joints.append(("hinge", u, c))
@@ -114,7 +114,7 @@ def forward_kinematics_sx(tree: Tree, q, qd=None, qdd=None):
                     ac + ca.cross(dw_new, d) + ca.cross(w_new, ca.cross(w_new, d)),
                 )
                 continue
-            x, xd, xdd = q[iq], qd[iv], qdd[iv]
+            x, xd, xdd = (q[iq] - j.ref if j.ref else q[iq]), qd[iv], qdd[iv]
             d = u * x
             s = BodyState(
                 s.R,
@@ -159,6 +159,46 @@ def inverse_dynamics_tree(tree: Tree, q, qd, qdd):
 
 
 def _inverse_dynamics_tree(tree: Tree, q, qd, qdd):
+    tau = _rigid_inverse_dynamics(tree, q, qd, qdd)
+    if tree.tendons or any(j.armature or j.damping or j.stiffness for j in tree.joints):
+        tau = tau + _passive(tree, q, qd, qdd)
+    return tau
+
+
+def _passive(tree: Tree, q, qd, qdd):
+    """What the joints' and fixed tendons' own mechanics ask of the actuators, as MuJoCo defines
+    them: armature (rotor inertia) × q̈, damping × q̇ and stiffness × (q − springref) per degree of
+    freedom, and a tendon's k (L − springlength) + b L̇ + armature L̈ along its coefficients
+    (L = Σ c q). Zero, structurally, for a character without them."""
+    out = [ca.SX(0)] * tree.nv
+    iq = iv = 0
+    for j in tree.joints:
+        n = {"free": 6, "ball": 3}.get(j.type, 1)
+        for k in range(n):
+            e = out[iv + k]
+            if j.armature:
+                e = e + j.armature * qdd[iv + k]
+            if j.damping:
+                e = e + j.damping * qd[iv + k]
+            if j.stiffness and n == 1:
+                e = e + j.stiffness * (q[iq] - j.springref)
+            out[iv + k] = e
+        iq += {"free": 7, "ball": 4}.get(j.type, 1)
+        iv += n
+    for _name, terms, stiffness, (lo, hi), damping, armature in tree.tendons:
+        L = sum((c * q[i] for i, _, c in terms), ca.SX(0))
+        Ld = sum((c * qd[v] for _, v, c in terms), ca.SX(0))
+        Ldd = sum((c * qdd[v] for _, v, c in terms), ca.SX(0))
+        # a spring with a dead band: no force between the lower and the upper rest length
+        force = damping * Ld + armature * Ldd
+        if stiffness:
+            force = force + stiffness * (ca.fmin(L - lo, 0) + ca.fmax(L - hi, 0) if lo != hi else L - lo)
+        for _, v, c in terms:
+            out[v] = out[v] + c * force
+    return ca.vertcat(*out)
+
+
+def _rigid_inverse_dynamics(tree: Tree, q, qd, qdd):
     states, joints = forward_kinematics_sx(tree, q, qd, qdd)
     g = ca.DM(tree.gravity)
     F = [None] * len(tree.bodies)
@@ -167,7 +207,8 @@ def _inverse_dynamics_tree(tree: Tree, q, qd, qdd):
         rc = s.R @ _const(b.com)
         c = s.p + rc
         acom = s.a + ca.cross(s.dw, rc) + ca.cross(s.w, ca.cross(s.w, rc))
-        f = b.mass * (acom - g)
+        # gravity compensation holds up that fraction of the body's weight (MuJoCo's gravcomp)
+        f = b.mass * (acom - g * (1.0 - b.gravcomp)) if b.gravcomp else b.mass * (acom - g)
         # the rate of angular momentum about the centre of mass, in the body's frame (I constant
         # there) and turned to the world: R (I ω̇_b + ω_b × I ω_b), ω_b = Rᵀ ω
         inertia = _const(np.asarray(b.inertia, float))
@@ -225,22 +266,27 @@ def _points_sx(tree: Tree, q, names):
         bi, local = tree.point(name)
         s = states[bi]
         r = s.R @ _const(np.asarray(local, float))
+        radius = tree.radius(name)
+        if radius:  # a rolling sphere: the body's point at the bottom of it, where it touches
+            r = r + ca.DM([0.0, 0.0, -radius])
         out.append((s.p + r, ca.jacobian(s.v + ca.cross(s.w, r), v)))
     return out
 
 
-def point_position_tree(tree: Tree, q, body: int, local) -> ca.SX:
-    """World position (m) of a point fixed in a body, (3,) SX."""
-    return _point_position_function(tree, body, tuple(float(x) for x in local))(*_sx_args(q))
+def point_position_tree(tree: Tree, q, body: int, local, radius: float = 0.0) -> ca.SX:
+    """World position (m) of a point fixed in a body, (3,) SX; with a radius, the lowest point of
+    the sphere about it (a rolling point's)."""
+    return _point_position_function(tree, body, tuple(float(x) for x in local), float(radius))(*_sx_args(q))
 
 
 @lru_cache(maxsize=128)
-def _point_position_function(tree: Tree, body: int, local: tuple) -> ca.Function:
+def _point_position_function(tree: Tree, body: int, local: tuple, radius: float = 0.0) -> ca.Function:
     q = ca.SX.sym("q", tree.nq)
-    return ca.Function("point_position", [q], [_point_position_tree(tree, q, body, local)])
+    return ca.Function("point_position", [q], [_point_position_tree(tree, q, body, local, radius)])
 
 
-def _point_position_tree(tree: Tree, q, body: int, local) -> ca.SX:
+def _point_position_tree(tree: Tree, q, body: int, local, radius: float = 0.0) -> ca.SX:
     states, _ = forward_kinematics_sx(tree, q)
     s = states[body]
-    return s.p + s.R @ _const(np.asarray(local, float))
+    p = s.p + s.R @ _const(np.asarray(local, float))
+    return p - ca.DM([0.0, 0.0, radius]) if radius else p

@@ -78,7 +78,7 @@ def _point(problem, c: PointConstraint, s) -> None:
     k, par, (qq, _, psym) = _at(problem, c, s)
     body, local = problem.character.point(c.point)
     axes = [a for a in range(3) if c.position[a] is not None]
-    pos = point_position_tree(problem.character, qq, body, local)
+    pos = point_position_tree(problem.character, qq, body, local, problem.character.radius(c.point))
     target = np.array([c.position[a] for a in axes])
     upper = np.full_like(target, np.inf) if c.above else target
     fn = s.function("point", ca.vertcat(*[pos[a] for a in axes]), psym)
@@ -112,6 +112,11 @@ def _bound(problem, b: Bound, s) -> None:
         w2 = s.q[b.index] ** 2 / ca.sumsqr(s.q[b.index : b.index + 4])
         name = ch.coord_names[b.index].rsplit("_", 1)[0]
         nlp.add(Block(f"bound:{name}", s.function("bound", w2), allk, sp, b.lower, b.upper))
+    elif b.kind == "servo":  # what a servo can give depends on the state: τ + a q + b q̇ in range
+        iq, iv, a, c = b.servo
+        expr = s.tau[b.index] + a * s.q[iq] + c * s.qd[iv]
+        fn = s.function("bound", expr)
+        nlp.add(Block(f"bound_servo:{ch.actuated_dofs[b.index]}", fn, allk, sp, b.lower, b.upper))
     elif ch.muscles[b.index] is not None:  # a muscle's torque depends on the state
         fn = s.function("bound", s.tau[b.index])
         nlp.add(Block(f"bound_force:{ch.actuated_dofs[b.index]}", fn, allk, sp, b.lower, b.upper))
@@ -163,5 +168,12 @@ def model_limits(ch) -> list[Bound]:
                 if d in act:
                     lim = j.torque_limit
                     out.append(Bound("force", act.index(d), -lim, lim, f"joint {j.name} torque limit"))
+        if j.force_range is not None and j.name in act:  # a file's actuators: gear × ctrlrange …
+            lo, hi = j.force_range
+            out.append(Bound("force", act.index(j.name), lo, hi, f"joint {j.name} actuator range"))
+        if j.servo is not None and j.name in act:  # … or a servo's reach: lo ≤ τ + a q + b q̇ ≤ hi
+            a, c, lo, hi = j.servo
+            iv = ch.dof_names.index(j.name)
+            out.append(Bound("servo", act.index(j.name), lo, hi, f"joint {j.name} servo range", (iq, iv, a, c)))
         iq += len(coordinate_names(j))
     return out

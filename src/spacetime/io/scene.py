@@ -76,6 +76,11 @@ class MuscleSpec(_Strict):
 class CharacterSpec(_Strict):
     builtin: Literal[tuple(builtin_characters.BUILTINS)] | None = Field(None, description="a built-in character")
     file: str | None = Field(None, description="an MJCF (.xml) or URDF (.urdf) file, relative to the scene")
+    menagerie: str | None = Field(None, description="a MuJoCo Menagerie robot by name (e.g. unitree_go2)")
+    entry: str | None = Field(None, description="menagerie: one of the robot's files (default: the robot alone)")
+    passive: Literal["model", "ignore"] = Field("model", description="file: its armature, damping, springs")
+    frictionloss: Literal["reserve", "ignore"] = Field("reserve", description="file: its joints' dry friction")
+    actuators: Literal["limits", "unlimited"] = Field("limits", description="file: bound forces by its actuators")
     muscles: MuscleSpec | None = None
     mass: float = Field(1.0, gt=0, description="kg (particle: the point; arm3: each link)")
     dim: Literal[2, 3] = 2
@@ -97,6 +102,10 @@ class ConstraintSpec(_Strict):
     at: float = Field(description="time in s, a sample time of the grid")
     pose: Any = None
     velocity: Any = None
+    on_ground: StrictBool = Field(
+        False,
+        description="the pose's root is raised or lowered and tilted to put the points in contact then on the ground",
+    )
     point: str | None = Field(None, description="a named point of the character")
     position: dict[str, float] | None = Field(None, description="world position of the point, m: { x =, y =, z = }")
     above: float | None = Field(None, description="the point is at least this high, m (an obstacle to clear)")
@@ -181,6 +190,8 @@ class SolverSpec(_Strict):
     compile: bool = False  # the stage derivatives as compiled C, cached on disk
     # grid refinements after a solve that does not replay (each doubles the steps); unset: the default
     refinements: int | None = Field(None, ge=0)
+    # s of wall time: the solve stops there with status "timeout" and saves the best motion so far
+    time_limit: float | None = Field(None, gt=0)
 
 
 class Scene(_Strict):
@@ -238,8 +249,6 @@ def parse_scene(data: dict, source: str = "<scene>"):
     except TaskError as e:
         raise SceneError(e.message, "time." + (e.field or "")) from None
     task.description = scene.description
-    for i, c in enumerate(scene.constraint):
-        _constraint(task, c, f"constraint[{i}]")
     for i, c in enumerate(scene.contact):
         during = _call(f"contact[{i}]", task.during, c.start, c.end, f"contact[{i}]")
         _call(
@@ -251,6 +260,8 @@ def parse_scene(data: dict, source: str = "<scene>"):
             max_force=c.max_force,
             impact=c.impact,
         )
+    for i, c in enumerate(scene.constraint):  # after the contacts: a pose may be put on their ground
+        _constraint(task, c, f"constraint[{i}]")
     for i, b in enumerate(scene.bound):
         _bound(task, b, f"bound[{i}]")
     for i, fl in enumerate(scene.force_limit):
@@ -286,20 +297,32 @@ _CHARACTER_PARAMETERS = ("mass", "dim", "length", "head_mass")
 
 def _character(spec: CharacterSpec, source: str):
     """The scene's character: a built-in made with the parameters its maker takes, or a file."""
-    if (spec.builtin is None) == (spec.file is None):
-        raise SceneError('give exactly one of builtin = "..." or file = "model.xml"', "character")
+    if sum(x is not None for x in (spec.builtin, spec.file, spec.menagerie)) != 1:
+        raise SceneError(
+            'give exactly one of builtin = "...", file = "model.xml" or menagerie = "unitree_go2"', "character"
+        )
     given = set(_CHARACTER_PARAMETERS) & spec.model_fields_set
-    if spec.file is not None:
+    loading = {"passive", "frictionloss", "actuators"} & spec.model_fields_set
+    if spec.entry is not None and spec.menagerie is None:
+        raise SceneError(
+            'entry names a file of a Menagerie robot; give menagerie = "..." or remove it', "character.entry"
+        )
+    if spec.file is not None or spec.menagerie is not None:
         for k in sorted(given):
             raise SceneError(f"a character from a file has no parameter {k!r}; remove it", f"character.{k}")
-        path = Path(spec.file)
-        if not path.is_absolute():
-            path = Path(source).resolve().parent / path
+        path = None
+        if spec.file is not None:
+            path = Path(spec.file)
+            if not path.is_absolute():
+                path = Path(source).resolve().parent / path
+        options = {k: getattr(spec, k) for k in ("passive", "frictionloss", "actuators", "menagerie", "entry")}
         try:
-            ch = load_character(path)
+            ch = load_character(path, **options)
         except ModelError as e:
-            raise SceneError(str(e), "character.file") from None
+            raise SceneError(str(e), "character.menagerie" if spec.menagerie else "character.file") from None
     else:
+        for k in sorted(loading):
+            raise SceneError(f"{k!r} is an option of a character loaded from a file; remove it", f"character.{k}")
         takes = set(inspect.signature(builtin_characters.BUILTINS[spec.builtin]).parameters)
         for k in sorted(given - takes):
             raise SceneError(f"{spec.builtin} has no parameter {k!r}; remove it", f"character.{k}")
@@ -342,12 +365,51 @@ def _constraint(task, c: ConstraintSpec, fld: str) -> None:
         return
     vel = None if c.velocity is None else _values(c.velocity, fld + ".velocity")
     values = None if c.pose is None else _values(c.pose, fld + ".pose")
+    if c.on_ground:
+        values = _on_ground(task, c, values, fld)
     if isinstance(values, dict):  # some coordinates by name
         _call(fld + ".pose", at.pose, velocity=vel, **values)
     elif values is not None:
         _call(fld + ".pose", at.pose, values, velocity=vel)
     else:
         _call(fld + ".velocity", at.velocity, vel)
+
+
+def _on_ground(task, c: ConstraintSpec, values, fld: str) -> list:
+    """The pose with its root's height and tilt solved so that the points of the contact phases
+    holding at its time touch their ground (``place_on_ground``)."""
+    from spacetime.dynamics import place_on_ground
+
+    ch = task.character
+    if values is None:
+        raise SceneError("on_ground places a pose; give the pose too", fld + ".on_ground")
+    if isinstance(values, dict):
+        missing = [n for n in ch.coord_names if n not in values]
+        if missing:
+            raise SceneError(
+                f"on_ground needs every coordinate of the pose; it does not give {', '.join(missing[:4])}"
+                + (" …" if len(missing) > 4 else ""),
+                fld + ".pose",
+            )
+        unknown = sorted(set(values) - set(ch.coord_names))
+        if unknown:
+            _call(fld + ".pose", ch.pose_vector, values, "pose")
+        q = [values[n] for n in ch.coord_names]
+    else:
+        q = list(values)
+        if len(q) != ch.nq:
+            _call(fld + ".pose", ch.pose_vector, q, "pose")
+    phases = [ph for ph in task.contacts if ph.start - 1e-9 <= c.at <= ph.end + 1e-9]
+    if not phases:
+        raise SceneError(f"on_ground: no contact phase holds points at t = {c.at:g} s", fld + ".on_ground")
+    grounds = {ph.ground for ph in phases}
+    if len(grounds) > 1:
+        raise SceneError(f"on_ground: the phases at t = {c.at:g} s have grounds at {sorted(grounds)}", fld)
+    points = list(dict.fromkeys(p for ph in phases for p in ph.points))
+    try:
+        return [float(v) for v in place_on_ground(ch, q, points, grounds.pop())]
+    except ModelError as e:
+        raise SceneError(str(e), fld + ".on_ground") from None
 
 
 def _bound(task, b: BoundSpec, fld: str) -> None:
@@ -389,6 +451,7 @@ def _solver_defaults(spec: SolverSpec) -> dict:
     out = {} if spec.name is None else {"solver": spec.name}
     out |= {"representation": spec.representation, "max_iterations": spec.max_iterations, "tolerance": spec.tolerance}
     out |= {} if spec.refinements is None else {"refinements": spec.refinements}
+    out |= {} if spec.time_limit is None else {"time_limit": spec.time_limit}
     return out | ({"compile": True} if spec.compile else {})
 
 
@@ -538,7 +601,9 @@ def _character_entry(ch) -> dict:
             char["muscles"] = {"stiffness": ks, "damping": kd, "joints": list(ch.muscle_dofs)}
         return char
     if getattr(ch, "source", None):
-        return {"file": ch.source}
+        options = dict(getattr(ch, "load_options", ()))
+        entry = {"menagerie": options.pop("menagerie")} if "menagerie" in options else {"file": ch.source}
+        return entry | options
     raise SceneError(f"cannot write a scene for the character {ch.name!r}", "character")
 
 
@@ -591,6 +656,7 @@ def _solver_entry(sd: dict) -> dict:
         "tolerance": sd.get("tolerance", d.tolerance),
     }
     out |= {"refinements": sd["refinements"]} if sd.get("refinements") is not None else {}
+    out |= {"time_limit": sd["time_limit"]} if sd.get("time_limit") is not None else {}
     return out | ({"compile": True} if sd.get("compile") else {})
 
 

@@ -56,6 +56,22 @@ class Joint:
     # a muscle instead of a plain torque: the angular spring τ = k_s (θ̄ − θ) − k_d θ̇ whose rest
     # angle θ̄(t) the optimizer controls; (k_s N·m/rad, k_d N·m·s/rad)
     muscle: tuple[float, float] | None = None
+    # MuJoCo's joint attributes, as a loaded file gives them (all zero for the built-ins):
+    # ``ref`` the coordinate at which the body sits at its placed pose (the body turns or slides
+    # by q − ref; qpos0), the passive forces −stiffness (q − springref) − damping q̇ on the
+    # joint's degrees of freedom, and ``armature`` (rotor inertia, kg·m² or kg) added to the
+    # joint-space inertia on them
+    ref: float = 0.0
+    armature: float = 0.0
+    damping: float = 0.0  # N·m·s/rad or N·s/m
+    stiffness: float = 0.0  # N·m/rad or N/m
+    springref: float = 0.0
+    # the generalized force (lower, upper) the joint's actuators can give (N·m or N): a file's
+    # gear × ctrlrange and gear × forcerange, summed over the actuators that drive it
+    force_range: tuple[float, float] | None = None
+    frictionloss: float = 0.0  # N·m or N: dry friction the actuators keep in reserve (see load)
+    # a position or velocity servo's reach: lower ≤ τ + a q + b q̇ ≤ upper, (a, b, lower, upper)
+    servo: tuple[float, float, float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -91,6 +107,7 @@ class Body:
     points: tuple[tuple[str, tuple[float, float, float]], ...] = ()
     shape: tuple[str, tuple[float, ...]] | None = None  # ("capsule", (radius, x0, y0, z0, x1, y1, z1)) …
     geoms: tuple[Geom, ...] = ()  # visual shapes read from an MJCF/URDF file (display and export)
+    gravcomp: float = 0.0  # MuJoCo's gravity compensation: this fraction of its weight is held up
 
 
 @dataclass(frozen=True)
@@ -101,6 +118,14 @@ class Tree(Character):
     gravity: tuple[float, float, float] = (0.0, 0.0, -GRAVITY)  # world, m/s²
     rest_pose: tuple[float, ...] = ()
     source: str | None = None  # the MJCF/URDF file it was loaded from
+    # how it was loaded (load_character's keyword arguments), so a scene can say it again
+    load_options: tuple[tuple[str, str], ...] = ()
+    # fixed tendons with passive forces: (name, ((dof index, coefficient), …), stiffness,
+    # springlength (lower, upper), damping, armature); the length is Σ coefficient · q
+    tendons: tuple = ()
+    # named points with a radius (a sphere's centre, from a file's geoms): the point that touches
+    # the ground is that far below it, and rolls (see model.load)
+    point_radii: tuple[tuple[str, float], ...] = ()
 
     @classmethod
     def make(cls, name: str, bodies, planar: bool = False, rest=None) -> Tree:
@@ -144,7 +169,7 @@ class Tree(Character):
             rest = []
             for b in bodies:
                 for j in b.joints:
-                    rest += [*b.pos, *b.quat] if j.type == "free" else [1, 0, 0, 0] if j.type == "ball" else [0]
+                    rest += [*b.pos, *b.quat] if j.type == "free" else [1, 0, 0, 0] if j.type == "ball" else [j.ref]
         rest = tuple(float(v) for v in rest)
         return cls(
             name=name,
@@ -228,6 +253,14 @@ class Tree(Character):
             if b.name == name:
                 return i
         raise ModelError(f"unknown body {name!r} of {self.name}; bodies: " + ", ".join(b.name for b in self.bodies))
+
+    def radius(self, name: str) -> float:
+        """The radius of a rolling point (m; 0 for a point fixed in its body): its world
+        position is its centre's less the radius along z (the lowest point of a sphere)."""
+        for n, r in self.point_radii:
+            if n == name:
+                return r
+        return 0.0
 
     def point(self, name: str) -> tuple[int, np.ndarray]:
         """(body index, position in the body frame) of a named point."""

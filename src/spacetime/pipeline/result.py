@@ -202,6 +202,17 @@ def mark_interrupted(motion: Motion, signum: int, between: bool = False) -> Moti
     return motion
 
 
+def timed_out(motion: Motion, seconds: float | None) -> Motion:
+    """A motion stopped by the time limit (SIGALRM): status "timeout", the reason saying so."""
+    s = motion.summary
+    if s["status"] != "interrupted" or s.get("signal") != "SIGALRM":
+        return motion
+    s["status"] = "timeout"
+    limit = f"the time limit ({seconds:g} s)" if seconds else "the time limit"
+    s["reason"] = s["reason"].replace("interrupted (the time limit)", f"stopped at {limit}")
+    return motion
+
+
 def needs_diagnosis(motion: Motion) -> bool:
     """A failed solve that ends with violated constraints: worth asking whether any motion meets them."""
     s = motion.summary

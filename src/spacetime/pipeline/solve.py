@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numbers
+import signal
 import time
 from dataclasses import dataclass
 
@@ -14,7 +15,7 @@ from spacetime.pipeline import continuation as cont
 from spacetime.pipeline import refinement as mesh
 from spacetime.pipeline import size
 from spacetime.pipeline.choice import choose_solver, solver_choices
-from spacetime.pipeline.result import diagnose, make_motion, mark_interrupted, needs_diagnosis
+from spacetime.pipeline.result import diagnose, make_motion, mark_interrupted, needs_diagnosis, timed_out
 from spacetime.results import Motion
 from spacetime.solvers import get_solver, run_solver
 
@@ -32,6 +33,7 @@ class _Options:
     compile: bool
     built: dict  # {id(task): (problem, compiler, seconds)}: problems already built, to reuse
     last: Motion | None = None  # the last stage's motion (what an interrupt keeps)
+    best: Motion | None = None  # the last stage that converged (what a stop mid-stage keeps instead)
     memory_check: bool = True  # refuse a grid whose solve would not fit in memory (pipeline.size)
 
 
@@ -50,6 +52,7 @@ def solve_task(
     announce=None,
     refinements: int | None = None,
     memory_check: bool = True,
+    time_limit: float | None = None,
 ) -> Motion:
     """Solve a task; see ``Task.solve``. Never raises for a failed solve: the Motion's status
     says why, and its arrays hold the solver's last iterate. ``announce``: called with the name
@@ -74,6 +77,10 @@ def solve_task(
     ``memory_check``: refuse (TaskError, field "steps") a task whose solve would not fit in the
     memory available (``pipeline.size``'s estimate), and refine no further than what fits.
 
+    ``time_limit`` (s of wall time): the solve stops there as on Ctrl-C, with status "timeout" and
+    the best motion it has — the last stage that converged (a coarse grid's, a first phase's),
+    else the solver's last iterate.
+
     Ctrl-C (SIGINT) or SIGTERM stops the solver at its next iteration and the solve there: the
     Motion's status is "interrupted" and its arrays the last iterate (``core.interrupt``); an
     interrupt before any solver has run raises ``core.interrupt.Interrupted``."""
@@ -81,18 +88,29 @@ def solve_task(
     opts = _Options(
         solver, "fd", max_iterations, tolerance, progress, solver_options, compile, {}, memory_check=memory_check
     )
-    with interrupt.stop_on_signals():
+    if time_limit is not None and (isinstance(time_limit, bool) or not 0 < time_limit < float("inf")):
+        raise TaskError(f"must be a number of seconds above 0, got {time_limit!r}", "time_limit")
+    with interrupt.stop_on_signals(), interrupt.time_limit(time_limit):
         try:
-            return _solve_task(task, opts, representation, guess, refine, residuals, announce, refinements)
+            motion = _solve_task(task, opts, representation, guess, refine, residuals, announce, refinements)
         except Exception:
             if not interrupt.requested():
                 raise
             stopped = interrupt.Interrupted(interrupt.requested())
         except (interrupt.Interrupted, KeyboardInterrupt) as e:
             stopped = e if isinstance(e, interrupt.Interrupted) else interrupt.Interrupted()
+        else:
+            timed = motion.status == "interrupted" and motion.summary.get("signal") == "SIGALRM"
+            if timed and opts.best is not None and motion is opts.last:
+                # the time limit inside a stage: the last stage that converged is the better motion
+                motion = mark_interrupted(opts.best, signal.SIGALRM, between=True)
+            return timed_out(motion, time_limit)
         if opts.last is None:
             raise stopped from None
-        return mark_interrupted(opts.last, stopped.signum, between=opts.last.status != "interrupted")
+        keep = opts.last
+        if stopped.signum == signal.SIGALRM and keep.status == "interrupted" and opts.best is not None:
+            keep = opts.best
+        return timed_out(mark_interrupted(keep, stopped.signum, between=keep.status != "interrupted"), time_limit)
 
 
 def _solve_task(task, opts: _Options, representation, guess, refine, residuals, announce, refinements) -> Motion:
@@ -313,6 +331,8 @@ def _solve_once(task, opts: _Options, guess) -> Motion:
     opts.last = motion
     if interrupt.requested():
         return mark_interrupted(motion, interrupt.requested())
+    if motion.status == "solved":
+        opts.best = motion
     if solver.diagnose and needs_diagnosis(motion):
         diagnose(problem, res, motion)
     return motion

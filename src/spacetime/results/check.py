@@ -26,6 +26,14 @@ def mujoco_model(model_xml: str, motion):
     return mujoco, model
 
 
+def own_forces_only(mujoco, model) -> None:
+    """The motion's own forces only: MuJoCo's contacts, joint limits and dry friction would add
+    forces of their own, and a file's actuators (a servo pushes at ctrl = 0) would add theirs to
+    the motion's generalized forces; the inverse dynamics are the continuous ones."""
+    model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT) | int(mujoco.mjtDisableBit.mjDSBL_ACTUATION)
+    model.opt.enableflags &= ~int(mujoco.mjtEnableBit.mjENBL_INVDISCRETE)
+
+
 def contact_sites(mujoco, model, motion) -> list[int]:
     """The site id of each of the motion's contact points (its name in model.xml)."""
     out = []
@@ -37,12 +45,18 @@ def contact_sites(mujoco, model, motion) -> list[int]:
     return out
 
 
+def contact_jacobian(mujoco, model, data, jac, site: int, point) -> None:
+    """Into jac (3, nv): the velocity Jacobian of the material point of the site's body at the
+    world position ``point`` — the site itself for a point fixed in its body, the bottom of the
+    sphere for a rolling one (motion.npz's contact_point is where the force acts)."""
+    mujoco.mj_jac(model, data, jac, None, np.asarray(point, float), int(model.site_bodyid[site]))
+
+
 def mujoco_residuals(model_xml: str, motion) -> dict:
     """Largest |MuJoCo's inverse dynamics − (τ + Σ Jᵀ f_contact)| (N or N·m) over the samples where
     the dynamics were enforced, and where it occurs. Needs the ``mujoco`` package."""
     mujoco, model = mujoco_model(model_xml, motion)
-    # the motion's own forces only: MuJoCo's contacts and joint limits would add forces of their own
-    model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+    own_forces_only(mujoco, model)
     data = mujoco.MjData(model)
     sites = contact_sites(mujoco, model, motion)
     jac = np.zeros((3, model.nv))
@@ -54,11 +68,11 @@ def mujoco_residuals(model_xml: str, motion) -> dict:
         data.qacc[:] = motion.qdd[k]
         mujoco.mj_inverse(model, data)
         ground = np.zeros(model.nv)
-        if sites:  # what the ground forces supply: Σ Jᵀ f at the contact sites
+        if sites:  # what the ground forces supply: Σ Jᵀ f at the contact points
             mujoco.mj_kinematics(model, data)
             mujoco.mj_comPos(model, data)
             for c, sid in enumerate(sites):
-                mujoco.mj_jacSite(model, data, jac, None, sid)
+                contact_jacobian(mujoco, model, data, jac, sid, motion.contact_point[k, c])
                 ground += jac.T @ motion.contact_force[k, c]
         r = np.abs(data.qfrc_inverse - motion.tau[k] - ground)
         per_dof = np.maximum(per_dof, r)

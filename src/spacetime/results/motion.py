@@ -11,7 +11,9 @@ import numpy as np
 from spacetime.core.errors import SpacetimeError
 from spacetime.core.hooks import implementation
 
-STATUSES = ("solved", "unresolved", "infeasible", "iteration_limit", "diverged", "not_converged", "interrupted")
+STATUSES = (
+    "solved", "unresolved", "infeasible", "iteration_limit", "diverged", "not_converged", "interrupted", "timeout",
+)  # fmt: skip
 
 ARRAY_KEYS = (
     "t",

@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from spacetime.core.machine import cores
-from spacetime.results.check import contact_sites, mujoco_model
+from spacetime.results.check import contact_jacobian, contact_sites, mujoco_model, own_forces_only
 
 TOLERANCE = 0.01  # relative to the interval's displacement
 FLOOR = 1e-3  # m or rad: displacements below it count as this much
@@ -127,7 +127,7 @@ def _impact(mujoco, m, d, motion, sites, k: int) -> dict:
     before, after = 0.0, 0.0
     struck = _struck(motion, k)
     for c, sid in enumerate(sites):
-        mujoco.mj_jacSite(m, d, jac, None, sid)
+        contact_jacobian(mujoco, m, d, jac, sid, motion.contact_point[k, c])
         r -= jac.T @ np.asarray(motion.contact_impulse[k, c], float)
         if struck[c]:
             before = max(before, float(np.linalg.norm(jac @ motion.qd_before[k])))
@@ -146,8 +146,7 @@ def _impact(mujoco, m, d, motion, sites, k: int) -> dict:
 
 def _model(model_xml: str, motion):
     mujoco, m = mujoco_model(model_xml, motion)
-    # the motion's own forces only: no contacts, limits or equality constraints of MuJoCo's
-    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+    own_forces_only(mujoco, m)  # no contacts, limits, friction or actuators of MuJoCo's
     m.opt.integrator = int(mujoco.mjtIntegrator.mjINT_RK4)
     return mujoco, m
 
@@ -264,6 +263,17 @@ def _lagrange(ts: np.ndarray, t: float) -> np.ndarray:
     return _lagrange_many(np.asarray(ts, float)[None, :], np.array([t]))[0]
 
 
+def _point_offsets(mujoco, m, d, motion, sites, k: int) -> np.ndarray:
+    """(C, 3) world offsets of the contact points from their sites at sample k (zero for points
+    fixed in their bodies, (0, 0, −r) for a sphere rolling on its lowest point), which the
+    interval keeps."""
+    if not sites:
+        return np.zeros((0, 3))
+    d.qpos[:] = motion.q[k]
+    mujoco.mj_kinematics(m, d)
+    return np.array([np.asarray(motion.contact_point[k, c], float) - d.site_xpos[sid] for c, sid in enumerate(sites)])
+
+
 def _integrate(mujoco, m, d, motion, sites, k: int, substeps: int):
     """(q, q̇) at t_{k+1} from the motion's state at t_k, its forces run across the interval as its
     representation defines them (``_force_samples``)."""
@@ -282,6 +292,7 @@ def _integrate(mujoco, m, d, motion, sites, k: int, substeps: int):
         # the interval ends on an impact: the struck points push only after it
         force[-1, _struck(motion, last)] = 0.0
     jac = np.zeros((3, m.nv))
+    offset = _point_offsets(mujoco, m, d, motion, sites, k)
     for j in range(substeps):
         # the substep's midpoint: the forces, smooth in the interval, integrated to second order
         w = _lagrange(t[samples], t[k] + (j + 0.5) / substeps * h)
@@ -291,7 +302,8 @@ def _integrate(mujoco, m, d, motion, sites, k: int, substeps: int):
             mujoco.mj_kinematics(m, d)
             mujoco.mj_comPos(m, d)
             for c, sid in enumerate(sites):
-                mujoco.mj_jacSite(m, d, jac, None, sid)
+                # where the force acts: the site, or below it by a rolling sphere's radius
+                contact_jacobian(mujoco, m, d, jac, sid, d.site_xpos[sid] + offset[c])
                 qfrc = qfrc + jac.T @ f[c]
         d.qfrc_applied[:] = qfrc
         mujoco.mj_step(m, d)

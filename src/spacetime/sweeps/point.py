@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 WARM_LIMIT = 2.0  # a warm start gets this many times its neighbour's iterations (at least WARM_FLOOR) …
 WARM_FLOOR = 100  # … before the point is solved cold instead
-KEPT = ("solved", "unresolved", "interrupted")  # a warm solve's outcomes that are the point's
+KEPT = ("solved", "unresolved", "interrupted", "timeout")  # a warm solve's outcomes that are the point's
 THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
 
 

@@ -44,6 +44,9 @@ class Bound:
     lower: float
     upper: float
     field: str
+    # "servo": lower ≤ τ + a q + b q̇ ≤ upper for the actuated force at index, (coordinate index,
+    # velocity index, a, b) — a position or velocity servo's reach within its ctrlrange
+    servo: tuple[int, int, float, float] | None = None
 
 
 @dataclass(frozen=True)
