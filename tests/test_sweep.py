@@ -283,7 +283,7 @@ def test_a_point_past_its_time_limit_is_recorded(tmp_path):
     rows = read_csv(out / "sweep.csv")
     assert [r["status"] for r in rows] == ["timeout", "timeout"]
     assert all("the time limit" in r["reason"] for r in rows)
-    assert json.loads((out / rows[0]["folder"] / "summary.json").read_text())["status"] == "interrupted"
+    assert json.loads((out / rows[0]["folder"] / "summary.json").read_text())["status"] == "timeout"
     assert time.monotonic() - t0 < 60
 
 

@@ -107,7 +107,8 @@ def _held(problem, s, ph, cols, ks, posed) -> None:
     links' O(h⁴) otherwise). Positions and velocities at every knot instead were measured to make
     the Jacobian near-singular (luxo-jump: two singular values of 1e-8 a step of the stance).
     A phase that begins with an impact is at rest at its first sample, the impact's knot, always;
-    a pose at rest later in it replaces the acceleration rows at its sample."""
+    a later sample at rest (every velocity prescribed) replaces the acceleration rows at its
+    sample."""
     if ks[0] % 2 or ks[-1] % 2:
         raise TaskError(
             f"the contact phase {ph.start:g}–{ph.end:g} s begins or ends at a midpoint of the Hermite–Simpson grid; "
@@ -118,31 +119,30 @@ def _held(problem, s, ph, cols, ks, posed) -> None:
     rows = [(n, 2) for n in heights] + list(horizontal)
     col = dict(zip(ph.points, cols))
     sp, nlp, names = problem.sample_params, problem.nlp, "+".join(ph.points)
+    # samples where the task prescribes every velocity (a pose at rest, or velocity = 0 alone)
     still = {
         k
         for c in problem.task.poses
-        if len(c.coords) == problem.nq and len(c.velocity) == problem.nv
+        if len(c.velocity) == problem.nv
         for k in [int(round(c.time / problem.tr.dt))]
         if abs(problem.tr.times[k] - c.time) < 1e-9
     }
     pts = dict(zip(ph.points, points_sx(problem.character, s.q, ph.points)))
     vel = ca.vertcat(*[(pts[n][1] @ s.qd)[a] for n, a in rows])
-    resting = still & set(ks)
-    anchors, held = resting, list(ks)
-    if ph.impact:
-        # struck: the points stop at the impact's knot, whatever else holds them later; a pose at
-        # rest later in the phase then stands for the hold at its sample (both would fix the
-        # points' velocity there: measured on the humanoid's landing, with the anchor left at the
-        # end pose the feet still moved 0.36 m/s just after the impact)
-        later = resting - {ks[0]}
-        held = [k for k in ks if k not in later]
-        anchors = resting & {ks[0]}  # a pose at rest at the impact's own sample is its anchor
-    if not anchors:  # the anchor: the first sample on the ground and at rest
-        k0 = ks[0]
-        if k0 not in posed and not resting:
-            fz = s.function("contact", ca.vertcat(*[s.pts[col[n]][2] for n in heights]))
-            nlp.add(Block(f"contact_height:{names}", fz, [k0], sp[:, [k0]], ph.ground, ph.ground))
-        nlp.add(Block(f"contact_velocity:{names}", s.function("held", vel), [k0], sp[:, [k0]], 0.0, 0.0))
+    resting = sorted(still & set(ks))
+    # the anchor: the first sample at rest (the phase's first when none is, or when the points
+    # are struck there); a later sample at rest stands for the hold at its sample — both would
+    # fix the points' velocity there, the rows nearly dependent (measured: on the humanoid's
+    # landing, with the anchor left at the end pose, the feet still moved 0.36 m/s just after the
+    # impact; Go2 standing on four feet from rest to velocity = 0 alone, IPOPT's dual
+    # infeasibility stalled at 1e-2 for 600 iterations)
+    anchor = ks[0] if ph.impact or not resting else resting[0]
+    held = [k for k in ks if k not in set(resting) - {anchor}]
+    if not set(posed) & set(ks):  # on the ground at the anchor (a prescribed pose in the phase says so itself)
+        fz = s.function("contact", ca.vertcat(*[s.pts[col[n]][2] for n in heights]))
+        nlp.add(Block(f"contact_height:{names}", fz, [anchor], sp[:, [anchor]], ph.ground, ph.ground))
+    if anchor not in still:  # at rest there: prescribed velocities say so themselves
+        nlp.add(Block(f"contact_velocity:{names}", s.function("held", vel), [anchor], sp[:, [anchor]], 0.0, 0.0))
     # d/dt of (q, q̇, …): on a quaternion dq/dt = ½ q ⊗ (0, ω)
     rate = quaternion_rate(problem.manifold, s.q, s.qd)
     flow = ca.vertcat(rate, s.qdd, ca.SX.zeros(problem.nz - problem.nq - problem.nv))

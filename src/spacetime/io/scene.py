@@ -401,10 +401,10 @@ def _on_ground(task, c: ConstraintSpec, values, fld: str) -> list:
             _call(fld + ".pose", ch.pose_vector, q, "pose")
     phases = [ph for ph in task.contacts if ph.start - 1e-9 <= c.at <= ph.end + 1e-9]
     if not phases:
-        raise SceneError(f"on_ground: no contact phase holds points at t = {c.at:g} s", fld + ".on_ground")
+        raise SceneError(f"no contact phase holds points at t = {c.at:g} s to put on the ground", fld + ".on_ground")
     grounds = {ph.ground for ph in phases}
     if len(grounds) > 1:
-        raise SceneError(f"on_ground: the phases at t = {c.at:g} s have grounds at {sorted(grounds)}", fld)
+        raise SceneError(f"the contact phases at t = {c.at:g} s have grounds at {sorted(grounds)}", fld + ".on_ground")
     points = list(dict.fromkeys(p for ph in phases for p in ph.points))
     try:
         return [float(v) for v in place_on_ground(ch, q, points, grounds.pop())]

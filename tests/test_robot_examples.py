@@ -1,0 +1,175 @@
+"""Scenes on robots' own files (examples/robots/): solved within their actuators, checked by
+MuJoCo against the original file, replayed; the pieces they use (on_ground, rolling contact
+points, the time limit), each against something independent."""
+
+import json
+import signal
+import subprocess
+import sys
+import tomllib
+
+import numpy as np
+import pytest
+
+import spacetime as st
+from registry_data import robots_examples
+from spacetime.io.scene import parse_scene, scene_path
+
+mujoco = pytest.importorskip("mujoco")
+
+
+@pytest.fixture(scope="module")
+def robots(tmp_path_factory):
+    return robots_examples(tmp_path_factory.mktemp("examples"))
+
+
+def _ctrl_within_range(model, motion) -> float:
+    """The largest excess (in ctrl units) of the controls a motion needs over the file's ctrlrange,
+    read off MuJoCo's own actuator model: each motor's ctrl = τ / (gear · gain) on its joint."""
+    worst = 0.0
+    for a in range(model.nu):
+        dof = model.jnt_dofadr[model.actuator_trnid[a, 0]]
+        ctrl = motion.tau[:, dof] / (model.actuator_gear[a, 0] * model.actuator_gainprm[a, 0])
+        lo, hi = model.actuator_ctrlrange[a]
+        worst = max(worst, float(np.max(ctrl - hi)), float(np.max(lo - ctrl)))
+    return worst
+
+
+@pytest.mark.parametrize("scene", ["hopper-hop", "go2-trot-step"])
+def test_robot_scenes_solve_within_their_actuators_and_replay(robots, scene, tmp_path):
+    out = tmp_path / scene
+    r = subprocess.run(
+        [sys.executable, "-m", "spacetime.cli.main", "solve", str(robots / f"{scene}.toml"), "-o", str(out), "-q"],
+        capture_output=True,
+        text=True,
+    )
+    assert r.returncode == 0, r.stderr[-2000:]
+    check = subprocess.run(
+        [sys.executable, "-m", "spacetime.cli.main", "check", str(out)], capture_output=True, text=True
+    )
+    assert check.returncode == 0, check.stdout[-2000:] + check.stderr[-1000:]
+    motion = st.Motion.load(out)
+    data = tomllib.loads((robots / f"{scene}.toml").read_text())
+    original = mujoco.MjModel.from_xml_path(str(robots / data["character"]["file"]))
+    # the controls stay in the file's ctrlrange (motors: τ = gear · gain · ctrl on the joint);
+    # frictionloss is kept in reserve, so they stay inside by at least that
+    assert _ctrl_within_range(original, motion) <= 1e-6
+    # model.xml is the original file: the same model, numbers and all
+    written = mujoco.MjModel.from_xml_string(motion.model_xml)
+    for field in ("body_mass", "body_inertia", "dof_damping", "dof_armature", "qpos0", "actuator_gear"):
+        np.testing.assert_array_equal(getattr(written, field), getattr(original, field))
+    # the feet roll without slipping: MuJoCo's velocity of the body's material point at each
+    # contact point vanishes while it is held (Hermite–Simpson holds points by their
+    # accelerations: to the links' O(h⁴), measured 5e-4 m/s at worst on the hopper, 0.02 mm in
+    # height), and the point is its sphere's lowest point (MuJoCo's site less the radius)
+    d, dw = mujoco.MjData(original), mujoco.MjData(written)
+    jac = np.zeros((3, original.nv))
+    held = np.asarray(motion.contact_active, bool)
+    radius = {}
+    for name in motion.contact_name:  # foot_0 is an end of the capsule "foot"; FL the sphere "FL"
+        g = mujoco.mj_name2id(original, mujoco.mjtObj.mjOBJ_GEOM, str(name))
+        if g < 0:
+            g = mujoco.mj_name2id(original, mujoco.mjtObj.mjOBJ_GEOM, str(name).rsplit("_", 1)[0])
+        radius[str(name)] = original.geom_size[g, 0]
+    slip = below = sink = 0.0
+    for k in range(motion.t.size):
+        d.qpos[:] = dw.qpos[:] = motion.q[k]
+        mujoco.mj_kinematics(original, d)
+        mujoco.mj_comPos(original, d)
+        mujoco.mj_kinematics(written, dw)
+        for c, name in enumerate(motion.contact_name):
+            site = dw.site_xpos[mujoco.mj_name2id(written, mujoco.mjtObj.mjOBJ_SITE, str(name))]
+            below = max(below, float(np.abs(site - [0, 0, radius[str(name)]] - motion.contact_point[k, c]).max()))
+            body = mujoco.mj_name2id(original, mujoco.mjtObj.mjOBJ_BODY, str(motion.contact_body[c]))
+            mujoco.mj_jac(original, d, jac, None, motion.contact_point[k, c], body)
+            if held[k, c]:
+                slip = max(slip, float(np.abs(jac @ motion.qd[k]).max()))
+                sink = max(sink, abs(float(motion.contact_point[k, c, 2])))
+    assert below < 1e-9 and slip < 2e-3 and sink < 1e-4
+
+
+def test_on_ground_puts_the_contact_points_on_the_ground(robots):
+    """on_ground changes only the root's height and tilt; MuJoCo then has the foot capsule's lowest
+    points on the floor."""
+    scene = robots / "hopper-hop.toml"
+    task = st.load_scene(scene)
+    given = tomllib.loads(scene.read_text())["constraint"][0]["pose"]
+    pose = task.poses[0]
+    q = np.array([pose.coords[j] for j in range(task.character.nq)])
+    names = task.character.coord_names
+    for n in ("rootx", "waist", "hip", "knee", "ankle"):
+        assert q[names.index(n)] == given[n]
+    m = mujoco.MjModel.from_xml_path(str(robots / "models" / "dm_control" / "hopper.xml"))
+    d = mujoco.MjData(m)
+    d.qpos[:] = q
+    mujoco.mj_kinematics(m, d)
+    g = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "foot")
+    axis = d.geom_xmat[g].reshape(3, 3)[:, 2]
+    half, radius = m.geom_size[g, 1], m.geom_size[g, 0]
+    lowest = [(d.geom_xpos[g] + s * half * axis)[2] - radius for s in (1, -1)]
+    np.testing.assert_allclose(lowest, 0.0, atol=1e-9)
+    bad = tomllib.loads(scene.read_text())
+    bad["constraint"][0]["pose"] = {"rootx": 0.0}
+    with pytest.raises(st.SceneError, match="constraint.0..pose: on_ground needs every coordinate"):
+        parse_scene(bad, str(scene))
+    bad = tomllib.loads(scene.read_text())
+    bad["contact"] = []
+    with pytest.raises(
+        st.SceneError, match=r"constraint\[0\].on_ground: no contact phase holds points at t = 0 s to put on the ground"
+    ):
+        parse_scene(bad, str(scene))
+
+
+def test_velocity_alone_at_rest_keeps_the_contact_rows_independent():
+    """Hermite–Simpson holds a contact's points by their accelerations; a later sample whose
+    velocities are all prescribed (velocity = 0 without a pose) replaces those rows there — with
+    both, the equality rows were exactly dependent (smallest singular value 1e-15 of 18) and IPOPT
+    stalled (Go2 standing from rest to rest: 600 iterations at a dual infeasibility of 1e-2)."""
+    from spacetime.formulation.problem import build_problem
+
+    data = tomllib.loads(scene_path("luxo-jump").read_text())
+    data["constraint"][1] = {"at": 1.0, "velocity": 0.0}
+    data["constraint"].append({"at": 1.0, "point": "toe", "position": {"x": 0.6}})
+    data["time"]["steps"] = 20
+    problem = build_problem(parse_scene(data, "x.toml"), "hermite-simpson")
+    nlp = problem.nlp
+    guess = problem.initial_guess()
+    J = nlp.numeric.jac(nlp.flat(guess) if np.ndim(guess) == 2 else guess).toarray()
+    eq = np.flatnonzero(nlp.lbg == nlp.ubg)
+    sv = np.linalg.svd(J[eq], compute_uv=False)
+    assert sv.min() > 1e-6 * sv.max()
+
+
+def test_a_time_limit_keeps_the_last_stage_that_converged(tmp_path):
+    """The time limit (here its signal, raised at the second stage's third iteration) stops the
+    solve with status timeout and the coarse stage's converged motion, not the unfinished iterate."""
+    task = st.load_scene("luxo-jump").with_steps(200)  # solved on ~100 steps first, then 200
+    seen = {"stage": 0, "last": None}
+
+    def progress(info):
+        if seen["last"] is not None and info["iteration"] < seen["last"]:
+            seen["stage"] += 1
+        seen["last"] = info["iteration"]
+        if seen["stage"] == 1 and info["iteration"] == 3:
+            signal.raise_signal(signal.SIGALRM)
+
+    motion = task.solve(time_limit=1000, progress=progress, refine=True)
+    assert motion.status == "timeout"
+    assert "stopped at the time limit (1000 s) between two stages" in motion.summary["reason"]
+    assert motion.summary["steps"] < 200 and "ended solved" in motion.summary["reason"]
+    motion.save(tmp_path / "out")
+    assert json.loads((tmp_path / "out" / "summary.json").read_text())["status"] == "timeout"
+    with pytest.raises(st.TaskError, match="time_limit"):
+        task.solve(time_limit=-1)
+
+
+def test_the_command_line_time_limit_saves_beside_a_solved_result(tmp_path):
+    out = tmp_path / "jump"
+    run = [sys.executable, "-m", "spacetime.cli.main", "solve", "luxo-jump", "-o", str(out), "-q"]
+    assert subprocess.run(run, capture_output=True).returncode == 0
+    r = subprocess.run([*run, "--time-limit", "0.3", "--steps", "400"], capture_output=True, text=True)
+    assert r.returncode == 1 and "stopped at the time limit (0.3 s)" in r.stderr
+    assert json.loads((out / "summary.json").read_text())["status"] == "solved"  # kept
+    assert json.loads((tmp_path / "jump.timeout" / "summary.json").read_text())["status"] == "timeout"
+    r = subprocess.run([*run, "--time-limit", "inf"], capture_output=True, text=True)
+    assert r.returncode == 2 and "--time-limit: must be a number of seconds above 0" in r.stderr
