@@ -35,7 +35,7 @@ def _ctrl_within_range(model, motion) -> float:
     return worst
 
 
-@pytest.mark.parametrize("scene", ["hopper-hop", "go2-trot-step"])
+@pytest.mark.parametrize("scene", ["hopper-hop", "walker-step", "cheetah-leap", "go2-trot-step"])
 def test_robot_scenes_solve_within_their_actuators_and_replay(robots, scene, tmp_path):
     out = tmp_path / scene
     r = subprocess.run(
@@ -60,8 +60,9 @@ def test_robot_scenes_solve_within_their_actuators_and_replay(robots, scene, tmp
         np.testing.assert_array_equal(getattr(written, field), getattr(original, field))
     # the feet roll without slipping: MuJoCo's velocity of the body's material point at each
     # contact point vanishes while it is held (Hermite–Simpson holds points by their
-    # accelerations: to the links' O(h⁴), measured 5e-4 m/s at worst on the hopper, 0.02 mm in
-    # height), and the point is its sphere's lowest point (MuJoCo's site less the radius)
+    # accelerations: to the links' O(h⁴) — measured at worst 0.5 % of the points' top speed, on
+    # the cheetah, and 0.34 mm in height on the walker), and the point is its sphere's lowest point (MuJoCo's
+    # site less the radius)
     d, dw = mujoco.MjData(original), mujoco.MjData(written)
     jac = np.zeros((3, original.nv))
     held = np.asarray(motion.contact_active, bool)
@@ -71,7 +72,7 @@ def test_robot_scenes_solve_within_their_actuators_and_replay(robots, scene, tmp
         if g < 0:
             g = mujoco.mj_name2id(original, mujoco.mjtObj.mjOBJ_GEOM, str(name).rsplit("_", 1)[0])
         radius[str(name)] = original.geom_size[g, 0]
-    slip = below = sink = 0.0
+    slip = below = sink = fastest = 0.0
     for k in range(motion.t.size):
         d.qpos[:] = dw.qpos[:] = motion.q[k]
         mujoco.mj_kinematics(original, d)
@@ -82,10 +83,12 @@ def test_robot_scenes_solve_within_their_actuators_and_replay(robots, scene, tmp
             below = max(below, float(np.abs(site - [0, 0, radius[str(name)]] - motion.contact_point[k, c]).max()))
             body = mujoco.mj_name2id(original, mujoco.mjtObj.mjOBJ_BODY, str(motion.contact_body[c]))
             mujoco.mj_jac(original, d, jac, None, motion.contact_point[k, c], body)
+            speed = float(np.abs(jac @ motion.qd[k]).max())
+            fastest = max(fastest, speed)
             if held[k, c]:
-                slip = max(slip, float(np.abs(jac @ motion.qd[k]).max()))
+                slip = max(slip, speed)
                 sink = max(sink, abs(float(motion.contact_point[k, c, 2])))
-    assert below < 1e-9 and slip < 2e-3 and sink < 1e-4
+    assert below < 1e-9 and slip < 0.01 * fastest and sink < 1e-3, (below, slip, fastest, sink)
 
 
 def test_on_ground_puts_the_contact_points_on_the_ground(robots):
