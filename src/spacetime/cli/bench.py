@@ -1,4 +1,4 @@
-"""Benchmarks: `spacetime bench [--quick] [--compare OLD.json] [--viewer-only] [--validity] [--representations] [--newton-step] [--peer] [--solvers]` (`make bench`).
+"""Benchmarks: `spacetime bench [--quick] [--compare OLD.json] [--viewer-only] [--robots] [--validity] [--representations] [--newton-step] [--peer] [--solvers]` (`make bench`).
 
 Measures P1 (the jet particle) on N = 100 … 100 000 steps for each solver, every built-in scene
 as `spacetime solve` runs it (iterations include continuation stages), luxo-jump at N = 100 …
@@ -597,6 +597,12 @@ def main(argv: list[str] | None = None) -> None:
         help="only Ctrl-C to exit: every built-in scene as `spacetime solve` runs it, interrupted at a random point",
     )
     ap.add_argument(
+        "--robots",
+        action="store_true",
+        help="only the robots' own files: each scene of examples/robots/ solved and checked as a user runs them "
+        "(its models first: python examples/robots/fetch.py)",
+    )
+    ap.add_argument(
         "--sweep",
         action="store_true",
         help="only the sweeps: luxo-jump's landing over 21 points with and without continuation, and a 40-point "
@@ -604,6 +610,7 @@ def main(argv: list[str] | None = None) -> None:
     )
     a = ap.parse_args(argv)
     only = [
+        (a.robots, "robots", robot_rows, robots_table),
         (a.sweep, "sweep", sweep_rows, sweep_table),
         (a.interrupt, "interrupt", interrupt_rows, interrupt_table),
         (a.solvers, "solvers", solvers, solvers_table),
@@ -646,6 +653,82 @@ def main(argv: list[str] | None = None) -> None:
     print()
     print(table(result, json.loads(a.compare.read_text()) if a.compare else None))
     print(f"\nwrote {a.out}")
+
+
+ROBOTS = Path(__file__).resolve().parents[3] / "examples" / "robots"
+
+
+def robot_rows() -> list[dict]:
+    """Each scene of examples/robots/ as a user runs it: `spacetime solve SCENE` and `spacetime
+    check` in their own processes; wall seconds, status, iterations, the grid, the worst replayed
+    interval, the check's verdict (MuJoCo's inverse dynamics on the original file and the replay)
+    and the largest share of an actuator's range the motion uses."""
+    import tempfile
+
+    import numpy as np
+
+    from spacetime.io.scene import load_scene
+    from spacetime.results import Motion
+
+    if not (ROBOTS / "models").exists():
+        raise SystemExit(f"no models in {ROBOTS / 'models'}: run python {ROBOTS / 'fetch.py'} first")
+    rows = []
+    with tempfile.TemporaryDirectory() as d:
+        for path in sorted(ROBOTS.glob("*.toml")):
+            out = Path(d) / path.stem
+            t0 = time.perf_counter()
+            p = subprocess.run(
+                [sys.executable, "-m", "spacetime.cli.main", "solve", str(path), "-o", str(out), "-q"],
+                capture_output=True,
+                text=True,
+            )
+            wall = time.perf_counter() - t0
+            c = subprocess.run(
+                [sys.executable, "-m", "spacetime.cli.main", "check", str(out)], capture_output=True, text=True
+            )
+            m = Motion.load(out)
+            ch = load_scene(path).character
+            used = 0.0
+            for j in ch.joints:
+                if j.force_range is not None:
+                    i = ch.dof_names.index(j.name)
+                    lo, hi = j.force_range
+                    used = max(
+                        used,
+                        float(np.max(np.maximum(m.tau[:, i] / hi if hi > 0 else 0, m.tau[:, i] / lo if lo < 0 else 0))),
+                    )
+            s = m.summary
+            rows.append(
+                {
+                    "scene": path.stem,
+                    "robot": ch.name,
+                    "nq": ch.nq,
+                    "status": s["status"],
+                    "exit": p.returncode,
+                    "wall_s": wall,
+                    "iterations": s["iterations"],
+                    "grid": f"{s['representation']} {s['steps']}",
+                    "replay_pct": 100 * float(s.get("replay", {}).get("max_relative_defect", float("nan"))),
+                    "check": "passed" if c.returncode == 0 else f"failed ({c.returncode})",
+                    "actuator_share": used,
+                }
+            )
+            print(rows[-1], flush=True)
+    return rows
+
+
+def robots_table(rows: list[dict]) -> str:
+    out = [
+        "| scene | robot (nq) | status | wall s | iterations | final grid | worst replayed interval | "
+        "spacetime check | largest share of an actuator's range |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        out.append(
+            f"| {r['scene']} | {r['robot']} ({r['nq']}) | {r['status']} | {r['wall_s']:.1f} | {r['iterations']} | "
+            f"{r['grid']} | {r['replay_pct']:.3g} % | {r['check']} | {100 * r['actuator_share']:.0f} % |"
+        )
+    return "\n".join(out)
 
 
 # the sweeps measured: (what, the command's arguments after `spacetime sweep`)
