@@ -359,12 +359,6 @@ def _geom_points(m, mujoco, bodies: list) -> tuple[list, tuple]:
     return out, tuple(radii)
 
 
-def mujoco_bits():
-    import mujoco
-
-    return mujoco.mjtDisableBit
-
-
 def _tendons(m, mujoco, file: str) -> tuple:
     """Fixed tendons with a spring, damper or armature: (name, ((qpos index, dof index, coef), …),
     stiffness, (lower, upper) springlength, damping, armature)."""
@@ -437,9 +431,11 @@ def _joint(m, j: int, driven: set, ranges: dict, passive: str, frictionloss: str
     extra: dict = {}
     if t in (2, 3):
         extra["ref"] = float(m.qpos0[qadr])
+    import mujoco
+
     off = int(m.opt.disableflags)
-    springs = not off & int(mujoco_bits().mjDSBL_SPRING)
-    dampers = not off & int(mujoco_bits().mjDSBL_DAMPER)
+    springs = not off & int(mujoco.mjtDisableBit.mjDSBL_SPRING)
+    dampers = not off & int(mujoco.mjtDisableBit.mjDSBL_DAMPER)
     if passive == "model":
         extra["armature"] = float(m.dof_armature[dof])
         extra["damping"] = float(m.dof_damping[dof]) if dampers else 0.0
