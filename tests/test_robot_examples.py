@@ -176,3 +176,24 @@ def test_the_command_line_time_limit_saves_beside_a_solved_result(tmp_path):
     assert json.loads((tmp_path / "jump.timeout" / "summary.json").read_text())["status"] == "timeout"
     r = subprocess.run([*run, "--time-limit", "inf"], capture_output=True, text=True)
     assert r.returncode == 2 and "--time-limit: must be a number of seconds above 0" in r.stderr
+
+
+def test_a_contact_names_bodies_for_the_points_on_their_geoms(robots):
+    """bodies = ["foot"] stands for the points on the foot's collision geoms (the capsule's two
+    end spheres), as MuJoCo's model names its geoms."""
+    data = tomllib.loads((robots / "hopper-hop.toml").read_text())
+    for c in data["contact"]:
+        c.pop("points")
+        c["bodies"] = ["foot"]
+    task = parse_scene(data, str(robots / "hopper-hop.toml"))
+    assert [ph.points for ph in task.contacts] == [("foot_0", "foot_1")] * 2
+    m = mujoco.MjModel.from_xml_path(str(robots / "models" / "dm_control" / "hopper.xml"))
+    foot = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "foot")
+    colliding = [g for g in range(m.ngeom) if m.geom_bodyid[g] == foot and (m.geom_contype[g] or m.geom_conaffinity[g])]
+    assert [m.geom(g).name for g in colliding] == ["foot"]  # one capsule: its two ends
+    data["contact"][0]["bodies"] = ["toe"]
+    with pytest.raises(st.SceneError, match=r"contact\[0\].bodies: hopper has no body 'toe'; its bodies: torso"):
+        parse_scene(data, str(robots / "hopper-hop.toml"))
+    data["contact"][0]["bodies"] = []
+    with pytest.raises(st.SceneError, match=r'contact\[0\]: name its points = \["..."\] or bodies'):
+        parse_scene(data, str(robots / "hopper-hop.toml"))

@@ -132,7 +132,8 @@ class PeriodicSpec(_Strict):
 class ContactSpec(_Strict):
     start: float = Field(description="s")
     end: float = Field(description="s")
-    points: list[str] = Field(min_length=1)
+    points: list[str] = Field([], description="named points (sites, or points on a file's collision geoms)")
+    bodies: list[str] = Field([], description="every contact point on these bodies' collision geoms")
     ground: float = Field(0.0, description="height of the ground plane, m")
     friction: float = Field(1.0, ge=0, description="the friction coefficient μ (0: frictionless)")
     max_force: float | None = Field(None, gt=0, description="largest normal force per point, N")
@@ -254,7 +255,7 @@ def parse_scene(data: dict, source: str = "<scene>"):
         _call(
             f"contact[{i}].points",
             during.contact,
-            *c.points,
+            *_contact_points(task, c, f"contact[{i}]"),
             ground=c.ground,
             friction=c.friction,
             max_force=c.max_force,
@@ -373,6 +374,27 @@ def _constraint(task, c: ConstraintSpec, fld: str) -> None:
         _call(fld + ".pose", at.pose, values, velocity=vel)
     else:
         _call(fld + ".velocity", at.velocity, vel)
+
+
+def _contact_points(task, c: ContactSpec, fld: str) -> list[str]:
+    """A contact's points: those it names, then every point on the collision geoms of the bodies
+    it names (a foot's sphere, a sole's four corners)."""
+    if not c.points and not c.bodies:
+        raise SceneError('name its points = ["..."] or bodies = ["..."]', fld)
+    ch = task.character
+    on_geoms = dict(getattr(ch, "geom_points", ()))
+    out = list(c.points)
+    for b in c.bodies:
+        try:
+            ch.body_index(b)
+        except (SpacetimeError, AttributeError):
+            names = ", ".join(x.name for x in getattr(ch, "bodies", ()))
+            raise SceneError(f"{ch.name} has no body {b!r}; its bodies: {names}", fld + ".bodies") from None
+        found = [p for p, body in on_geoms.items() if body == b]
+        if not found:
+            raise SceneError(f"body {b!r} has no collision geom to stand on; name its points instead", fld + ".bodies")
+        out += [p for p in found if p not in out]
+    return out
 
 
 def _on_ground(task, c: ConstraintSpec, values, fld: str) -> list:

@@ -92,7 +92,7 @@ def load_character(
         for b in bodies
         for j in b.joints
     )
-    bodies, radii = _geom_points(m, mujoco, bodies)
+    bodies, radii, on_geoms = _geom_points(m, mujoco, bodies)
     options = (("passive", passive), ("frictionloss", frictionloss), ("actuators", actuators))
     source = (("menagerie", menagerie),) + ((("entry", entry),) if entry else ()) if menagerie else ()
     tree = Tree.make(name or p.stem, bodies, planar=planar)
@@ -103,6 +103,7 @@ def load_character(
         load_options=source + tuple((k, v) for k, v in options if v != _DEFAULTS[k]),
         tendons=_tendons(m, mujoco, p.name) if passive == "model" else (),
         point_radii=radii,
+        geom_points=on_geoms,
     )
 
 
@@ -280,12 +281,12 @@ def _geom_points(m, mujoco, bodies: list) -> tuple[list, tuple]:
     area, which resists turning about the vertical); a cylinder the four points of its lower
     rim (steep) or its lower edge's two ends (lying); a mesh the four lowest vertices that span
     it most (within 2 mm of its lowest). A name a site already has is left to the site.
-    Returns (bodies with their points, ((point, radius), …))."""
+    Returns (bodies with their points, ((point, radius), …), ((point, body name), …))."""
     d = mujoco.MjData(m)
     mujoco.mj_kinematics(m, d)  # the rest pose (qpos0)
     taken = {n for b in bodies for n, _ in b.points}
     extra: dict[int, list] = {}
-    radii = []
+    radii, on_geoms = [], []
     G = mujoco.mjtGeom
     for g in range(m.ngeom):
         b = int(m.geom_bodyid[g])
@@ -353,10 +354,11 @@ def _geom_points(m, mujoco, bodies: list) -> tuple[list, tuple]:
                 continue
             taken.add(n)
             extra.setdefault(b - 1, []).append((n, tuple(float(x) for x in local)))
+            on_geoms.append((n, bodies[b - 1].name))
             if r:
                 radii.append((n, float(r)))
     out = [replace(body, points=body.points + tuple(extra.get(i, ()))) for i, body in enumerate(bodies)]
-    return out, tuple(radii)
+    return out, tuple(radii), tuple(on_geoms)
 
 
 def _tendons(m, mujoco, file: str) -> tuple:

@@ -126,6 +126,8 @@ class Tree(Character):
     # named points with a radius (a sphere's centre, from a file's geoms): the point that touches
     # the ground is that far below it, and rolls (see model.load)
     point_radii: tuple[tuple[str, float], ...] = ()
+    # the points made on a file's collision geoms, with their bodies: ((point, body name), …)
+    geom_points: tuple[tuple[str, str], ...] = ()
 
     @classmethod
     def make(cls, name: str, bodies, planar: bool = False, rest=None) -> Tree:
