@@ -12,7 +12,7 @@ import numpy as np
 from spacetime.core.errors import ModelError
 from spacetime.dynamics.equations import generalized_force_expr, inverse_dynamics_expr
 from spacetime.dynamics.manifold import manifold_of, quaternion_rate
-from spacetime.dynamics.tree import forward_kinematics_sx, points_function, points_sx
+from spacetime.dynamics.tree import forward_kinematics_sx, point_offset, points_function, points_sx
 from spacetime.model import Character, Tree
 from spacetime.model.tree import coordinate_names
 
@@ -28,10 +28,10 @@ def _fk_fn(robot: Tree) -> ca.Function:
     q = ca.SX.sym("q", robot.nq)
     states, _ = forward_kinematics_sx(robot, q)
     pts = []
-    for b_i, b in enumerate(robot.bodies):
-        for name, local in b.points:
-            s = states[b_i]
-            pts.append(s.p + s.R @ ca.DM(local) - ca.DM([0.0, 0.0, robot.radius(name)]))
+    for b in robot.bodies:
+        for name, _ in b.points:
+            s, r = point_offset(robot, states, name)
+            pts.append(s.p + r)
     pos = ca.horzcat(*[s.p for s in states])
     rot = ca.horzcat(*[ca.vec(s.R) for s in states])
     return ca.Function("fk", [q], [pos, rot, ca.horzcat(*pts) if pts else ca.SX(3, 0)])
@@ -109,10 +109,8 @@ def _ik_functions(robot: Tree, names: tuple) -> tuple:
     states, _ = forward_kinematics_sx(robot, q)
     resid = []
     for i, name in enumerate(names):
-        bi, local = robot.point(name)
-        s = states[bi]
-        low = ca.DM([0.0, 0.0, robot.radius(name)])  # a rolling point's lowest point
-        resid.append(s.p + s.R @ ca.DM(local) - low - targets[3 * i : 3 * i + 3])
+        s, r = point_offset(robot, states, name)
+        resid.append(s.p + r - targets[3 * i : 3 * i + 3])
     r = ca.vertcat(*resid)
     opts = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-14, "ipopt.max_iter": 500}
     p = ca.vertcat(targets, q0, pull)

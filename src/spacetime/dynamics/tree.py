@@ -16,7 +16,7 @@ import numpy as np
 
 from spacetime.core import quaternion as quat_np
 from spacetime.dynamics import quaternion as quat_sx
-from spacetime.model.tree import Tree
+from spacetime.model.tree import Tree, coordinate_names, dof_names
 
 
 def _const(a) -> ca.DM:
@@ -173,7 +173,7 @@ def _passive(tree: Tree, q, qd, qdd):
     out = [ca.SX(0)] * tree.nv
     iq = iv = 0
     for j in tree.joints:
-        n = {"free": 6, "ball": 3}.get(j.type, 1)
+        n = len(dof_names(j))
         for k in range(n):
             e = out[iv + k]
             if j.armature:
@@ -183,7 +183,7 @@ def _passive(tree: Tree, q, qd, qdd):
             if j.stiffness and n == 1:
                 e = e + j.stiffness * (q[iq] - j.springref)
             out[iv + k] = e
-        iq += {"free": 7, "ball": 4}.get(j.type, 1)
+        iq += len(coordinate_names(j))
         iv += n
     for _name, terms, stiffness, (lo, hi), damping, armature in tree.tendons:
         L = sum((c * q[i] for i, _, c in terms), ca.SX(0))
@@ -263,30 +263,41 @@ def _points_sx(tree: Tree, q, names):
     states, _ = forward_kinematics_sx(tree, q, v)
     out = []
     for name in names:
-        bi, local = tree.point(name)
-        s = states[bi]
-        r = s.R @ _const(np.asarray(local, float))
-        radius = tree.radius(name)
-        if radius:  # a rolling sphere: the body's point at the bottom of it, where it touches
-            r = r + ca.DM([0.0, 0.0, -radius])
+        s, r = point_offset(tree, states, name)
         out.append((s.p + r, ca.jacobian(s.v + ca.cross(s.w, r), v)))
     return out
 
 
-def point_position_tree(tree: Tree, q, body: int, local, radius: float = 0.0) -> ca.SX:
-    """World position (m) of a point fixed in a body, (3,) SX; with a radius, the lowest point of
-    the sphere about it (a rolling point's)."""
-    return _point_position_function(tree, body, tuple(float(x) for x in local), float(radius))(*_sx_args(q))
+def point_offset(tree: Tree, states, name: str):
+    """(the body's state, the world vector from its origin to the named point) as SX: the point
+    fixed in the body, or for a rolling point (a sphere's centre) the bottom of its sphere, where
+    it touches the ground."""
+    bi, local = tree.point(name)
+    s = states[bi]
+    r = s.R @ _const(np.asarray(local, float))
+    radius = tree.radius(name)
+    return s, (r - ca.DM([0.0, 0.0, radius]) if radius else r)
+
+
+def named_point_position(tree: Tree, q, name: str) -> ca.SX:
+    """World position (m) of a named point, (3,) SX (a rolling point's: its sphere's lowest)."""
+    return _named_point_function(tree, name)(*_sx_args(q))
 
 
 @lru_cache(maxsize=128)
-def _point_position_function(tree: Tree, body: int, local: tuple, radius: float = 0.0) -> ca.Function:
+def _named_point_function(tree: Tree, name: str) -> ca.Function:
     q = ca.SX.sym("q", tree.nq)
-    return ca.Function("point_position", [q], [_point_position_tree(tree, q, body, local, radius)])
+    s, r = point_offset(tree, forward_kinematics_sx(tree, q)[0], name)
+    return ca.Function("point_position", [q], [s.p + r])
 
 
-def _point_position_tree(tree: Tree, q, body: int, local, radius: float = 0.0) -> ca.SX:
-    states, _ = forward_kinematics_sx(tree, q)
-    s = states[body]
-    p = s.p + s.R @ _const(np.asarray(local, float))
-    return p - ca.DM([0.0, 0.0, radius]) if radius else p
+def point_position_tree(tree: Tree, q, body: int, local) -> ca.SX:
+    """World position (m) of a point fixed in a body, (3,) SX."""
+    return _point_position_function(tree, body, tuple(float(x) for x in local))(*_sx_args(q))
+
+
+@lru_cache(maxsize=128)
+def _point_position_function(tree: Tree, body: int, local: tuple) -> ca.Function:
+    q = ca.SX.sym("q", tree.nq)
+    s = forward_kinematics_sx(tree, q)[0][body]
+    return ca.Function("point_position", [q], [s.p + s.R @ _const(np.asarray(local, float))])

@@ -10,7 +10,7 @@ import numpy as np
 from spacetime.core.errors import TaskError
 from spacetime.dynamics import forward_kinematics
 from spacetime.dynamics import quaternion as quat_sx
-from spacetime.dynamics.tree import forward_kinematics_sx, point_position_tree, points_sx
+from spacetime.dynamics.tree import forward_kinematics_sx, named_point_position, points_sx
 from spacetime.model import Tree
 from spacetime.model.tree import coordinate_names, dof_names
 from spacetime.nlp.stage_nlp import Block
@@ -76,9 +76,8 @@ def pose_rows(problem, c: PoseConstraint, qq) -> tuple[list, list]:
 def _point(problem, c: PointConstraint, s) -> None:
     """A named point at a world position (or above a height) at one time."""
     k, par, (qq, _, psym) = _at(problem, c, s)
-    body, local = problem.character.point(c.point)
     axes = [a for a in range(3) if c.position[a] is not None]
-    pos = point_position_tree(problem.character, qq, body, local, problem.character.radius(c.point))
+    pos = named_point_position(problem.character, qq, c.point)
     target = np.array([c.position[a] for a in axes])
     upper = np.full_like(target, np.inf) if c.above else target
     fn = s.function("point", ca.vertcat(*[pos[a] for a in axes]), psym)

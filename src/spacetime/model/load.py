@@ -79,9 +79,7 @@ def load_character(
     p = Path(path)
     _refuse_unmodelled(m, mujoco, p.name, passive)
     driven, ranges, servos = _actuation(m, mujoco, p.name, actuators == "limits")
-    bodies = [
-        _body(m, i, driven, (ranges, servos), passive, frictionloss, actuators, p.name) for i in range(1, m.nbody)
-    ]
+    bodies = [_body(m, i, driven, ranges, servos, passive, frictionloss, actuators, p.name) for i in range(1, m.nbody)]
     off = int(m.opt.disableflags)
     gravity_off = off & int(mujoco.mjtDisableBit.mjDSBL_GRAVITY)
     g = (0.0, 0.0, 0.0) if gravity_off else tuple(float(v) for v in m.opt.gravity)
@@ -101,7 +99,7 @@ def load_character(
         gravity=g,
         source=str(p.resolve()),
         load_options=source + tuple((k, v) for k, v in options if v != _DEFAULTS[k]),
-        tendons=_tendons(m, mujoco, p.name) if passive == "model" else (),
+        tendons=_tendons(m, p.name) if passive == "model" else (),
         point_radii=radii,
         geom_points=on_geoms,
     )
@@ -361,13 +359,19 @@ def _geom_points(m, mujoco, bodies: list) -> tuple[list, tuple]:
     return out, tuple(radii), tuple(on_geoms)
 
 
-def _tendons(m, mujoco, file: str) -> tuple:
+def _springs_and_dampers(m) -> tuple[bool, bool]:
+    """Whether the file's springs and dampers act (its option flags can disable either)."""
+    import mujoco
+
+    off = int(m.opt.disableflags)
+    return not off & int(mujoco.mjtDisableBit.mjDSBL_SPRING), not off & int(mujoco.mjtDisableBit.mjDSBL_DAMPER)
+
+
+def _tendons(m, file: str) -> tuple:
     """Fixed tendons with a spring, damper or armature: (name, ((qpos index, dof index, coef), …),
     stiffness, (lower, upper) springlength, damping, armature)."""
     out = []
-    off = int(m.opt.disableflags)
-    springs = not off & int(mujoco.mjtDisableBit.mjDSBL_SPRING)
-    dampers = not off & int(mujoco.mjtDisableBit.mjDSBL_DAMPER)
+    springs, dampers = _springs_and_dampers(m)
     for t in range(m.ntendon):
         k = float(m.tendon_stiffness[t]) if springs else 0.0
         b = float(m.tendon_damping[t]) if dampers else 0.0
@@ -384,12 +388,14 @@ def _tendons(m, mujoco, file: str) -> tuple:
     return tuple(out)
 
 
-def _body(m, i: int, driven: set, ranges: dict, passive: str, frictionloss: str, actuators: str, file: str) -> Body:
+def _body(
+    m, i: int, driven: set, ranges: dict, servos: dict, passive: str, frictionloss: str, actuators: str, file: str
+) -> Body:
     """Body i of the compiled model: mass, centre of mass, inertia (in the body frame), joints,
     sites as named points, visual geoms, gravity compensation."""
     bname = m.body(i).name or f"body{i}"
     joints = tuple(
-        _joint(m, j, driven, ranges, passive, frictionloss, actuators, file)
+        _joint(m, j, driven, ranges, servos, passive, frictionloss, actuators, file)
         for j in range(m.body_jntadr[i], m.body_jntadr[i] + m.body_jntnum[i])
     )
     R = quaternion.matrix(m.body_iquat[i])
@@ -416,7 +422,9 @@ def _body(m, i: int, driven: set, ranges: dict, passive: str, frictionloss: str,
     )
 
 
-def _joint(m, j: int, driven: set, ranges: dict, passive: str, frictionloss: str, actuators: str, file: str) -> Joint:
+def _joint(
+    m, j: int, driven: set, ranges: dict, servos: dict, passive: str, frictionloss: str, actuators: str, file: str
+) -> Joint:
     """Joint j: type, axis, anchor, ref, range, passive mechanics, actuator range."""
     jname = m.joint(j).name or f"joint{j}"
     t = int(m.jnt_type[j])
@@ -433,11 +441,7 @@ def _joint(m, j: int, driven: set, ranges: dict, passive: str, frictionloss: str
     extra: dict = {}
     if t in (2, 3):
         extra["ref"] = float(m.qpos0[qadr])
-    import mujoco
-
-    off = int(m.opt.disableflags)
-    springs = not off & int(mujoco.mjtDisableBit.mjDSBL_SPRING)
-    dampers = not off & int(mujoco.mjtDisableBit.mjDSBL_DAMPER)
+    springs, dampers = _springs_and_dampers(m)
     if passive == "model":
         extra["armature"] = float(m.dof_armature[dof])
         extra["damping"] = float(m.dof_damping[dof]) if dampers else 0.0
@@ -453,7 +457,6 @@ def _joint(m, j: int, driven: set, ranges: dict, passive: str, frictionloss: str
         if t in (2, 3):
             extra["stiffness"] = float(m.jnt_stiffness[j]) if springs else 0.0
             extra["springref"] = float(m.qpos_spring[qadr])
-    ranges, servos = ranges
     force_range = ranges.get(j) if actuators == "limits" and driven else None
     servo = servos.get(j) if actuators == "limits" else None
     fl = float(m.dof_frictionloss[dof])
