@@ -270,7 +270,8 @@ def _actuation(m, mujoco, file: str, limits: bool = True):
 
 
 def _geom_points(m, mujoco, bodies: list) -> tuple[list, tuple]:
-    """Contact points on the file's collision geoms (those with a contype or conaffinity), named
+    """Contact points on the file's collision geoms (those with a contype or conaffinity, or in one
+    of its explicit ``<contact><pair>``s), named
     after the geom (an unnamed one ``geom<id>``) and added to its body's named points, which a
     contact phase then names like any site: a sphere is its centre, rolling on the ground at its
     radius below (a point with a radius); a capsule the lower of its two end spheres, or both
@@ -286,9 +287,10 @@ def _geom_points(m, mujoco, bodies: list) -> tuple[list, tuple]:
     extra: dict[int, list] = {}
     radii, on_geoms = [], []
     G = mujoco.mjtGeom
+    paired = {int(g) for g in m.pair_geom1} | {int(g) for g in m.pair_geom2}
     for g in range(m.ngeom):
         b = int(m.geom_bodyid[g])
-        if b == 0 or not (m.geom_contype[g] or m.geom_conaffinity[g]):
+        if b == 0 or not (m.geom_contype[g] or m.geom_conaffinity[g] or g in paired):
             continue
         name = m.geom(g).name or f"geom{g}"
         t = int(m.geom_type[g])
@@ -400,8 +402,8 @@ def _body(
     )
     R = quaternion.matrix(m.body_iquat[i])
     inertia = R @ np.diag(m.body_inertia[i]) @ R.T
-    if m.body_mass[i] <= 0:
-        raise ModelError(f"{file}: body {bname!r} has no mass; give it an <inertial> or a geom with mass")
+    if m.body_mass[i] <= 0 and joints:
+        raise ModelError(f"{file}: body {bname!r} has a joint and no mass; give it an <inertial> or a geom with mass")
     points = tuple(
         (m.site(s).name or f"site{s}", tuple(float(v) for v in m.site_pos[s]))
         for s in range(m.nsite)
@@ -471,7 +473,7 @@ def _joint(
             lo, hi = force_range[0] + fl, force_range[1] - fl
             if lo > hi:
                 raise ModelError(
-                    f"{file}: joint {jname!r}'s actuators give {force_range[0]:g} to {force_range[1]:g}, less than "
+                    f"{file}: joint {jname!r}: its actuators give {force_range[0]:g} to {force_range[1]:g}, less than "
                     f'its frictionloss {fl:g} either way; load with frictionloss="ignore"'
                 )
             force_range = (lo, hi)
@@ -479,8 +481,8 @@ def _joint(
             a, b, lo, hi = servo
             if lo + fl > hi - fl:
                 raise ModelError(
-                    f"{file}: joint {jname!r}'s servo range is narrower than twice its frictionloss {fl:g}; "
-                    'load with frictionloss="ignore"'
+                    f"{file}: joint {jname!r}: its servo reaches {hi - lo:g} N·m (or N) across, less than twice "
+                    f'its frictionloss {fl:g}, so it cannot always overcome it; load with frictionloss="ignore"'
                 )
             servo = (a, b, lo + fl, hi - fl)
     return Joint(

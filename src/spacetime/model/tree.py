@@ -139,9 +139,14 @@ class Tree(Character):
         for i, b in enumerate(bodies):
             if not -1 <= b.parent < i:
                 raise ModelError(f"{name}: body {b.name!r} has parent {b.parent}; parents come before their children")
-            if not b.mass > 0:
-                raise ModelError(f"{name}: body {b.name!r} has mass {b.mass!r}; every body needs a positive mass")
             I = np.asarray(b.inertia, float)
+            if b.mass == 0 and not b.joints and I.shape == (3, 3) and not I.any():
+                continue  # a massless frame fixed to its parent (a file's static body): it carries nothing
+            if not b.mass > 0:
+                raise ModelError(
+                    f"{name}: body {b.name!r} has mass {b.mass!r}; every body with a joint needs a positive mass "
+                    "(a massless one must have no joint and no inertia)"
+                )
             if I.shape != (3, 3) or not np.allclose(I, I.T) or np.linalg.eigvalsh(I).min() <= 0:
                 raise ModelError(
                     f"{name}: body {b.name!r} needs a symmetric positive-definite inertia, got {I.tolist()}"
