@@ -24,18 +24,27 @@ def robots(tmp_path_factory):
 
 
 def _ctrl_within_range(model, motion) -> float:
-    """The largest excess (in ctrl units) of the controls a motion needs over the file's ctrlrange,
-    read off MuJoCo's own actuator model: each motor's ctrl = τ / (gear · gain) on its joint."""
+    """The largest excess of the controls a motion needs over the file's ranges, read off MuJoCo's
+    own actuator model (one actuator a joint, as in these files): the actuator's force on its
+    joint is gear · (gain · ctrl + b₀ + b₁ · length + b₂ · velocity) with length = gear · q —
+    a motor's biases are zero, a position servo's b₁ = −kp, b₂ = −kv — so ctrl follows from τ;
+    it must lie in ctrlrange (ctrl units), and τ in the joint's actuatorfrcrange (N·m)."""
     worst = 0.0
     for a in range(model.nu):
-        dof = model.jnt_dofadr[model.actuator_trnid[a, 0]]
-        ctrl = motion.tau[:, dof] / (model.actuator_gear[a, 0] * model.actuator_gainprm[a, 0])
+        j = model.actuator_trnid[a, 0]
+        dof, adr = model.jnt_dofadr[j], model.jnt_qposadr[j]
+        gear, gain, bias = model.actuator_gear[a, 0], model.actuator_gainprm[a, 0], model.actuator_biasprm[a]
+        length, velocity = gear * motion.q[:, adr], gear * motion.qd[:, dof]
+        ctrl = (motion.tau[:, dof] / gear - bias[0] - bias[1] * length - bias[2] * velocity) / gain
         lo, hi = model.actuator_ctrlrange[a]
         worst = max(worst, float(np.max(ctrl - hi)), float(np.max(lo - ctrl)))
+        if model.jnt_actfrclimited[j]:
+            lo, hi = model.jnt_actfrcrange[j]
+            worst = max(worst, float(np.max(motion.tau[:, dof] - hi)), float(np.max(lo - motion.tau[:, dof])))
     return worst
 
 
-@pytest.mark.parametrize("scene", ["hopper-hop", "walker-step", "cheetah-leap", "go2-trot-step"])
+@pytest.mark.parametrize("scene", ["hopper-hop", "walker-step", "cheetah-leap", "go2-trot-step", "g1-step"])
 def test_robot_scenes_solve_within_their_actuators_and_replay(robots, scene, tmp_path):
     out = tmp_path / scene
     r = subprocess.run(
@@ -67,10 +76,14 @@ def test_robot_scenes_solve_within_their_actuators_and_replay(robots, scene, tmp
     jac = np.zeros((3, original.nv))
     held = np.asarray(motion.contact_active, bool)
     radius = {}
-    for name in motion.contact_name:  # foot_0 is an end of the capsule "foot"; FL the sphere "FL"
+    for name in motion.contact_name:  # foot_0 is an end of the capsule "foot", FL the sphere "FL",
+        # geom15 the G1's unnamed sphere number 15
         g = mujoco.mj_name2id(original, mujoco.mjtObj.mjOBJ_GEOM, str(name))
         if g < 0:
             g = mujoco.mj_name2id(original, mujoco.mjtObj.mjOBJ_GEOM, str(name).rsplit("_", 1)[0])
+        if g < 0:
+            g = int(str(name).removeprefix("geom"))
+            assert not original.geom(g).name
         radius[str(name)] = original.geom_size[g, 0]
     slip = below = sink = fastest = 0.0
     for k in range(motion.t.size):
@@ -141,6 +154,39 @@ def test_velocity_alone_at_rest_keeps_the_contact_rows_independent():
     eq = np.flatnonzero(nlp.lbg == nlp.ubg)
     sv = np.linalg.svd(J[eq], compute_uv=False)
     assert sv.min() > 1e-6 * sv.max()
+
+
+@pytest.mark.parametrize("representation", ["hermite-simpson", "fd"])
+def test_a_hold_between_two_full_poses_keeps_the_contact_rows_independent(representation):
+    """A contact phase held from one fully posed sample to another (stand, dip, stand): the later
+    pose fixes the points' positions that the hold from the first implies, so the step into it
+    holds them differently (finite differences: no sticking rows on that step; Hermite–Simpson:
+    the sample before it holds the forces steady instead of the points' accelerations) — with
+    the rows as elsewhere the equality rows were exactly dependent (smallest singular value
+    5e-17 of the largest here, both representations; 4e-5 and 3e-8 now) and IPOPT stalled on
+    the G1's squat (a dual infeasibility of 0.6 for 200 iterations on 40 steps; 24 now)."""
+    from spacetime.formulation.problem import build_problem
+
+    data = tomllib.loads(scene_path("luxo-jump").read_text())
+    rest = data["constraint"][0]["pose"]
+    data["constraint"] = [
+        {"at": 0.0, "pose": rest, "velocity": 0.0},
+        {"at": 0.5, "pose": {"theta1": 0.8}},
+        {"at": 1.0, "pose": rest, "velocity": 0.0},
+    ]
+    data["contact"] = [dict(data["contact"][0], start=0.0, end=1.0)]
+    data["time"]["steps"] = 10
+    problem = build_problem(parse_scene(data, "x.toml"), representation)
+    nlp = problem.nlp
+    guess = problem.initial_guess()
+    J = nlp.numeric.jac(nlp.flat(guess) if np.ndim(guess) == 2 else guess).toarray()
+    eq = np.flatnonzero(nlp.lbg == nlp.ubg)
+    sv = np.linalg.svd(J[eq], compute_uv=False)
+    assert sv.min() > 1e-10 * sv.max()
+    # the poses must then agree on where the points are
+    data["constraint"][2]["pose"] = [rest[0] + 0.01, *rest[1:]]
+    with pytest.raises(st.TaskError, match="put the contact point 'heel' at x, y = .* but it stays on the ground"):
+        build_problem(parse_scene(data, "x.toml"), representation)
 
 
 def test_a_time_limit_keeps_the_last_stage_that_converged(tmp_path):

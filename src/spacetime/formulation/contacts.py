@@ -1,5 +1,5 @@
-"""Contact phases: stuck points, unilateral bounded forces in the friction cone, zero force and
-no penetration outside; a point arrives on the ground and leaves it at rest (or arrives with a
+"""Contact phases: stuck points (or sliding ones, under Coulomb's kinetic friction), unilateral
+bounded forces in the friction cone, zero force and no penetration outside; a point arrives on the ground and leaves it at rest (or arrives with a
 plastic impact: formulation/impacts.py). Points that pin one rigid body more than once get only the independent
 rows (heel and toe on a planar sole: both heights, one horizontal position), so the constraint
 Jacobian keeps full rank."""
@@ -38,7 +38,7 @@ def add_contacts(problem, s) -> None:
         if problem.tr.velocity_unknowns:
             _held(problem, s, ph, [idx[n] for n in ph.points], ks, posed)
         else:
-            _stick(problem, s, ph, [idx[n] for n in ph.points], ks, [k for k in ks if k not in posed], ptn)
+            _stick(problem, s, ph, [idx[n] for n in ph.points], ks, posed, ptn)
             _rest_at_edges(problem, s, ph, ks)
         for n in ph.points:
             i = idx[n]
@@ -46,7 +46,10 @@ def add_contacts(problem, s) -> None:
             struck[i, ks[0]] |= ph.impact
             ground_min[n] = min(ground_min[n], ph.ground)
             _force_bounds(lo, hi, i, ks, ph, problem.character.planar)
-            _friction_cone(problem, s, n, i, ks, ph.friction)
+            if ph.slip:
+                _slide(problem, s, n, i, ks, ph.friction)
+            else:
+                _friction_cone(problem, s, n, i, ks, ph.friction)
     _zero_at_edges(in_contact, hi, struck)
     problem.nlp.lbx[problem.lam_slice, :K] = lo
     problem.nlp.ubx[problem.lam_slice, :K] = hi
@@ -71,10 +74,22 @@ def _posed_samples(problem) -> dict:
 
 
 def _check_posed(problem, ph, poses) -> None:
-    for c in poses:
+    """Each full pose in the phase puts its points on the ground, and all of them at the same
+    places (the points do not slide during a phase)."""
+    where = {}
+    for c in sorted(poses, key=lambda c: c.time):
         qk = np.array([c.coords[j] for j in range(problem.nq)])
+        fk = forward_kinematics(problem.character, qk)["point"]
         for n in ph.points:
-            zk = forward_kinematics(problem.character, qk)["point"][n][2]
+            if n in where and not ph.slip and np.abs(fk[n][:2] - where[n][1]).max() > 1e-6:
+                raise TaskError(
+                    f"the poses at t = {where[n][0]:g} s and t = {c.time:g} s put the contact point {n!r} at "
+                    f"x, y = {np.round(where[n][1], 6).tolist()} and {np.round(fk[n][:2], 6).tolist()} m, but it "
+                    f"stays on the ground between them ({ph.field}); correct a pose, or end the phase between them",
+                    c.field + ".pose",
+                )
+            where.setdefault(n, (c.time, fk[n][:2]))
+            zk = fk[n][2]
             if abs(zk - ph.ground) > 1e-6:
                 raise TaskError(
                     f"the pose at t = {c.time:g} s puts the contact point {n!r} at z = {zk:.6g} m, but it "
@@ -83,18 +98,28 @@ def _check_posed(problem, ph, poses) -> None:
                 )
 
 
-def _stick(problem, s, ph, cols, ks, kz, ptn) -> None:
-    """The phase's points on the ground (their heights, at the samples kz not fixed by a pose)
-    and not sliding from one sample to the next."""
-    heights, horizontal = pinning_rows(problem.character, ph.points)
+def _holding_rows(ch, ph) -> tuple[list[str], list[tuple[str, int]]]:
+    """``pinning_rows`` of a phase's points; a sliding phase holds only their heights."""
+    heights, horizontal = pinning_rows(ch, ph.points)
+    return heights, [] if ph.slip else horizontal
+
+
+def _stick(problem, s, ph, cols, ks, posed, ptn) -> None:
+    """The phase's points on the ground (their heights, at the samples not fixed by a pose) and
+    not sliding from one sample to the next — but into a sample whose pose fixes them where an
+    earlier posed sample of the phase had them (that step's rows would be implied: exactly
+    dependent rows, measured on a stand-dip-stand of luxo; the poses are checked to agree)."""
+    heights, horizontal = _holding_rows(problem.character, ph)
     col = dict(zip(ph.points, cols))
     sp, nlp, names = problem.sample_params, problem.nlp, "+".join(ph.points)
+    kz = [k for k in ks if k not in posed]
     if kz:
         fz = s.function("contact", ca.vertcat(*[s.pts[col[n]][2] for n in heights]))
         nlp.add(Block(f"contact_height:{names}", fz, kz, sp[:, kz], ph.ground, ph.ground))
-    if len(ks) > 1:
+    first = min((k for k in ks if k in posed), default=None)
+    kk = [k for k in ks[:-1] if not (k + 1 in posed and first is not None and k + 1 > first)]
+    if kk and horizontal:
         slide = [ptn[a, col[n]] - s.pts[col[n]][a] for n, a in horizontal]
-        kk = ks[:-1]
         nlp.add(Block(f"contact_stick:{names}", s.function("stick", ca.vertcat(*slide)), kk, sp[:, kk], 0.0, 0.0))
 
 
@@ -115,7 +140,7 @@ def _held(problem, s, ph, cols, ks, posed) -> None:
             "its first and last samples must be knots: choose a number of steps with a knot at both times",
             ph.field,
         )
-    heights, horizontal = pinning_rows(problem.character, ph.points)
+    heights, horizontal = _holding_rows(problem.character, ph)
     rows = [(n, 2) for n in heights] + list(horizontal)
     col = dict(zip(ph.points, cols))
     sp, nlp, names = problem.sample_params, problem.nlp, "+".join(ph.points)
@@ -138,6 +163,20 @@ def _held(problem, s, ph, cols, ks, posed) -> None:
     # infeasibility stalled at 1e-2 for 600 iterations)
     anchor = ks[0] if ph.impact or not resting else resting[0]
     held = [k for k in ks if k not in set(resting) - {anchor}]
+    # a later sample whose pose prescribes every coordinate fixes the points' positions there,
+    # which the hold from the anchor implies (exactly where the points move linearly with q:
+    # luxo's sole): the sample before it holds the points' forces steady into it instead of their
+    # accelerations (on the G1's squat, both feet held from one posed stand to another, the
+    # rows left the multipliers of the two poses at 6e4 and IPOPT's dual infeasibility at 0.6
+    # for 200 iterations, 2 s each, on 40 steps; 13 iterations without. Dropping those rows
+    # alone left that sample's forces free: luxo-hard-landing's last interval replayed 7.8 % off)
+    tail = [k for k in held if k + 1 in posed and k + 1 > anchor]
+    held = [k for k in held if k not in set(tail)]
+    if tail:
+        axes = [a for a in ((0, 2) if problem.character.planar else (0, 1, 2)) if a == 2 or ph.friction > 0.0]
+        lam_next = s.zn[problem.lam_slice]
+        steady = ca.vertcat(*[s.lam[3 * i + a] - lam_next[3 * i + a] for i in cols for a in axes])
+        nlp.add(Block(f"contact_steady:{names}", s.function("steady", steady), tail, sp[:, tail], 0.0, 0.0))
     if not set(posed) & set(ks):  # on the ground at the anchor (a prescribed pose in the phase says so itself)
         fz = s.function("contact", ca.vertcat(*[s.pts[col[n]][2] for n in heights]))
         nlp.add(Block(f"contact_height:{names}", fz, [anchor], sp[:, [anchor]], ph.ground, ph.ground))
@@ -156,7 +195,7 @@ def _rest_at_edges(problem, s, ph, ks) -> None:
     A body's velocity cannot jump under finite forces; without these rows the grid lands (or takes
     off) with a velocity jump inside one cell, which no finite force delivers and which the replay
     measured as luxo-jump's worst interval (13.6 %) and biped5-hot-coals' (a 7 400 N push-off)."""
-    heights, horizontal = pinning_rows(problem.character, ph.points)
+    heights, horizontal = _holding_rows(problem.character, ph)
     rows = [(n, 2) for n in heights] + list(horizontal)
     names = "+".join(ph.points)
     K = problem.K
@@ -182,6 +221,27 @@ def _force_bounds(lo, hi, i: int, ks, ph, planar: bool) -> None:
     for a in (0,) if planar else (0, 1):
         lo[3 * i + a, ks] = -free
         hi[3 * i + a, ks] = free
+
+
+SLIP_SPEED = 1e-3  # m/s: below it Coulomb's law is smoothed (a sliding point's force fades to zero at rest)
+
+
+def _slide(problem, s, name: str, i: int, ks, mu: float) -> None:
+    """A sliding point's tangential force is Coulomb's kinetic friction: f_t = −μ f_n v / |v|,
+    with v the horizontal velocity of the body's material point there (MuJoCo's mj_jac at the
+    point), |v| smoothed as √(|v|² + SLIP_SPEED²) so the rows stay differentiable at rest. The
+    force then lies in the friction cone by itself (no cone rows)."""
+    if mu == 0.0:  # a frictionless floor: the bounds hold the tangential force at zero
+        return
+    planar = problem.character.planar
+    ((_, J),) = points_sx(problem.character, s.q, [name])
+    v = J @ s.qd
+    axes = (0,) if planar else (0, 1)
+    speed = ca.sqrt(sum(v[a] ** 2 for a in axes) + SLIP_SPEED**2)
+    f = s.lam[3 * i : 3 * i + 3]
+    law = ca.vertcat(*[f[a] + mu * f[2] * v[a] / speed for a in axes])
+    fn = s.function("slide", law)
+    problem.nlp.add(Block(f"contact_slide:{name}", fn, ks, problem.sample_params[:, ks], 0.0, 0.0))
 
 
 def _friction_cone(problem, s, name: str, i: int, ks, mu: float) -> None:
