@@ -138,6 +138,7 @@ class ContactSpec(_Strict):
     friction: float = Field(1.0, ge=0, description="the friction coefficient μ (0: frictionless)")
     max_force: float | None = Field(None, gt=0, description="largest normal force per point, N")
     impact: StrictBool = Field(False, description="the points arrive with a plastic impact instead of at rest")
+    slip: StrictBool = Field(False, description="the points slide on the ground under Coulomb's kinetic friction")
 
 
 class BoundSpec(_Strict):
@@ -260,6 +261,7 @@ def parse_scene(data: dict, source: str = "<scene>"):
             friction=c.friction,
             max_force=c.max_force,
             impact=c.impact,
+            slip=c.slip,
         )
     for i, c in enumerate(scene.constraint):  # after the contacts: a pose may be put on their ground
         _constraint(task, c, f"constraint[{i}]")
@@ -579,6 +581,7 @@ def task_to_scene(task) -> dict:
             {"start": c.start, "end": c.end, "points": list(c.points), "ground": c.ground, "friction": c.friction}
             | ({} if c.max_force is None else {"max_force": c.max_force})
             | ({"impact": True} if c.impact else {})
+            | ({"slip": True} if c.slip else {})
             for c in task.contacts
         ],
         "objective": [

@@ -439,7 +439,9 @@ def _joint(
         limits = (0.0, float(m.jnt_range[j][1]))
     axis = tuple(float(v) for v in m.jnt_axis[j])
     anchor = tuple(float(v) for v in m.jnt_pos[j])
-    actuated = (not driven) or j in driven
+    # a file without actuators: every joint driven but a free one (nothing pushes a body through
+    # the air); otherwise the joints its actuators drive
+    actuated = j in driven if driven else _TYPES[t] != "free"
     extra: dict = {}
     if t in (2, 3):
         extra["ref"] = float(m.qpos0[qadr])

@@ -138,7 +138,8 @@ class ContactPhase:
     each point's force is unilateral, at most ``max_force`` N along the normal (None: unbounded),
     and inside the friction cone of coefficient ``friction``. With ``impact`` the points arrive
     with a plastic impact (their velocity jumps to zero under an impulse, unilateral and in the
-    cone) instead of at rest."""
+    cone) instead of at rest. With ``slip`` they slide on the ground instead of sticking, under
+    Coulomb's kinetic friction (see formulation/contacts.py)."""
 
     start: float
     end: float
@@ -148,3 +149,4 @@ class ContactPhase:
     max_force: float | None
     field: str
     impact: bool = False
+    slip: bool = False

@@ -39,6 +39,7 @@ class During:
         friction: float = 1.0,
         max_force: float | None = None,
         impact: bool = False,
+        slip: bool = False,
     ):
         """The named points stick to the ground z = ``ground`` (m) over the interval, each pushed by
         a ground force (N) that is unilateral, at most ``max_force`` along the normal and inside
@@ -47,7 +48,10 @@ class During:
         it stays above the ground. They arrive at rest, or with ``impact=True`` at any speed: a
         plastic impact at the phase's start stops them under an impulse (N·s), unilateral and in
         the cone, and the rest of the body's velocity jumps with it (representation
-        "hermite-simpson", whose velocities can jump; see docs/theory.md)."""
+        "hermite-simpson", whose velocities can jump; see docs/theory.md). With ``slip=True`` they
+        stay on the ground but slide, each under Coulomb's kinetic friction: the tangential force
+        is −``friction`` · f_n along the point's sliding velocity (smoothed below 1 mm/s, where a
+        point at rest feels almost none)."""
         fld = self._field + ".contact"
         if not points:
             raise TaskError('name at least one point, e.g. contact("heel", "toe")', fld)
@@ -58,6 +62,14 @@ class During:
         g = _number(ground, fld + ".ground", "ground height (m)")
         if not isinstance(impact, bool):
             raise TaskError(f"impact must be true or false, got {impact!r}", fld + ".impact")
+        if not isinstance(slip, bool):
+            raise TaskError(f"slip must be true or false, got {slip!r}", fld + ".slip")
+        if slip and impact:
+            raise TaskError(
+                "a sliding contact that begins with an impact is not modelled (the impact stops the points); "
+                "remove impact or slip",
+                fld + ".slip",
+            )
         if impact and self.start <= 0.0:
             raise TaskError(
                 "a contact held from the motion's start cannot begin with an impact: the points are on the ground "
@@ -70,7 +82,7 @@ class During:
                 "earlier or remove impact",
                 fld + ".impact",
             )
-        phase = ContactPhase(self.start, self.end, tuple(points), g, mu, fmax, fld, impact=impact)
+        phase = ContactPhase(self.start, self.end, tuple(points), g, mu, fmax, fld, impact=impact, slip=slip)
         self._task.contacts.append(phase)
         return self
 
