@@ -68,6 +68,22 @@ def test_inverse_kinematics_reaches_and_reports_unreachable():
         st.inverse_kinematics(arm, {"elbow": [0, 0, 0]})
 
 
+def test_inverse_kinematics_leaves_an_axis_given_as_none_free():
+    """As task.point takes them: (x, None, z) puts the point at x and z, its y wherever it
+    falls. The arm swings in the x–z plane of its hinges; a target it reaches only with y free
+    (its tip 1.2 m out, 0.3 m down) is reached, and the same target with y = 0.5 is not."""
+    arm = st.characters.arm3()
+    res = st.inverse_kinematics(arm, {"tip3": (0.7, None, -0.6)}, q0=[0.3, 0.3, 0.3])
+    assert res.reached and res.errors["tip3"] < 1e-6
+    tip = st.forward_kinematics(arm, res.q)["point"]["tip3"]
+    np.testing.assert_allclose(tip[[0, 2]], [0.7, -0.6], atol=1e-6)
+    assert not st.inverse_kinematics(arm, {"tip3": (0.7, 0.5, -0.6)}).reached
+    with pytest.raises(st.ModelError, match="must be a world position .x, y, z., None for an axis left free"):
+        st.inverse_kinematics(arm, {"tip3": (None, None, None)})
+    with pytest.raises(st.ModelError, match="must be a world position"):
+        st.inverse_kinematics(arm, {"tip3": (0.1, 0.2)})
+
+
 def test_inverse_kinematics_with_fixed_coordinates():
     lamp = st.characters.luxo()
     rest_tip = st.forward_kinematics(lamp, lamp.rest)["point"]["head_tip"]

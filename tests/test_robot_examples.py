@@ -86,7 +86,9 @@ def test_robot_scenes_solve_within_their_actuators_and_replay(robots, scene, tmp
             assert not original.geom(g).name
         radius[str(name)] = original.geom_size[g, 0]
     slip = below = sink = fastest = 0.0
+    ground_power, actuator_power = np.zeros(motion.t.size), np.zeros(motion.t.size)
     for k in range(motion.t.size):
+        actuator_power[k] = abs(float(motion.tau[k] @ motion.qd[k]))
         d.qpos[:] = dw.qpos[:] = motion.q[k]
         mujoco.mj_kinematics(original, d)
         mujoco.mj_comPos(original, d)
@@ -97,11 +99,16 @@ def test_robot_scenes_solve_within_their_actuators_and_replay(robots, scene, tmp
             body = mujoco.mj_name2id(original, mujoco.mjtObj.mjOBJ_BODY, str(motion.contact_body[c]))
             mujoco.mj_jac(original, d, jac, None, motion.contact_point[k, c], body)
             speed = float(np.abs(jac @ motion.qd[k]).max())
+            ground_power[k] += float(motion.contact_force[k, c] @ (jac @ motion.qd[k]))
             fastest = max(fastest, speed)
             if held[k, c]:
                 slip = max(slip, speed)
                 sink = max(sink, abs(float(motion.contact_point[k, c, 2])))
     assert below < 1e-9 and slip < 0.01 * fastest and sink < 1e-3, (below, slip, fastest, sink)
+    # and the ground does no work: no take-off kick (a one-sample push on a point already moving
+    # had supplied 33 J where the actuators did 0.28 J); MuJoCo's point velocities, trapezoid rule
+    ground, actuators = np.trapezoid(np.abs(ground_power), motion.t), np.trapezoid(actuator_power, motion.t)
+    assert ground < 0.01 * actuators, (ground, actuators)
 
 
 def test_on_ground_puts_the_contact_points_on_the_ground(robots):

@@ -104,6 +104,7 @@ def _ik_functions(robot: Tree, names: tuple) -> tuple:
     solving)."""
     q = ca.SX.sym("q", robot.nq)
     targets = ca.SX.sym("targets", 3 * len(names))
+    axes = ca.SX.sym("axes", 3 * len(names))  # 1 where a target gives the axis, 0 where it is free
     q0 = ca.SX.sym("q0", robot.nq)
     pull = ca.SX.sym("pull")
     states, _ = forward_kinematics_sx(robot, q)
@@ -111,29 +112,34 @@ def _ik_functions(robot: Tree, names: tuple) -> tuple:
     for i, name in enumerate(names):
         s, r = point_offset(robot, states, name)
         resid.append(s.p + r - targets[3 * i : 3 * i + 3])
-    r = ca.vertcat(*resid)
+    r = ca.vertcat(*resid) * axes
     opts = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-14, "ipopt.max_iter": 500}
-    p = ca.vertcat(targets, q0, pull)
+    p = ca.vertcat(targets, axes, q0, pull)
     solver = ca.nlpsol("ik", "ipopt", {"x": q, "p": p, "f": ca.sumsqr(r) + pull * ca.sumsqr(q - q0)}, opts)
-    return solver, ca.Function("ik_residual", [q, targets], [r])
+    return solver, ca.Function("ik_residual", [q, targets, axes], [r])
 
 
 def inverse_kinematics(robot: Character, targets: dict, q0=None, tolerance: float = 1e-6, fixed=None) -> IKResult:
-    """A configuration that puts named points at world positions: ``targets`` {point: (3,) m}.
+    """A configuration that puts named points at world positions: ``targets`` {point: (x, y, z)
+    m}, an axis given as None left free (as ``task.point`` takes them: ``(0.4, None, 0.0)``).
 
     Minimizes Σ |p(q) − target|² (plus 1e-6 |q − q0|², which picks the solution nearest q0 when
     there are many), within the joints' limits; coordinates named in ``fixed`` {name: value} are
     held. An unreachable target is reported (``reached`` False, ``errors`` how far), not raised."""
     t = _tree(robot)
     q0 = t.rest if q0 is None else np.asarray(q0, dtype=float)
-    goal = []
+    goal, given = [], []
     for name, target in targets.items():
         t.point(name)  # an unknown point is named here
-        target = np.asarray(target, dtype=float)
-        if target.shape != (3,):
-            raise ModelError(f"target of {name!r} must be a world position (3,), got {target.tolist()}")
-        goal.append(target)
+        axes = list(target) if np.ndim(target) == 1 else None
+        if axes is None or len(axes) != 3 or all(v is None for v in axes):
+            raise ModelError(
+                f"target of {name!r} must be a world position (x, y, z), None for an axis left free, got {target!r}"
+            )
+        goal.append([0.0 if v is None else float(v) for v in axes])
+        given.append([0.0 if v is None else 1.0 for v in axes])
     goal = np.concatenate(goal) if goal else np.zeros(0)
+    given = np.concatenate(given) if given else np.zeros(0)
     lbx = np.full(t.nq, -np.inf)
     ubx = np.full(t.nq, np.inf)
     hinges, iq = [], 0
@@ -150,12 +156,12 @@ def inverse_kinematics(robot: Character, targets: dict, q0=None, tolerance: floa
     # first near q0 (the small pull picks among many solutions), then polished without the pull
     qs = np.clip(q0, lbx, ubx)
     for pull in (1e-6, 0.0):
-        p = np.concatenate([goal, q0, [pull]])
+        p = np.concatenate([goal, given, q0, [pull]])
         qs = np.asarray(solver(x0=qs, p=p, lbx=lbx, ubx=ubx)["x"]).ravel()
     # an unlimited hinge's angle is taken within π of q0 (the same pose, no spurious turns)
     qs[hinges] = q0[hinges] + (qs[hinges] - q0[hinges] + np.pi) % (2 * np.pi) - np.pi
     qs = t.normalized(qs)  # rotations are read off normalized quaternions anyway
-    rv = np.asarray(residual(qs, goal)).ravel().reshape(-1, 3)
+    rv = np.asarray(residual(qs, goal, given)).ravel().reshape(-1, 3)
     errors = {n: float(np.linalg.norm(e)) for n, e in zip(targets, rv)}
     return IKResult(qs, max(errors.values(), default=0.0) <= tolerance, errors, tolerance)
 

@@ -279,6 +279,29 @@ def point_offset(tree: Tree, states, name: str):
     return s, (r - ca.DM([0.0, 0.0, radius]) if radius else r)
 
 
+def rolling_step(tree: Tree, q0, q1, name: str) -> ca.SX:
+    """(3,) SX: how far the body's material point at a rolling point's contact moves over a step
+    from q0 to q1 — the mean of the two material points that touch at its ends (each carried with
+    the body to the other end), their turn scaled from its chord to its arc (θ / sin θ), so that
+    rolling without slipping, the sphere's centre moving r θ as it turns θ, is a zero here to
+    O(θ⁵) a step."""
+    return _rolling_step_function(tree, name)(*_sx_args(q0, q1))
+
+
+@lru_cache(maxsize=128)
+def _rolling_step_function(tree: Tree, name: str) -> ca.Function:
+    qa, qb = ca.SX.sym("qa", tree.nq), ca.SX.sym("qb", tree.nq)
+    sa, ra = point_offset(tree, forward_kinematics_sx(tree, qa)[0], name)
+    sb, rb = point_offset(tree, forward_kinematics_sx(tree, qb)[0], name)
+    Q = sb.R @ sa.R.T  # the body's turn over the step, in the world
+    w = 0.5 * ca.vertcat(Q[2, 1] - Q[1, 2], Q[0, 2] - Q[2, 0], Q[1, 0] - Q[0, 1])  # sin θ · its axis
+    s2 = ca.dot(w, w)
+    arc = 1 + s2 / 6 + 3 * s2**2 / 40  # θ / sin θ to O(θ⁶): the arc rolled, not its chord
+    carried_a = arc * ((Q - ca.SX.eye(3)) @ ra)  # the point touching at a, carried to b, less at a
+    carried_b = arc * ((ca.SX.eye(3) - Q.T) @ rb)  # the point touching at b, likewise
+    return ca.Function("rolling_step", [qa, qb], [sb.p - sa.p + 0.5 * (carried_a + carried_b)])
+
+
 def named_point_position(tree: Tree, q, name: str) -> ca.SX:
     """World position (m) of a named point, (3,) SX (a rolling point's: its sphere's lowest)."""
     return _named_point_function(tree, name)(*_sx_args(q))

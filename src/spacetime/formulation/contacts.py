@@ -12,7 +12,7 @@ import numpy as np
 from spacetime.core.errors import TaskError
 from spacetime.dynamics import forward_kinematics
 from spacetime.dynamics.manifold import quaternion_rate
-from spacetime.dynamics.tree import points_sx
+from spacetime.dynamics.tree import points_sx, rolling_step
 from spacetime.nlp.stage_nlp import Block
 
 
@@ -38,7 +38,7 @@ def add_contacts(problem, s) -> None:
         if problem.tr.velocity_unknowns:
             _held(problem, s, ph, [idx[n] for n in ph.points], ks, posed)
         else:
-            _stick(problem, s, ph, [idx[n] for n in ph.points], ks, posed, ptn)
+            _stick(problem, s, ph, [idx[n] for n in ph.points], ks, posed, ptn, z_next)
             _rest_at_edges(problem, s, ph, ks)
         for n in ph.points:
             i = idx[n]
@@ -104,9 +104,11 @@ def _holding_rows(ch, ph) -> tuple[list[str], list[tuple[str, int]]]:
     return heights, [] if ph.slip else horizontal
 
 
-def _stick(problem, s, ph, cols, ks, posed, ptn) -> None:
+def _stick(problem, s, ph, cols, ks, posed, ptn, z_next) -> None:
     """The phase's points on the ground (their heights, at the samples not fixed by a pose) and
-    not sliding from one sample to the next — but into a sample whose pose fixes them where an
+    not sliding from one sample to the next (a point fixed in its body stays put; a sphere's
+    lowest point rolls: the material point touching the ground does not move, ``rolling_step``)
+    — but into a sample whose pose fixes them where an
     earlier posed sample of the phase had them (that step's rows would be implied: exactly
     dependent rows, measured on a stand-dip-stand of luxo; the poses are checked to agree)."""
     heights, horizontal = _holding_rows(problem.character, ph)
@@ -119,7 +121,16 @@ def _stick(problem, s, ph, cols, ks, posed, ptn) -> None:
     first = min((k for k in ks if k in posed), default=None)
     kk = [k for k in ks[:-1] if not (k + 1 in posed and first is not None and k + 1 > first)]
     if kk and horizontal:
-        slide = [ptn[a, col[n]] - s.pts[col[n]][a] for n, a in horizontal]
+        ch = problem.character
+        q_next = None
+        slide = []
+        for n, a in horizontal:
+            if getattr(ch, "radius", lambda _: 0.0)(n):  # a sphere's lowest point: it rolls, no slip
+                if q_next is None:
+                    q_next = problem.tr.kinematics(z_next if z_next is not None else s.zn, s.p2)[0]
+                slide.append(rolling_step(ch, s.q, q_next, n)[a])
+            else:  # a point fixed in its body stays where it is
+                slide.append(ptn[a, col[n]] - s.pts[col[n]][a])
         nlp.add(Block(f"contact_stick:{names}", s.function("stick", ca.vertcat(*slide)), kk, sp[:, kk], 0.0, 0.0))
 
 
