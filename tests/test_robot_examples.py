@@ -44,7 +44,7 @@ def _ctrl_within_range(model, motion) -> float:
     return worst
 
 
-@pytest.mark.parametrize("scene", ["hopper-hop", "walker-step", "cheetah-leap", "go2-trot-step", "g1-step"])
+@pytest.mark.parametrize("scene", ["hopper-hop", "walker-step", "cheetah-leap", "go2-trot-step", "g1-squat", "g1-step"])
 def test_robot_scenes_solve_within_their_actuators_and_replay(robots, scene, tmp_path):
     out = tmp_path / scene
     r = subprocess.run(
