@@ -104,7 +104,8 @@ def test_robot_scenes_solve_within_their_actuators_and_replay(robots, scene, tmp
             if held[k, c]:
                 slip = max(slip, speed)
                 sink = max(sink, abs(float(motion.contact_point[k, c, 2])))
-    assert below < 1e-9 and slip < 0.01 * fastest and sink < 1e-3, (below, slip, fastest, sink)
+    # (a scene whose feet never leave the ground, the squat, is held to 0.1 mm/s instead)
+    assert below < 1e-9 and slip < max(0.01 * fastest, 1e-4) and sink < 1e-3, (below, slip, fastest, sink)
     # and the ground does no work: no take-off kick (a one-sample push on a point already moving
     # had supplied 33 J where the actuators did 0.28 J); MuJoCo's point velocities, trapezoid rule
     ground, actuators = np.trapezoid(np.abs(ground_power), motion.t), np.trapezoid(actuator_power, motion.t)
@@ -143,23 +144,26 @@ def test_on_ground_puts_the_contact_points_on_the_ground(robots):
         parse_scene(bad, str(scene))
 
 
+def _equality_singular_values(data: dict, representation: str) -> np.ndarray:
+    """The singular values of the equality rows' Jacobian of a scene, at its initial guess."""
+    from spacetime.formulation.problem import build_problem
+
+    nlp = (problem := build_problem(parse_scene(data, "x.toml"), representation)).nlp
+    guess = problem.initial_guess()
+    J = nlp.numeric.jac(nlp.flat(guess) if np.ndim(guess) == 2 else guess).toarray()
+    return np.linalg.svd(J[np.flatnonzero(nlp.lbg == nlp.ubg)], compute_uv=False)
+
+
 def test_velocity_alone_at_rest_keeps_the_contact_rows_independent():
     """Hermite–Simpson holds a contact's points by their accelerations; a later sample whose
     velocities are all prescribed (velocity = 0 without a pose) replaces those rows there — with
     both, the equality rows were exactly dependent (smallest singular value 1e-15 of 18) and IPOPT
     stalled (Go2 standing from rest to rest: 600 iterations at a dual infeasibility of 1e-2)."""
-    from spacetime.formulation.problem import build_problem
-
     data = tomllib.loads(scene_path("luxo-jump").read_text())
     data["constraint"][1] = {"at": 1.0, "velocity": 0.0}
     data["constraint"].append({"at": 1.0, "point": "toe", "position": {"x": 0.6}})
     data["time"]["steps"] = 20
-    problem = build_problem(parse_scene(data, "x.toml"), "hermite-simpson")
-    nlp = problem.nlp
-    guess = problem.initial_guess()
-    J = nlp.numeric.jac(nlp.flat(guess) if np.ndim(guess) == 2 else guess).toarray()
-    eq = np.flatnonzero(nlp.lbg == nlp.ubg)
-    sv = np.linalg.svd(J[eq], compute_uv=False)
+    sv = _equality_singular_values(data, "hermite-simpson")
     assert sv.min() > 1e-6 * sv.max()
 
 
@@ -183,12 +187,7 @@ def test_a_hold_between_two_full_poses_keeps_the_contact_rows_independent(repres
     ]
     data["contact"] = [dict(data["contact"][0], start=0.0, end=1.0)]
     data["time"]["steps"] = 10
-    problem = build_problem(parse_scene(data, "x.toml"), representation)
-    nlp = problem.nlp
-    guess = problem.initial_guess()
-    J = nlp.numeric.jac(nlp.flat(guess) if np.ndim(guess) == 2 else guess).toarray()
-    eq = np.flatnonzero(nlp.lbg == nlp.ubg)
-    sv = np.linalg.svd(J[eq], compute_uv=False)
+    sv = _equality_singular_values(data, representation)
     assert sv.min() > 1e-10 * sv.max()
     # the poses must then agree on where the points are
     data["constraint"][2]["pose"] = [rest[0] + 0.01, *rest[1:]]
