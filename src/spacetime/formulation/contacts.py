@@ -245,8 +245,7 @@ def _slide(problem, s, name: str, i: int, ks, mu: float) -> None:
     if mu == 0.0:  # a frictionless floor: the bounds hold the tangential force at zero
         return
     planar = problem.character.planar
-    ((_, J),) = points_sx(problem.character, s.q, [name])
-    v = J @ s.qd
+    v = s.jac[i] @ s.qd  # (the Jacobian the dynamics' Σ Jᵀ λ already built)
     axes = (0,) if planar else (0, 1)
     speed = ca.sqrt(sum(v[a] ** 2 for a in axes) + SLIP_SPEED**2)
     f = s.lam[3 * i : 3 * i + 3]

@@ -27,9 +27,10 @@ class StageSymbols:
         self.tau = self.act(z, self.p2)
         self.lam = z[problem.lam_slice]
         self.ext = ca.SX.zeros(problem.nv, 1)
-        self.pts = []
+        self.pts, self.jac = [], []  # the contact points' world positions and velocity Jacobians
         for i, (pos, J) in enumerate(points_sx(ch, self.q, problem.contact_points) if problem.contact_points else ()):
             self.pts.append(pos)
+            self.jac.append(J)
             self.ext += J.T @ self.lam[3 * i : 3 * i + 3]
         self._between = None
 
