@@ -4,6 +4,7 @@ or constraint registered without a way to pose it here fails, so each new one ge
 
 import dataclasses
 
+import numpy as np
 import pytest
 
 import spacetime as st
@@ -11,7 +12,8 @@ from spacetime.formulation import build_problem
 from spacetime.formulation.constraints import CONSTRAINTS
 from spacetime.formulation.objectives import EVENTS, INTEGRANDS
 from spacetime.io.scene import load_scene
-from spacetime.task import TERMS
+from spacetime.dynamics import forward_kinematics
+from spacetime.task import TERMS, Reference, Track
 from spacetime.task.constraints import Bound, ForceLimit, Level, PointConstraint, PointVelocity, PoseConstraint
 
 # scenes whose structure each kind of term needs (free timing, contacts after t = 0), coarse
@@ -23,8 +25,20 @@ def _base(name: str):
     return task.with_steps({"luxo-jump": 20, "biped5-bear": 16, "biped5-hot-coals": 16}[name])
 
 
+def _reference(ch, T=1.0):
+    """A clip of the character's own: its rest pose swaying, its bodies' origins as markers."""
+    t = np.linspace(0.0, T, 31)
+    q = np.tile(np.asarray(ch.rest, float), (t.size, 1)) + 0.1 * np.sin(2 * np.pi * t)[:, None]
+    names = tuple(b.name for b in ch.bodies)
+    fk = forward_kinematics(ch, q)["body_position"]
+    targets = np.stack([fk[n] for n in names], axis=1) + 0.01
+    return Reference(t, q, names, names, np.zeros((len(names), 3)), targets, np.ones(len(names)), {}, {})
+
+
 def _term_of(cls, character):
     """The term with its required parameters filled from the character (a body's name)."""
+    if cls is Track:
+        return Track(1.0, 10.0, _reference(character))
     required = [f for f in dataclasses.fields(cls) if f.default is dataclasses.MISSING]
     values = {f.name: character.bodies[-1].name for f in required if f.name == "body"}
     assert len(values) == len(required), f"{cls.__name__}: say here how to pose its parameters {required}"

@@ -28,6 +28,11 @@ _LAZY = {
     "contact_time": "spacetime.task",
     "force_rate": "spacetime.task",
     "touchdown_speed": "spacetime.task",
+    "track": "spacetime.task",
+    "read_bvh": "spacetime.mocap",
+    "fit_clip": "spacetime.mocap",
+    "import_clip": "spacetime.mocap",
+    "mocap": "spacetime.mocap",
     "Motion": "spacetime.results",
     "Character": "spacetime.model",
     "load_character": "spacetime.model",
@@ -66,7 +71,7 @@ _hooks.install(_implementation)
 def __getattr__(name: str):
     if name in _LAZY:
         mod = importlib.import_module(_LAZY[name])
-        value = mod if name == "characters" else getattr(mod, name)
+        value = mod if name in ("characters", "mocap") else getattr(mod, name)
         globals()[name] = value
         return value
     raise AttributeError(f"module 'spacetime' has no attribute {name!r}")

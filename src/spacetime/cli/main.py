@@ -514,6 +514,56 @@ def sweep(
     raise typer.Exit(0 if counts.get("solved", 0) == len(sw.points) else 1)
 
 
+@app.command("import")
+def import_(
+    clip: Annotated[Path, typer.Argument(help="a motion capture clip (.bvh)")],
+    character: Annotated[str, typer.Option("--character", help="the built-in character to fit it to")] = "humanoid",
+    start: Annotated[Optional[float], typer.Option("--start", help="s from the clip's first frame")] = None,
+    end: Annotated[Optional[float], typer.Option("--end", help="s from the clip's first frame")] = None,
+    convention: Annotated[
+        str, typer.Option("--convention", help="the skeleton's joint names: auto, mixamo or cmu")
+    ] = "auto",
+    map: Annotated[
+        Optional[list[str]], typer.Option("--map", help="marker=ClipJoint (repeat it): a joint the convention misses")
+    ] = None,
+    unit: Annotated[Optional[float], typer.Option("--unit", help="m per file unit [default: from its height]")] = None,
+    out: Annotated[Optional[Path], typer.Option("-o", "--out", help="scene file to write [default: CLIP.toml]")] = None,
+) -> None:
+    """Import a motion capture clip as a scene: fit it to the character, read its contacts, and
+    track it (`spacetime solve SCENE` then gives the physically valid motion nearest to it)."""
+    from spacetime.core.errors import SpacetimeError
+    from spacetime.io.scene import write_scene
+    from spacetime.mocap import import_clip
+
+    user = {}
+    for entry in map or []:
+        if "=" not in entry:
+            _fail_input(f"--map: give marker=ClipJoint, got {entry!r}")
+        k, v = entry.split("=", 1)
+        user[k.strip()] = v.strip()
+    target = out or clip.with_suffix(".toml")
+    try:
+        scene, imp = import_clip(clip, character, start, end, convention, user, unit, name=target.stem)
+        rel = os.path.relpath(Path(scene["clip"]["file"]).resolve(), target.resolve().parent)
+        scene["clip"]["file"] = rel
+        write_scene(scene, target)
+    except SpacetimeError as e:
+        _fail_input(str(e))
+    info, fit = imp.reference.info, imp.fit
+    raw = info["clip_root_force"]
+    w = raw["body_weight"]
+    print(
+        f"{clip}: {info['frames']} frames ({fit.times[-1]:g} s), {fit.convention} skeleton, scaled {fit.scale:.3g}; "
+        f"fitted in {fit.seconds:.2f} s, markers {100 * fit.rms_error:.2g} cm RMS off the clip"
+    )
+    print(f"  {len(imp.phases)} contact phases read off the feet (edit them in the scene)")
+    print(
+        f"  the clip needs a root force of {raw['force_peak']:.0f} N at most ({100 * raw['force_peak'] / w:.0f} % of "
+        f"its weight), {raw['force_rms']:.0f} N RMS, and {raw['torque_peak']:.0f} N·m: no muscle makes it"
+    )
+    print(f"wrote {target}; solve it: spacetime solve {shlex.quote(str(target))}")
+
+
 @app.command()
 def solvers() -> None:
     """List the solvers and the representations, one per line: name, then what it is."""

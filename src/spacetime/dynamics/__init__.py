@@ -13,7 +13,9 @@ from spacetime.dynamics.tools import (
     motion_controls,
     place_on_ground,
     point_jacobian,
+    root_residual,
     simulate,
+    tangent_derivatives,
 )
 
 __all__ = [
@@ -31,5 +33,7 @@ __all__ = [
     "mass_matrix",
     "motion_controls",
     "point_jacobian",
+    "root_residual",
     "simulate",
+    "tangent_derivatives",
 ]

@@ -367,3 +367,62 @@ def place_on_ground(robot: Character, q, points, ground: float = 0.0, tolerance:
             f"{worst!r} stays {off.max():.3g} m off; change the pose's joints"
         )
     return t.normalized(pose(sol.x))
+
+
+def tangent_derivatives(robot: Character, t, q) -> tuple[np.ndarray, np.ndarray]:
+    """q̇ and q̈ (F, nv) of poses q (F, nq) at times t (F,) by central differences on the
+    configuration space (one-sided at the ends): a clip's velocities and accelerations."""
+    m = manifold_of(_tree(robot))
+    t = np.asarray(t, float)
+    q = np.asarray(q, float)
+    h = np.diff(t)
+    d = np.stack([m.difference_np(q[k + 1], q[k]) / h[k] for k in range(len(h))])  # (F−1, nv) at the midpoints
+    qd = np.empty((len(t), d.shape[1]))
+    qd[1:-1] = 0.5 * (d[1:] + d[:-1])
+    qd[0], qd[-1] = d[0], d[-1]
+    qdd = np.zeros_like(qd)
+    if len(h) > 1:
+        qdd[1:-1] = (d[1:] - d[:-1]) / (0.5 * (h[1:] + h[:-1]))[:, None]
+        qdd[0], qdd[-1] = qdd[1], qdd[-2]
+    return qd, qdd
+
+
+def root_residual(robot: Character, t, q, active, friction: float = 1.0, qd=None, qdd=None, edges: int = 16) -> dict:
+    """The force (N) and torque (N·m) on a free root that a motion needs beyond what its points on
+    the floor can give: at each frame, the root rows of the inverse dynamics less the best ground
+    forces (non-negative combinations of ``edges`` rays on each active point's friction cone, an
+    inscribed pyramid: scipy's NNLS). A physical motion needs none; a motion capture clip needs a
+    "hand of God". ``active`` lists each frame's points on the floor; q̇ and q̈ default to central
+    differences of q. Returns peaks and RMS over the frames, and when the peak force is needed."""
+    from scipy.optimize import nnls
+
+    tree = _tree(robot)
+    if not tree.joints or tree.joints[0].type != "free":
+        raise ModelError(f"{tree.name} has no free root: there is no root force to measure")
+    if qd is None or qdd is None:
+        qd, qdd = tangent_derivatives(robot, t, q)
+    tau = inverse_dynamics(robot, q, qd, qdd)[:, :6]
+    ang = 2 * np.pi * np.arange(edges) / edges
+    rays = np.stack([friction * np.cos(ang), friction * np.sin(ang), np.ones(edges)], axis=0)
+    rays /= np.linalg.norm(rays, axis=0)
+    out = np.zeros((len(t), 6))
+    for k in range(len(t)):
+        cols = [point_jacobian(tree, q[k], n)[:, :6].T @ rays for n in active[k]]
+        if cols:
+            A = np.hstack(cols)
+            c, _ = nnls(A, tau[k], maxiter=50 * A.shape[1])
+            out[k] = tau[k] - A @ c
+        else:
+            out[k] = tau[k]
+    f = np.linalg.norm(out[:, :3], axis=1)
+    m = np.linalg.norm(out[:, 3:], axis=1)
+    k = int(np.argmax(f))
+    weight = tree.total_mass * float(np.linalg.norm(tree.gravity))
+    return {
+        "force_peak": float(f.max()),
+        "force_rms": float(np.sqrt(np.mean(f**2))),
+        "torque_peak": float(m.max()),
+        "torque_rms": float(np.sqrt(np.mean(m**2))),
+        "force_peak_time": float(t[k]),
+        "body_weight": weight,
+    }

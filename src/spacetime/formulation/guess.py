@@ -8,6 +8,7 @@ from spacetime.core.errors import TaskError
 from spacetime.dynamics import actuator_controls, forward_kinematics, inverse_dynamics, inverse_kinematics
 from spacetime.dynamics.manifold import Manifold
 from spacetime.dynamics.tools import motion_controls
+from spacetime.task.objectives import Track
 
 
 def initial_guess(problem) -> np.ndarray:
@@ -35,6 +36,14 @@ def keyframe_poses(problem) -> np.ndarray:
     points) placed by inverse kinematics at their times and interpolated again."""
     task, ch = problem.task, problem.character
     t = problem.tr.times
+    ref = next((o.term.reference for o in task.objectives if isinstance(o.term, Track)), None)
+    if ref is not None:  # a tracked clip: its fitted motion, where no pose says otherwise
+        q = ref.q_at(t, [slice(a, a + 4) for a, _ in problem.manifold.quats])
+        for c in task.poses:
+            k = int(np.clip(round(c.time / problem.tr.dt), 0, problem.K - 1))
+            for j, v in c.coords.items():
+                q[k, j] = v
+        return problem.manifold.aligned_np(q) if problem.manifold.quats else q
     rest = ch.rest if hasattr(ch, "rest") else np.zeros(problem.nq)
     keys = [[] for _ in range(problem.nq)]
     for c in task.poses:

@@ -16,6 +16,7 @@ import numpy as np
 
 from spacetime.core.errors import TaskError
 from spacetime.dynamics.tree import forward_kinematics_sx, points_sx
+from spacetime.model.tree import coordinate_names
 from spacetime.nlp.stage_nlp import Block
 from spacetime.task.objectives import (
     Acceleration,
@@ -25,6 +26,7 @@ from spacetime.task.objectives import (
     Effort,
     ForceRate,
     TouchdownSpeed,
+    Track,
 )
 
 INTEGRANDS: dict = {}  # term class → fn(term, q, qd, qdd, tau, character) -> SX scalar
@@ -136,3 +138,49 @@ def _touchdown_speed(problem, o, z, zn, p2) -> None:
         speed = sum(ca.sumsqr(J @ qd) for _, J in points_sx(problem.character, q, names))
         fn = ca.Function(function_name(o.name), [z, zn, p2], [o.weight * speed])
         problem.nlp.add(Block(o.name, fn, [k], problem.sample_params[:, [k]], objective=True))
+
+
+@events(Track)
+def _track(problem, o, z, zn, p2) -> None:
+    """Σ_k w_k (angles · Σ joint errors² + markers · Σ_m w_m |p_m − p̂_m|²) over the samples, the
+    clip read at each sample's time (``Reference.q_at``, ``targets_at``): per-sample parameters."""
+    term, ch, tr, K = o.term, problem.character, problem.tr, problem.K
+    ref = term.reference
+    if problem.task.timing is not None:
+        raise TaskError("the objective 'track' follows the clip's own times; it takes no free timing", "minimize")
+    weights = tr.sample_weights()
+    if weights is None:  # interval by interval representations: the trapezoidal rule on the samples
+        weights = np.full(K, tr.h)
+        weights[0] = weights[-1] = tr.h / 2
+    M = len(ref.markers)
+    pq = ca.SX.sym("q_hat", problem.nq)
+    pm = ca.SX.sym("p_hat", 3 * M)
+    pw = ca.SX.sym("w", 1)
+    q, _, _ = tr.kinematics(z, p2)
+    err = 0
+    iq = 0
+    for j in ch.joints:
+        n = len(coordinate_names(j))
+        if j.type in ("hinge", "slide"):
+            err += (q[iq] - pq[iq]) ** 2
+        elif j.type == "ball":
+            err += 4 * (1 - ca.dot(q[iq : iq + 4], pq[iq : iq + 4]) ** 2)
+        elif j.type == "free":  # its orientation; its position is the markers'
+            err += 4 * (1 - ca.dot(q[iq + 3 : iq + 7], pq[iq + 3 : iq + 7]) ** 2)
+        iq += n
+    states, _ = forward_kinematics_sx(ch, q)
+    bodies = [b.name for b in ch.bodies]
+    dist = 0
+    for m in range(M):
+        s = states[bodies.index(ref.bodies[m])]
+        p = s.p + s.R @ ca.DM(ref.offsets[m])
+        dist += float(ref.weights[m]) * ca.sumsqr(p - pm[3 * m : 3 * m + 3])
+    expr = pw * (term.angles * err + term.markers * dist)
+    par = ca.vertcat(p2, pw, pq, pm)
+    fn = ca.Function(function_name(o.name), [z, zn, par], [o.weight * expr])
+    times = tr.times
+    quats = [slice(a, a + 4) for a, _ in problem.manifold.quats]
+    P = np.vstack(
+        [problem.sample_params, weights[None, :], ref.q_at(times, quats).T, ref.targets_at(times).reshape(K, -1).T]
+    )
+    problem.nlp.add(Block(o.name, fn, np.arange(K), P, objective=True))

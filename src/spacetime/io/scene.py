@@ -20,10 +20,11 @@ from pydantic import BaseModel, ConfigDict, Field, StrictBool, ValidationError, 
 from pydantic_core import PydanticCustomError
 
 from spacetime.core.errors import ModelError, SceneError, SpacetimeError, TaskError
+from spacetime.mocap import reference_of
 from spacetime.model import Particle, load_character
 from spacetime.model import characters as builtin_characters
 from spacetime.pipeline import solver_choices
-from spacetime.task import TERMS, Task
+from spacetime.task import TERMS, Task, Track
 from spacetime.transcription import REPRESENTATIONS
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
@@ -196,6 +197,17 @@ class SolverSpec(_Strict):
     time_limit: float | None = Field(None, gt=0)
 
 
+class ClipSpec(_Strict):
+    # a motion capture clip that a `track` objective follows (spacetime.mocap)
+    file: str = Field(description="a BVH file, relative to the scene's folder")
+    start: float | None = Field(None, ge=0, description="s from the clip's first frame")
+    end: float | None = Field(None, gt=0, description="s from the clip's first frame")
+    convention: str = Field("auto", description="the skeleton's joint names: auto, mixamo or cmu")
+    map: dict[str, str] = Field({}, description='{marker = "ClipJoint"}: the character\'s bodies or sites')
+    unit: float | None = Field(None, gt=0, description="m per file unit (default: from the skeleton's height)")
+    weights: dict[str, float] = Field({}, description="{marker = weight} in the fit")
+
+
 class Scene(_Strict):
     name: str | None = None
     description: str = ""
@@ -210,6 +222,7 @@ class Scene(_Strict):
     level: list[LevelSpec] = []
     hint: list[HintSpec] = []
     solver: SolverSpec = SolverSpec()
+    clip: ClipSpec | None = None
 
 
 def _path(loc: tuple) -> str:
@@ -272,8 +285,12 @@ def parse_scene(data: dict, source: str = "<scene>"):
     _timing(task, scene.time)
     for i, lv in enumerate(scene.level):
         _call(f"level[{i}]", task.keep_level, lv.body, lv.tolerance, lv.pose)
+    reference = _clip(ch, scene.clip, source) if scene.clip is not None else None
     for i, o in enumerate(scene.objective):
-        _call(f"objective[{i}]", task.minimize, _term(o, f"objective[{i}]"), o.weight, o.name)
+        term = _term(o, f"objective[{i}]")
+        if isinstance(term, Track):
+            term = dataclasses.replace(term, reference=reference)
+        _call(f"objective[{i}]", task.minimize, term, o.weight, o.name)
     if scene.periodic is not None:
         per = scene.periodic
         swap, bodies = [tuple(p) for p in per.swap], [tuple(p) for p in per.swap_bodies]
@@ -282,6 +299,15 @@ def parse_scene(data: dict, source: str = "<scene>"):
         _hint(task, h, f"hint[{i}]")
     task.solver_defaults = _solver_defaults(scene.solver)
     return task
+
+
+def _clip(ch, spec: ClipSpec, source: str):
+    """The Reference of the scene's [clip]: its clip read and fitted to the character."""
+    d = {k: v for k, v in spec.model_dump().items() if v not in (None, {}) and not (k == "convention" and v == "auto")}
+    try:
+        return reference_of(ch, d, Path(source).resolve().parent if source != "<scene>" else Path.cwd())
+    except TaskError as e:
+        raise SceneError(e.message, "clip" + (f".{e.field}" if e.field else "")) from None
 
 
 def _call(field: str, fn, *args, **kwargs):
@@ -603,7 +629,19 @@ def task_to_scene(task) -> dict:
         } | ({} if per.impact is None else {"impact": per.impact})
     if task.solver_defaults:
         scene["solver"] = _solver_entry(task.solver_defaults)
+    tracked = [o.term.reference for o in task.objectives if isinstance(o.term, Track)]
+    if tracked:
+        scene["clip"] = _clip_entry(tracked[0])
     return {k: v for k, v in scene.items() if v != []}
+
+
+def _clip_entry(ref) -> dict:
+    """The [clip] table that made a Reference (its file's absolute path)."""
+    if not ref.source or "file" not in ref.source:
+        raise SceneError(
+            "a track term's reference made in Python has no clip file to name; save its clip as BVH", "clip"
+        )
+    return {k: v for k, v in ref.source.items() if v not in (None, {})}
 
 
 def _axes_table(v) -> dict:
@@ -700,3 +738,10 @@ def _timing_entries(task) -> dict:
 
 def task_to_toml(task) -> str:
     return tomli_w.dumps(task_to_scene(task))
+
+
+def write_scene(scene: dict, path: Path) -> None:
+    """A scene (a dict ready for TOML) written to ``path``, checked to read back first."""
+    text = tomli_w.dumps(scene)
+    parse_scene(tomllib.loads(text), str(Path(path).resolve()))
+    Path(path).write_text(text)

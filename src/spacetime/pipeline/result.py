@@ -8,11 +8,13 @@ import time
 import numpy as np
 
 from spacetime.core import interrupt
-from spacetime.dynamics import actuator_controls, inverse_dynamics
+from spacetime.dynamics import actuator_controls, forward_kinematics, inverse_dynamics, root_residual
 from spacetime.formulation.impacts import impact_phases
 from spacetime.model import to_mjcf
+from spacetime.model.tree import coordinate_names
 from spacetime.results import Motion
 from spacetime.solvers import least_violation
+from spacetime.task.objectives import Track
 
 TOLERANCE = 1e-6  # the contract's bound on every residual, unscaled
 
@@ -146,6 +148,9 @@ def _summary(problem, res, solver: str, build_seconds: float, resid: dict, kin: 
         "constraints": problem.nlp.ng,
         "log": res.log,
     }
+    tracked = [o.term.reference for o in task.objectives if isinstance(o.term, Track)]
+    if tracked:
+        summary["tracking"] = tracking_report(problem, tracked[0], kin)
     if not res.log:
         summary["log_note"] = f"{solver} reports no per-iteration values through CasADi"
     if status != "solved":
@@ -245,3 +250,52 @@ def diagnose(problem, res, motion: Motion) -> None:
             f"{total:.4g}, largest at the {kinds[worst]} constraint near t = {t_worst:.4g} s; "
             f"the solver itself stopped with {res.message}. Relax a bound or a limit."
         )
+
+
+def _angle_errors(ch, q: np.ndarray, q_hat: np.ndarray) -> np.ndarray:
+    """(K, joints) each joint's angle from the clip's (rad): a hinge's difference, a ball's (and
+    the root's orientation's) rotation angle; slides and the root's position left out."""
+    cols, iq = [], 0
+    for j in ch.joints:
+        n = len(coordinate_names(j))
+        if j.type == "hinge":
+            cols.append(np.abs(q[:, iq] - q_hat[:, iq]))
+        elif j.type in ("ball", "free"):
+            a = iq + (3 if j.type == "free" else 0)
+            d = np.abs(np.sum(q[:, a : a + 4] * q_hat[:, a : a + 4], axis=1))
+            cols.append(2 * np.arccos(np.clip(d / np.linalg.norm(q[:, a : a + 4], axis=1), -1.0, 1.0)))
+        iq += n
+    return np.stack(cols, axis=1) if cols else np.zeros((q.shape[0], 0))
+
+
+def tracking_report(problem, ref, kin) -> dict:
+    """How far a tracked motion is from its clip (RMS joint angle and marker error), and the root
+    force each needs beyond what the ground gives: the raw clip's (measured when it was fitted)
+    and the motion's (the same measure on its own q, q̇, q̈: zero where it is physical)."""
+    ch, t = problem.character, kin["t"]
+    quats = [slice(a, a + 4) for a, _ in problem.manifold.quats]
+    ang = _angle_errors(ch, kin["q"], ref.q_at(t, quats))
+    fk = forward_kinematics(ch, kin["q"])
+    where = []
+    for b, off in zip(ref.bodies, ref.offsets):
+        where.append(fk["body_position"][b] + np.einsum("kij,j->ki", fk["body_rotation"][b], off))
+    dist = np.linalg.norm(np.stack(where, axis=1) - ref.targets_at(t), axis=-1)  # (K, M)
+    k, m = np.unravel_index(int(np.argmax(dist)), dist.shape)
+    out = {
+        "rms_angle_error": float(np.sqrt(np.mean(ang**2))),
+        "max_angle_error": float(ang.max()) if ang.size else 0.0,
+        "rms_marker_error": float(np.sqrt(np.mean(dist**2))),
+        "max_marker_error": float(dist[k, m]),
+        "max_marker_error_at": {"marker": ref.markers[m], "time": float(t[k])},
+        "fit": {k2: v for k2, v in ref.info.items() if k2 != "clip_root_force"},
+        "clip_root_force": ref.info.get("clip_root_force"),
+    }
+    if ch.joints and ch.joints[0].type == "free":
+        active = [[] for _ in range(len(t))]
+        for ph in problem.task.contacts:
+            for kk in problem.tr.samples_in(ph.start, ph.end):
+                if 0 <= kk < len(t):
+                    active[kk].extend(ph.points)
+        mu = min((ph.friction for ph in problem.task.contacts), default=1.0)
+        out["root_force"] = root_residual(ch, t, kin["q"], active, friction=mu, qd=kin["qd"], qdd=kin["qdd"])
+    return out

@@ -3,6 +3,8 @@
 from spacetime.task.objectives import (
     TERMS,
     ObjectiveTerm,
+    Reference,
+    Track,
     acceleration,
     body_acceleration,
     contact_time,
@@ -10,6 +12,7 @@ from spacetime.task.objectives import (
     effort,
     force_rate,
     touchdown_speed,
+    track,
 )
 from spacetime.task.task import At, ContactPhase, During, Task
 
@@ -18,8 +21,10 @@ __all__ = [
     "ContactPhase",
     "During",
     "ObjectiveTerm",
+    "Reference",
     "TERMS",
     "Task",
+    "Track",
     "acceleration",
     "body_acceleration",
     "contact_time",
@@ -27,4 +32,5 @@ __all__ = [
     "effort",
     "force_rate",
     "touchdown_speed",
+    "track",
 ]

@@ -11,6 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 from typing import ClassVar
 
+import numpy as np
+
 from spacetime.core.errors import TaskError
 from spacetime.core.registry import Registry
 
@@ -149,6 +151,94 @@ class TouchdownSpeed(ObjectiveTerm):
     description: ClassVar[str] = "Σ |v|² of contact points as they touch down (m²/s²): soft landings"
 
 
+@dataclass(frozen=True, eq=False)
+class Reference:
+    """What a tracking term follows: a clip fitted to the character (``spacetime.mocap``).
+
+    ``times`` (F,) s; ``q`` (F, nq) the fitted coordinates; ``markers`` their names, each a
+    body's point (``bodies`` names the body, ``offsets`` (M, 3) m in its frame); ``targets``
+    (F, M, 3) m where the clip puts them; ``weights`` (M,) each marker's share. ``source`` is the
+    scene's ``[clip]`` table that made it (file, window, convention, map), so a scene that tracks a
+    clip is written back as it was read; ``info`` what the fit measured (its RMS marker error,
+    the raw clip's root force)."""
+
+    times: np.ndarray
+    q: np.ndarray
+    markers: tuple
+    bodies: tuple
+    offsets: np.ndarray
+    targets: np.ndarray
+    weights: np.ndarray
+    source: dict
+    info: dict
+
+    def _interp(self, times, a):
+        t = np.clip(np.asarray(times, float), self.times[0], self.times[-1])
+        flat = a.reshape(a.shape[0], -1)
+        return np.stack([np.interp(t, self.times, flat[:, j]) for j in range(flat.shape[1])], axis=-1).reshape(
+            t.shape + a.shape[1:]
+        )
+
+    def q_at(self, times, quaternion_slices=()) -> np.ndarray:
+        """The fitted coordinates at ``times`` (linear between frames, quaternions renormalized:
+        between frames 1/30 s apart the difference from a slerp is below 1e-4 rad)."""
+        q = self._interp(times, self.q)
+        for sl in quaternion_slices:
+            q[..., sl] /= np.linalg.norm(q[..., sl], axis=-1, keepdims=True)
+        return q
+
+    def targets_at(self, times) -> np.ndarray:
+        """(…, M, 3) the markers' places at ``times``."""
+        return self._interp(times, self.targets)
+
+
+@term
+@dataclass(frozen=True, eq=False)
+class Track(ObjectiveTerm):
+    """Σ over the samples of the squared distance to a clip: ``angles`` × (Σ (q_j − q̂_j)² over
+    hinge and slide coordinates, 4 (1 − (q̂ · q)²) — the rotation angle's square, near it — over
+    each ball joint and the root's orientation), plus ``markers`` × Σ w_m |p_m(q) − p̂_m|² (m²),
+    weighed by the grid's quadrature (s). The clip is the scene's ``[clip]`` table, fitted when the
+    scene is read (``spacetime.mocap``), or a ``Reference`` given in Python."""
+
+    kind: ClassVar[str] = "track"
+    integral: ClassVar[bool] = False
+    description: ClassVar[str] = (
+        "Σ |q − q̂|² and |p − p̂|² to a motion capture clip's fitted angles and markers: follow the clip"
+    )
+    angles: float = 1.0
+    markers: float = 1.0
+    reference: Reference | None = None
+
+    def __post_init__(self):
+        for name in ("angles", "markers"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v) or v < 0:
+                raise TaskError(f"the weight {name} must be a finite number ≥ 0, got {v!r}", f"track.{name}")
+            object.__setattr__(self, name, float(v))
+
+    def parameters(self) -> dict:
+        return {"angles": self.angles, "markers": self.markers}
+
+    def check(self, task) -> None:
+        ref = self.reference
+        if ref is None:
+            raise TaskError(
+                "the objective 'track' needs a clip: a scene's [clip] table, or track(reference) from spacetime.mocap",
+                "minimize",
+            )
+        if ref.q.shape[1] != task.character.nq:
+            raise TaskError(
+                f"the clip was fitted to a character of {ref.q.shape[1]} coordinates, this task's has "
+                f"{task.character.nq}; fit it to {task.character.name!r}",
+                "minimize",
+            )
+        bodies = [b.name for b in task.character.bodies]
+        bad = [b for b in ref.bodies if b not in bodies]
+        if bad:
+            raise TaskError(f"the clip's marker body {bad[0]!r} is not a body of {task.character.name!r}", "minimize")
+
+
 def effort(dofs=None) -> Effort:
     """∫ Σ τ_j² dt over the actuated degrees of freedom (for the particle, ∫ |f|² dt); ``dofs``
     (names) restricts the sum to some of them."""
@@ -190,3 +280,10 @@ def body_acceleration(body: str) -> BodyAcceleration:
     its angular acceleration (rad/s²), world frame — carrying a bowl of hot soup (with
     ``Task.keep_level``)."""
     return BodyAcceleration(body)
+
+
+def track(reference: Reference, angles: float = 1.0, markers: float = 1.0) -> Track:
+    """Follow a motion capture clip fitted to the character (``spacetime.mocap.fit_clip`` and
+    ``reference``): ``angles`` weighs the squared joint-angle differences (1/rad²), ``markers``
+    the squared marker distances (1/m²), each summed over the samples by the grid's quadrature."""
+    return Track(angles, markers, reference)

@@ -2,8 +2,10 @@
      gyration from Winter's anthropometric tables (Biomechanics and Motor Control of Human Movement,
      table 4.1; fractions of body mass M = 70 kg and height H = 1.75 m). A free root at the pelvis;
      lumbar, shoulders and hips are ball joints; neck, elbows and knees hinges; each ankle two hinges
-     (pitch, roll): nv = 30. Feet are boxes with a contact site at each corner of the sole.
-     x forward, y left, z up; standing, the soles are at z = 0 and the feet 0.2 m apart. -->
+     (pitch, roll): nv = 30. Feet are boxes with a contact site at each corner of the sole. Sites at
+     the wrists, the balls of the feet, the toes and the top of the head are motion capture markers
+     (spacetime.mocap). x forward, y left, z up; standing, the soles are at z = 0 and the feet 0.2 m
+     apart. -->
 <mujoco model="humanoid">
   <compiler angle="radian" autolimits="true"/>
   <option gravity="0 0 -9.81" timestep="0.002"/>
@@ -28,6 +30,7 @@
           <joint name="neck" type="hinge" axis="0 1 0" range="-0.8 0.8"/>
           <inertial pos="0 0 0.12" mass="5.67" diaginertia="0.035 0.035 0.02"/>
           <geom type="sphere" pos="0 0 0.13" size="0.1"/>
+          <site name="head_top" pos="0 0 0.23"/>
         </body>
         <!-- upper arm 0.028 M, 0.186 H = 0.326 m, centre of mass 0.436 L, radius of gyration 0.322 L -->
         <body name="upper_arm_left" pos="0 0.18 0.38">
@@ -39,6 +42,7 @@
             <joint name="elbow_left" type="hinge" axis="0 1 0" range="-2.6 0"/>
             <inertial pos="0 0 -0.2" mass="1.54" diaginertia="0.0205 0.0205 0.0012"/>
             <geom type="capsule" fromto="0 0 0 0 0 -0.4" size="0.035"/>
+            <site name="wrist_left" pos="0 0 -0.256"/>
           </body>
         </body>
         <body name="upper_arm_right" pos="0 -0.18 0.38">
@@ -49,6 +53,7 @@
             <joint name="elbow_right" type="hinge" axis="0 1 0" range="-2.6 0"/>
             <inertial pos="0 0 -0.2" mass="1.54" diaginertia="0.0205 0.0205 0.0012"/>
             <geom type="capsule" fromto="0 0 0 0 0 -0.4" size="0.035"/>
+            <site name="wrist_right" pos="0 0 -0.256"/>
           </body>
         </body>
       </body>
@@ -71,6 +76,8 @@
             <site name="heel_in_left" pos="-0.05 -0.045 -0.069"/>
             <site name="heel_out_left" pos="-0.05 0.045 -0.069"/>
             <site name="toe_in_left" pos="0.216 -0.045 -0.069"/>
+            <site name="ball_left" pos="0.15 0 -0.04"/>
+            <site name="toe_left" pos="0.216 0 -0.04"/>
             <site name="toe_out_left" pos="0.216 0.045 -0.069"/>
           </body>
         </body>
@@ -91,6 +98,8 @@
             <site name="heel_in_right" pos="-0.05 0.045 -0.069"/>
             <site name="heel_out_right" pos="-0.05 -0.045 -0.069"/>
             <site name="toe_in_right" pos="0.216 0.045 -0.069"/>
+            <site name="ball_right" pos="0.15 0 -0.04"/>
+            <site name="toe_right" pos="0.216 0 -0.04"/>
             <site name="toe_out_right" pos="0.216 -0.045 -0.069"/>
           </body>
         </body>

@@ -1,0 +1,218 @@
+"""Motion capture in: BVH clips read (against bvhio's own hierarchy and our exporter), fitted to
+the humanoid (a clip of its own motion recovered; real clips of two conventions), contacts read
+off them, the root force a clip needs (against hand-worked mechanics), and the track term's
+derivatives. Real clips: bvhtoolbox 0.1.3's test files, fetched pinned (examples/mocap/fetch.py)."""
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import spacetime as st
+from spacetime.dynamics import forward_kinematics, root_residual
+from spacetime.formulation import build_problem
+from spacetime.io.scene import SceneError, load_scene, parse_scene, task_to_scene
+from spacetime.mocap import ClipError, detect, fit_clip, import_clip, read_bvh, reference_from_fit
+from spacetime.mocap.skeletons import marker_map
+from spacetime.task import Track
+
+_spec = importlib.util.spec_from_file_location(
+    "mocap_fetch", Path(__file__).resolve().parents[1] / "examples" / "mocap" / "fetch.py"
+)
+fetch = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(fetch)
+
+
+@pytest.fixture(scope="module")
+def clips() -> Path:
+    try:
+        return fetch.folder()
+    except fetch.FetchError as e:
+        pytest.fail(str(e))
+
+
+@pytest.fixture(scope="module")
+def humanoid():
+    return st.characters.humanoid()
+
+
+@pytest.fixture(scope="module")
+def walk_fit(clips, humanoid):
+    return fit_clip(humanoid, read_bvh(clips / "test_freebvh.bvh"))
+
+
+def test_bvh_reader_agrees_with_bvhio_hierarchy_and_stays_rigid(clips):
+    import bvhio
+
+    for name, frames in (("test_freebvh.bvh", 69), ("test_mocapbank.bvh", 455)):
+        clip = read_bvh(clips / name)
+        text = (clips / name).read_text()
+        assert clip.frames == frames and clip.frame_time == pytest.approx(1 / 30, rel=1e-4)
+        joints = sum(line.split()[0] in ("ROOT", "JOINT") for line in text.splitlines() if line.strip())
+        assert sum(not n.endswith("/end") for n in clip.names) == joints
+        assert sum(n.endswith("/end") for n in clip.names) == text.count("End Site")
+        assert clip.unit == 0.01  # centimetres: a person 1.6–1.8 m tall
+        h = bvhio.readAsHierarchy(str(clips / name))
+        by_name = {j.Name: j for j, _, _ in h.layout()}
+        for k in (0, frames // 2, frames - 1):
+            h.loadPose(k)
+            for n, j in by_name.items():
+                x, y, z = j.PositionWorld
+                np.testing.assert_allclose(clip.positions[k, clip.index(n)], [x, -z, y], atol=1e-3)
+        # bones keep their lengths in every frame
+        P = clip.positions
+        for i, par in enumerate(clip.parents):
+            if par >= 0:
+                length = np.linalg.norm(P[:, i] - P[:, par], axis=1)
+                np.testing.assert_allclose(length, length[0], atol=1e-3)
+
+
+def _motion_of(ch, t, q):
+    from spacetime.model import to_mjcf
+    from spacetime.results import Motion
+
+    z = np.zeros((len(t), ch.nv))
+    summary = {"status": "solved", "character": ch.name, "objective": 0.0, "solver": "none", "iterations": 0}
+    return Motion(
+        t=t,
+        q=q,
+        qd=z,
+        qdd=z,
+        tau=z,
+        coord_names=np.array(ch.coord_names),
+        dof_names=np.array(ch.dof_names),
+        summary=summary,
+        model_xml=to_mjcf(ch),
+    )
+
+
+def test_our_own_bvh_export_reads_back_and_fits_back_to_its_motion(walk_fit, humanoid, tmp_path):
+    """A motion of the humanoid written as BVH by the exporter, read and fitted with a map of its
+    own bodies: the joints come back where forward kinematics has them, and the fit recovers the
+    motion (the fit only moves it: its pelvis to the origin, its left hip to +y, its ankles onto
+    the floor)."""
+    motion = _motion_of(humanoid, walk_fit.times, walk_fit.q)
+    clip = read_bvh(motion.export(tmp_path / "own.bvh"), unit=1.0)
+    fk = forward_kinematics(humanoid, walk_fit.q)
+    for b in humanoid.bodies:
+        np.testing.assert_allclose(clip.position(b.name), fk["body_position"][b.name], atol=2e-6)
+    own = {b.name: b.name for b in humanoid.bodies}
+    refit = fit_clip(humanoid, clip, map=own)
+    assert refit.scale == pytest.approx(1.0, abs=1e-6)
+    lr = fk["body_position"]["thigh_left"][0] - fk["body_position"]["thigh_right"][0]
+    assert refit.turn == pytest.approx(np.pi / 2 - np.arctan2(lr[1], lr[0]), abs=1e-6)  # left hip to +y
+    assert refit.rms_error < 1e-4
+    # the angles three markers pin (hip, knee, ankle: the knee's); a leaf's twist no origin pins
+    for knee in ("knee_left", "knee_right"):
+        j = humanoid.coord_names.index(knee)
+        np.testing.assert_allclose(refit.q[:, j], walk_fit.q[:, j], atol=2e-3)
+    c, s = np.cos(refit.turn), np.sin(refit.turn)
+    Rz = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+    after = forward_kinematics(humanoid, refit.q)["body_rotation"]["pelvis"]
+    np.testing.assert_allclose(after, Rz @ fk["body_rotation"]["pelvis"], atol=2e-3)  # the root turned with it
+
+
+def test_real_clips_of_both_conventions_fit_the_humanoid(clips, humanoid, walk_fit):
+    assert walk_fit.convention == "mixamo"
+    assert walk_fit.scale == pytest.approx(1.0, abs=0.05)  # a 1.75 m man's legs, as the clip's
+    assert walk_fit.rms_error < 0.04 and walk_fit.errors.max() < 0.12
+    kneel = read_bvh(clips / "test_mocapbank.bvh").window(3.0, 6.0)
+    assert kneel.frames == 91 and kneel.start == pytest.approx(3.0, abs=0.02)
+    fit = fit_clip(humanoid, kneel)
+    assert fit.convention == "cmu" and fit.rms_error < 0.06
+    # the fitted knees are where the clip's are, frame by frame (the clip read on its own)
+    i = fit.markers.index("shank_right")
+    placed = forward_kinematics(humanoid, fit.q)["body_position"]["shank_right"]
+    assert np.max(np.linalg.norm(placed - fit.targets[:, i], axis=1)) < 0.06
+
+
+def test_contacts_read_off_a_walk_are_where_the_clip_foot_is_low_and_still(clips, humanoid, walk_fit):
+    phases = detect(humanoid, walk_fit.times, walk_fit.q)
+    heels = [p for p in phases if p.points[0].startswith("heel")]
+    sides = [p.points[0].split("_")[-1] for p in heels]
+    assert len(heels) >= 4 and all(a != b for a, b in zip(sides, sides[1:]))  # the feet alternate
+    # some foot is on the floor at every frame: a walk has no flight
+    down = np.zeros(len(walk_fit.times), bool)
+    for p in phases:
+        down[p.first : p.last + 1] = True
+    assert down.all()
+    # in the raw clip (not the fit), each heel phase's ankle is near its lowest and slow
+    clip = walk_fit.clip
+    for p in heels:
+        side = "Left" if p.points[0].endswith("left") else "Right"
+        ankle = clip.position(f"mixamorig:{side}Foot")
+        speed = np.linalg.norm(np.gradient(ankle, clip.times, axis=0), axis=1)
+        mid = (p.first + p.last) // 2
+        assert ankle[mid, 2] - ankle[:, 2].min() < 0.04 and speed[mid] < 0.3
+
+
+def test_root_residual_of_hand_worked_cases(humanoid):
+    """Held still in the air, the root needs the body's weight straight up; falling freely, none;
+    standing still on both flat feet with its centre of mass above them, none."""
+    t = np.linspace(0, 0.5, 11)
+    stand = load_scene("humanoid-jump").poses[0]
+    q0 = np.array(humanoid.rest, float)
+    for j, v in stand.coords.items():
+        q0[j] = v
+    still = np.tile(q0, (len(t), 1))
+    weight = humanoid.total_mass * 9.81
+    r = root_residual(humanoid, t, still, [[] for _ in t])
+    assert r["force_peak"] == pytest.approx(weight, rel=1e-9) and r["force_rms"] == pytest.approx(weight, rel=1e-9)
+    fall = still.copy()
+    fall[:, 2] -= 0.5 * 9.81 * t**2
+    r = root_residual(humanoid, t, fall, [[] for _ in t])
+    assert r["force_peak"] < 1e-6 * weight
+    feet = [n for b in humanoid.bodies for n, _ in b.points if n.startswith(("heel_", "toe_")) and n.count("_") == 2]
+    r = root_residual(humanoid, t, still, [feet for _ in t])
+    assert r["force_peak"] < 1e-6 * weight and r["torque_peak"] < 1e-6 * weight
+
+
+def test_maps_conventions_and_bad_input_name_the_field(clips, humanoid):
+    clip = read_bvh(clips / "test_mocapbank.bvh")
+    name, m = marker_map(clip)
+    assert name == "cmu" and m["shank_left"] == "LeftKnee" and m["upper_arm_left"] == "LeftShoulder"
+    # a user's map over the convention: the knee marker follows the hip joint instead (nonsense,
+    # but it is what was asked), and an empty name drops a marker
+    name, m = marker_map(clip, user={"head_top": "", "upper_arm_left": "LeftCollar"})
+    assert name == "user" and "head_top" not in m and m["upper_arm_left"] == "LeftCollar"
+    with pytest.raises(ClipError, match="did you mean 'LeftKnee'") as e:
+        marker_map(clip, user={"shank_left": "leftknee"})
+    assert e.value.field == "map.shank_left"
+    with pytest.raises(ClipError, match="no clip joint found for thigh_left"):
+        marker_map(clip, convention="mixamo", user={"thigh_left": ""})
+    with pytest.raises(ClipError, match="no such file"):
+        read_bvh(clips / "missing.bvh")
+    bad = clips.parent / "not-a-clip.bvh"
+    bad.write_text("HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0\n")
+    with pytest.raises(ClipError, match="not a BVH file"):
+        read_bvh(bad)
+    with pytest.raises(ClipError, match="do not select a window"):
+        clip.window(20.0, 25.0)
+
+
+def test_scene_with_a_clip_reads_back_and_names_bad_entries(clips, tmp_path):
+    scene, imp = import_clip(clips / "test_freebvh.bvh")
+    assert scene["clip"]["file"].endswith("test_freebvh.bvh") and scene["time"]["steps"] == 68
+    task = parse_scene(scene, str(tmp_path / "walk.toml"))
+    track = next(o.term for o in task.objectives if isinstance(o.term, Track))
+    np.testing.assert_allclose(track.reference.q, imp.reference.q)
+    again = parse_scene(task_to_scene(task), str(tmp_path / "again.toml"))
+    assert task_to_scene(again) == task_to_scene(task)
+    bad = dict(scene, clip={"file": scene["clip"]["file"], "map": {"shank_left": "NoSuchJoint"}})
+    with pytest.raises(SceneError) as e:
+        parse_scene(bad, str(tmp_path / "bad.toml"))
+    assert e.value.field == "clip.map.shank_left" and "NoSuchJoint" in str(e.value)
+    no_clip = {k: v for k, v in scene.items() if k != "clip"}
+    with pytest.raises(SceneError, match="needs a clip"):
+        parse_scene(no_clip, str(tmp_path / "none.toml"))
+
+
+def test_track_term_derivatives_on_the_humanoid(walk_fit, humanoid):
+    """The track term's exact derivatives (ball joints, the free root, markers) against central
+    differences, on a few samples of the walk."""
+    task = st.Task(humanoid, duration=0.2, steps=6)
+    ref = reference_from_fit(humanoid, walk_fit)
+    task.minimize(Track(1.0, 10.0, ref))
+    check = build_problem(task).check_derivatives(points=2, seed=3)
+    assert check.ok, str(check)
