@@ -213,6 +213,6 @@ def test_track_term_derivatives_on_the_humanoid(walk_fit, humanoid):
     differences, on a few samples of the walk."""
     task = st.Task(humanoid, duration=0.2, steps=6)
     ref = reference_from_fit(humanoid, walk_fit)
-    task.minimize(Track(1.0, 10.0, ref))
+    task.minimize(Track(1.0, 10.0, 0.5, ref))
     check = build_problem(task).check_derivatives(points=2, seed=3)
     assert check.ok, str(check)

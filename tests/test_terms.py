@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 
 import spacetime as st
+from spacetime.dynamics import forward_kinematics
 from spacetime.formulation import build_problem
 from spacetime.formulation.constraints import CONSTRAINTS
 from spacetime.formulation.objectives import EVENTS, INTEGRANDS
 from spacetime.io.scene import load_scene
-from spacetime.dynamics import forward_kinematics
 from spacetime.task import TERMS, Reference, Track
 from spacetime.task.constraints import Bound, ForceLimit, Level, PointConstraint, PointVelocity, PoseConstraint
 
@@ -32,13 +32,14 @@ def _reference(ch, T=1.0):
     names = tuple(b.name for b in ch.bodies)
     fk = forward_kinematics(ch, q)["body_position"]
     targets = np.stack([fk[n] for n in names], axis=1) + 0.01
-    return Reference(t, q, names, names, np.zeros((len(names), 3)), targets, np.ones(len(names)), {}, {})
+    qd = 0.2 * np.pi * np.cos(2 * np.pi * t)[:, None] * np.ones((1, ch.nv))
+    return Reference(t, q, names, names, np.zeros((len(names), 3)), targets, np.ones(len(names)), {}, {}, qd)
 
 
 def _term_of(cls, character):
     """The term with its required parameters filled from the character (a body's name)."""
     if cls is Track:
-        return Track(1.0, 10.0, _reference(character))
+        return Track(1.0, 10.0, 0.5, _reference(character))
     required = [f for f in dataclasses.fields(cls) if f.default is dataclasses.MISSING]
     values = {f.name: character.bodies[-1].name for f in required if f.name == "body"}
     assert len(values) == len(required), f"{cls.__name__}: say here how to pose its parameters {required}"

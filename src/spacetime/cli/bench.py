@@ -1,4 +1,4 @@
-"""Benchmarks: `spacetime bench [--quick] [--compare OLD.json] [--viewer-only] [--robots] [--validity] [--representations] [--newton-step] [--peer] [--solvers]` (`make bench`).
+"""Benchmarks: `spacetime bench [--quick] [--compare OLD.json] [--viewer-only] [--robots] [--mocap] [--validity] [--representations] [--newton-step] [--peer] [--solvers]` (`make bench`).
 
 Measures P1 (the jet particle) on N = 100 … 100 000 steps for each solver, every built-in scene
 as `spacetime solve` runs it (iterations include continuation stages), luxo-jump at N = 100 …
@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import subprocess
 import sys
@@ -603,6 +604,12 @@ def main(argv: list[str] | None = None) -> None:
         "(its models first: python examples/robots/fetch.py)",
     )
     ap.add_argument(
+        "--mocap",
+        action="store_true",
+        help="only motion capture: examples/mocap/'s clips imported, fitted and solved as a user runs them, a "
+        "transformation solved warm (its clips first: python examples/mocap/fetch.py)",
+    )
+    ap.add_argument(
         "--sweep",
         action="store_true",
         help="only the sweeps: luxo-jump's landing over 21 points with and without continuation, and a 40-point "
@@ -611,6 +618,7 @@ def main(argv: list[str] | None = None) -> None:
     a = ap.parse_args(argv)
     only = [
         (a.robots, "robots", robot_rows, robots_table),
+        (a.mocap, "mocap", mocap_rows, mocap_table),
         (a.sweep, "sweep", sweep_rows, sweep_table),
         (a.interrupt, "interrupt", interrupt_rows, interrupt_table),
         (a.solvers, "solvers", solvers, solvers_table),
@@ -727,6 +735,91 @@ def robots_table(rows: list[dict]) -> str:
         out.append(
             f"| {r['scene']} | {r['robot']} ({r['nq']}) | {r['status']} | {r['wall_s']:.1f} | {r['iterations']} | "
             f"{r['grid']} | {r['replay_pct']:.3g} % | {r['check']} | {100 * r['actuator_share']:.0f} % |"
+        )
+    return "\n".join(out)
+
+
+MOCAP = Path(__file__).resolve().parents[3] / "examples" / "mocap"
+# (name, the clip, `spacetime import`'s options, the case it starts from)
+MOCAP_CASES = (
+    ("walk", "test_freebvh.bvh", [], None),
+    ("walk, steps 20 % longer", "test_freebvh.bvh", ["--stride", "1.2"], "walk"),
+    ("stand (CMU style, a user's map)", "test_mocapbank.bvh", ["--end", "3", "--map", "head_top="], None),
+)
+
+
+def mocap_rows() -> list[dict]:
+    """Each case of MOCAP_CASES as a user runs it: `spacetime import`, `spacetime solve` (warm with
+    --start-from where the case names one) and `spacetime check`, each in its own process."""
+    import tempfile
+
+    from spacetime.results import Motion
+
+    clips = MOCAP / "clips"
+    if not clips.exists():
+        raise SystemExit(f"no clips in {clips}: run python {MOCAP / 'fetch.py'} first")
+    rows, outs = [], {}
+    with tempfile.TemporaryDirectory() as d:
+        for name, clip, opts, start in MOCAP_CASES:
+            scene, out = Path(d) / f"{len(rows)}.toml", Path(d) / f"out{len(rows)}"
+            cmd = [sys.executable, "-m", "spacetime.cli.main"]
+            t0 = time.perf_counter()
+            imp = subprocess.run(
+                [*cmd, "import", str(clips / clip), "-o", str(scene), *opts], capture_output=True, text=True
+            )
+            import_wall = time.perf_counter() - t0
+            if imp.returncode != 0:
+                rows.append({"case": name, "status": f"import failed: {imp.stderr.strip()[-200:]}"})
+                continue
+            warm = ["--start-from", str(outs[start])] if start in outs else []
+            t0 = time.perf_counter()
+            p = subprocess.run([*cmd, "solve", str(scene), "-o", str(out), "-q", *warm], capture_output=True, text=True)
+            wall = time.perf_counter() - t0
+            outs[name] = out
+            c = subprocess.run([*cmd, "check", str(out)], capture_output=True, text=True)
+            s = Motion.load(out).summary
+            tr = s.get("tracking", {})
+            raw, res = tr.get("clip_root_force") or {}, tr.get("root_force") or {}
+            rows.append(
+                {
+                    "case": name,
+                    "import_s": import_wall,
+                    "fit_s": tr.get("fit", {}).get("fit_seconds", float("nan")),
+                    "fit_rms_cm": 100 * tr.get("fit", {}).get("fit_rms_marker_error", float("nan")),
+                    "status": s["status"],
+                    "exit": p.returncode,
+                    "solve_wall_s": wall,
+                    "iterations": s["iterations"],
+                    "grid": f"{s['representation']} {s['steps']}",
+                    "rms_angle_deg": math.degrees(tr.get("rms_angle_error", float("nan"))),
+                    "rms_marker_cm": 100 * tr.get("rms_marker_error", float("nan")),
+                    "clip_root_force": (raw.get("force_peak", float("nan")), raw.get("force_rms", float("nan"))),
+                    "root_force": (res.get("force_peak", float("nan")), res.get("force_rms", float("nan"))),
+                    "replay_pct": 100 * float(s.get("replay", {}).get("max_relative_defect", float("nan"))),
+                    "check": "passed" if c.returncode == 0 else f"failed ({c.returncode})",
+                    "warm": bool(warm),
+                }
+            )
+            print(rows[-1], flush=True)
+    return rows
+
+
+def mocap_table(rows: list[dict]) -> str:
+    out = [
+        "| case | import s (fit s) | fit RMS | status | solve wall s | iterations | grid | RMS angle to clip | "
+        "RMS marker to clip | clip's root force peak / RMS | result's | worst replayed interval | spacetime check |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        if "import_s" not in r:
+            out.append(f"| {r['case']} | {r['status']} |" + " |" * 11)
+            continue
+        raw, res = r["clip_root_force"], r["root_force"]
+        out.append(
+            f"| {r['case']}{' (warm)' if r['warm'] else ''} | {r['import_s']:.1f} ({r['fit_s']:.1f}) | "
+            f"{r['fit_rms_cm']:.2g} cm | {r['status']} | {r['solve_wall_s']:.0f} | {r['iterations']} | {r['grid']} | "
+            f"{r['rms_angle_deg']:.2g}° | {r['rms_marker_cm']:.2g} cm | {raw[0]:.0f} / {raw[1]:.0f} N | "
+            f"{res[0]:.2g} / {res[1]:.2g} N | {r['replay_pct']:.3g} % | {r['check']} |"
         )
     return "\n".join(out)
 

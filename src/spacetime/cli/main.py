@@ -91,6 +91,14 @@ def solve(
             help="let a result that is not solved replace a solved one in OUT (otherwise it goes to OUT.<status>)",
         ),
     ] = False,
+    start_from: Annotated[
+        Optional[Path],
+        typer.Option(
+            "--start-from",
+            help="a folder written by `spacetime solve`: start from its motion (warm: a changed scene, "
+            "a transformed clip) instead of the scene's keyframes",
+        ),
+    ] = None,
 ) -> None:
     """Solve a scene and write summary.json, motion.npz, model.xml, task.toml and viewer.html into OUT.
 
@@ -117,6 +125,7 @@ def solve(
         if time_limit is not None and not 0 < time_limit < float("inf"):  # (nan, inf and negatives)
             _fail_input(f"--time-limit: must be a number of seconds above 0, got {time_limit}")
         opts = _solve_options(task, solver, representation, max_iterations, compile, refinements)
+        guess = _start(start_from, task) if start_from is not None else None
         if time_limit is not None:
             task.solver_defaults["time_limit"] = opts["time_limit"] = float(time_limit)
         out = out or Path("out") / task.name
@@ -144,6 +153,7 @@ def solve(
                         progress=printer if printer is not None else False,
                         announce=announce,
                         memory_check=memory_check,
+                        **({} if guess is None else {"guess": guess}),
                     )
             except interrupt.Interrupted as e:
                 print(
@@ -161,6 +171,17 @@ def solve(
     if motion.status == "interrupted":
         raise typer.Exit(128 + int(getattr(signal.Signals, motion.summary.get("signal", "SIGINT"))))
     raise typer.Exit(0 if motion.solved else 1)
+
+
+def _start(folder: Path, task):
+    """The motion of a solve's folder, to start a task from (its character's coordinates)."""
+    motion = _load(folder)
+    if motion.q.shape[1] != task.character.nq:
+        _fail_input(
+            f"--start-from: {folder} holds a motion of {motion.q.shape[1]} coordinates; this scene's character "
+            f"{task.character.name!r} has {task.character.nq}"
+        )
+    return motion
 
 
 def _solve_options(task, solver, representation, max_iterations, compile, refinements=None) -> dict:
@@ -528,6 +549,8 @@ def import_(
     ] = None,
     unit: Annotated[Optional[float], typer.Option("--unit", help="m per file unit [default: from its height]")] = None,
     out: Annotated[Optional[Path], typer.Option("-o", "--out", help="scene file to write [default: CLIP.toml]")] = None,
+    stride: Annotated[float, typer.Option("--stride", help="steps this many times as long, in the same time")] = 1.0,
+    speed: Annotated[float, typer.Option("--speed", help="the clip played this many times as fast")] = 1.0,
 ) -> None:
     """Import a motion capture clip as a scene: fit it to the character, read its contacts, and
     track it (`spacetime solve SCENE` then gives the physically valid motion nearest to it)."""
@@ -543,7 +566,9 @@ def import_(
         user[k.strip()] = v.strip()
     target = out or clip.with_suffix(".toml")
     try:
-        scene, imp = import_clip(clip, character, start, end, convention, user, unit, name=target.stem)
+        scene, imp = import_clip(
+            clip, character, start, end, convention, user, unit, name=target.stem, stride=stride, speed=speed
+        )
         rel = os.path.relpath(Path(scene["clip"]["file"]).resolve(), target.resolve().parent)
         scene["clip"]["file"] = rel
         write_scene(scene, target)
@@ -557,9 +582,10 @@ def import_(
         f"fitted in {fit.seconds:.2f} s, markers {100 * fit.rms_error:.2g} cm RMS off the clip"
     )
     print(f"  {len(imp.phases)} contact phases read off the feet (edit them in the scene)")
+    verdict = "no muscle makes it" if raw["force_peak"] > 0.01 * w else "the clip is close to physical"
     print(
-        f"  the clip needs a root force of {raw['force_peak']:.0f} N at most ({100 * raw['force_peak'] / w:.0f} % of "
-        f"its weight), {raw['force_rms']:.0f} N RMS, and {raw['torque_peak']:.0f} N·m: no muscle makes it"
+        f"  the clip needs a root force of {raw['force_peak']:.3g} N at most ({100 * raw['force_peak'] / w:.2g} % of "
+        f"its weight), {raw['force_rms']:.3g} N RMS, and {raw['torque_peak']:.3g} N·m: {verdict}"
     )
     print(f"wrote {target}; solve it: spacetime solve {shlex.quote(str(target))}")
 

@@ -387,33 +387,47 @@ def tangent_derivatives(robot: Character, t, q) -> tuple[np.ndarray, np.ndarray]
     return qd, qdd
 
 
-def root_residual(robot: Character, t, q, active, friction: float = 1.0, qd=None, qdd=None, edges: int = 16) -> dict:
-    """The force (N) and torque (N·m) on a free root that a motion needs beyond what its points on
-    the floor can give: at each frame, the root rows of the inverse dynamics less the best ground
-    forces (non-negative combinations of ``edges`` rays on each active point's friction cone, an
-    inscribed pyramid: scipy's NNLS). A physical motion needs none; a motion capture clip needs a
-    "hand of God". ``active`` lists each frame's points on the floor; q̇ and q̈ default to central
-    differences of q. Returns peaks and RMS over the frames, and when the peak force is needed."""
+def ground_forces(robot: Character, q, qd, qdd, active, friction: float = 1.0, edges: int = 16):
+    """The ground forces that best supply a motion's root: at each sample, the active points'
+    forces (non-negative combinations of ``edges`` rays on each point's friction cone, an
+    inscribed pyramid) that leave the least root residual of the inverse dynamics (scipy's NNLS).
+    Returns ({point: (K, 3) N}, the residual root rows (K, 6): force N, then torque N·m)."""
     from scipy.optimize import nnls
 
     tree = _tree(robot)
     if not tree.joints or tree.joints[0].type != "free":
         raise ModelError(f"{tree.name} has no free root: there is no root force to measure")
-    if qd is None or qdd is None:
-        qd, qdd = tangent_derivatives(robot, t, q)
     tau = inverse_dynamics(robot, q, qd, qdd)[:, :6]
     ang = 2 * np.pi * np.arange(edges) / edges
     rays = np.stack([friction * np.cos(ang), friction * np.sin(ang), np.ones(edges)], axis=0)
     rays /= np.linalg.norm(rays, axis=0)
-    out = np.zeros((len(t), 6))
-    for k in range(len(t)):
-        cols = [point_jacobian(tree, q[k], n)[:, :6].T @ rays for n in active[k]]
-        if cols:
-            A = np.hstack(cols)
-            c, _ = nnls(A, tau[k], maxiter=50 * A.shape[1])
-            out[k] = tau[k] - A @ c
-        else:
+    K = len(q)
+    names = sorted({n for pts in active for n in pts})
+    forces = {n: np.zeros((K, 3)) for n in names}
+    out = np.zeros((K, 6))
+    for k in range(K):
+        pts = list(dict.fromkeys(active[k]))
+        if not pts:
             out[k] = tau[k]
+            continue
+        A = np.hstack([point_jacobian(tree, q[k], n)[:, :6].T @ rays for n in pts])
+        c, _ = nnls(A, tau[k], maxiter=50 * A.shape[1])
+        out[k] = tau[k] - A @ c
+        for i, n in enumerate(pts):
+            forces[n][k] = rays @ c[i * edges : (i + 1) * edges]
+    return forces, out
+
+
+def root_residual(robot: Character, t, q, active, friction: float = 1.0, qd=None, qdd=None, edges: int = 16) -> dict:
+    """The force (N) and torque (N·m) on a free root that a motion needs beyond what its points on
+    the floor can give (``ground_forces``' residual). A physical motion needs none; a motion
+    capture clip needs a "hand of God". ``active`` lists each frame's points on the floor; q̇ and q̈
+    default to central differences of q. Returns peaks and RMS over the frames, and when the peak
+    force is needed."""
+    if qd is None or qdd is None:
+        qd, qdd = tangent_derivatives(robot, t, q)
+    _, out = ground_forces(robot, q, qd, qdd, active, friction, edges)
+    tree = _tree(robot)
     f = np.linalg.norm(out[:, :3], axis=1)
     m = np.linalg.norm(out[:, 3:], axis=1)
     k = int(np.argmax(f))

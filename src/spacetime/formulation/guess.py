@@ -5,7 +5,13 @@ from __future__ import annotations
 import numpy as np
 
 from spacetime.core.errors import TaskError
-from spacetime.dynamics import actuator_controls, forward_kinematics, inverse_dynamics, inverse_kinematics
+from spacetime.dynamics import (
+    actuator_controls,
+    forward_kinematics,
+    ground_forces,
+    inverse_dynamics,
+    inverse_kinematics,
+)
 from spacetime.dynamics.manifold import Manifold
 from spacetime.dynamics.tools import motion_controls
 from spacetime.task.objectives import Track
@@ -23,8 +29,12 @@ def initial_guess(problem) -> np.ndarray:
         Z[problem.time_index, :K] = problem.tr.times
         Z[problem.time_index + 1 : problem.time_index + 3, :K] = problem.tr.h
     kin = problem.kinematics(Z)
-    forces = _holding_forces(problem, Z)
-    need = inverse_dynamics(problem.character, kin["q"], kin["qd"], np.zeros_like(kin["qdd"]), forces=forces)
+    if _tracked(problem.task) is not None and problem.contact_points and _free_root(problem.character):
+        # a clip: its accelerations are the motion's, and the ground forces that best carry them
+        forces, qdd = _carrying_forces(problem, Z, kin), kin["qdd"]
+    else:
+        forces, qdd = _holding_forces(problem, Z), np.zeros_like(kin["qdd"])
+    need = inverse_dynamics(problem.character, kin["q"], kin["qd"], qdd, forces=forces)
     act = np.array(problem.character.actuated)
     Z[problem.tau_slice, :K] = actuator_controls(problem.character, kin["q"], kin["qd"], need[:, act]).T
     problem.tr.complete(Z)
@@ -36,7 +46,7 @@ def keyframe_poses(problem) -> np.ndarray:
     points) placed by inverse kinematics at their times and interpolated again."""
     task, ch = problem.task, problem.character
     t = problem.tr.times
-    ref = next((o.term.reference for o in task.objectives if isinstance(o.term, Track)), None)
+    ref = _tracked(task)
     if ref is not None:  # a tracked clip: its fitted motion, where no pose says otherwise
         q = ref.q_at(t, [slice(a, a + 4) for a, _ in problem.manifold.quats])
         for c in task.poses:
@@ -84,6 +94,30 @@ def _placed(problem, qk: np.ndarray, time_: float, cs):
         if abs(pc.time - time_) < 1e-12:
             fixed.update({ch.coord_names[j]: v for j, v in pc.coords.items()})
     return inverse_kinematics(ch, targets, q0=qk, fixed=fixed)
+
+
+def _tracked(task):
+    """The Reference of the task's track term, or None."""
+    return next((o.term.reference for o in task.objectives if isinstance(o.term, Track)), None)
+
+
+def _free_root(ch) -> bool:
+    return bool(getattr(ch, "joints", ())) and ch.joints[0].type == "free"
+
+
+def _carrying_forces(problem, Z, kin) -> dict:
+    """The ground forces (within the friction cones) that best carry a tracked clip's motion
+    (``dynamics.ground_forces``), written into Z's force rows."""
+    K = problem.K
+    active = [[n for i, n in enumerate(problem.contact_points) if problem.in_contact[i, k]] for k in range(K)]
+    mu = min((ph.friction for ph in problem.task.contacts), default=1.0)
+    found, _ = ground_forces(problem.character, kin["q"], kin["qd"], kin["qdd"], active, friction=mu)
+    forces = {}
+    for i, name in enumerate(problem.contact_points):
+        f = found.get(name, np.zeros((K, 3)))
+        forces[name] = f
+        Z[problem.lam_slice.start + 3 * i : problem.lam_slice.start + 3 * i + 3, :K] = f.T
+    return forces
 
 
 def _end_velocities(problem) -> tuple[np.ndarray, np.ndarray]:

@@ -142,8 +142,9 @@ def _touchdown_speed(problem, o, z, zn, p2) -> None:
 
 @events(Track)
 def _track(problem, o, z, zn, p2) -> None:
-    """Σ_k w_k (angles · Σ joint errors² + markers · Σ_m w_m |p_m − p̂_m|²) over the samples, the
-    clip read at each sample's time (``Reference.q_at``, ``targets_at``): per-sample parameters."""
+    """Σ_k w_k (angles · Σ joint errors² + markers · Σ_m w_m |p_m − p̂_m|² + velocities · |q̇ −
+    q̂̇|²) over the samples, the clip read at each sample's time (``Reference.q_at``, ``qd_at``,
+    ``targets_at``): per-sample parameters."""
     term, ch, tr, K = o.term, problem.character, problem.tr, problem.K
     ref = term.reference
     if problem.task.timing is not None:
@@ -154,9 +155,10 @@ def _track(problem, o, z, zn, p2) -> None:
         weights[0] = weights[-1] = tr.h / 2
     M = len(ref.markers)
     pq = ca.SX.sym("q_hat", problem.nq)
+    pv = ca.SX.sym("qd_hat", problem.nv)
     pm = ca.SX.sym("p_hat", 3 * M)
     pw = ca.SX.sym("w", 1)
-    q, _, _ = tr.kinematics(z, p2)
+    q, qd, _ = tr.kinematics(z, p2)
     err = 0
     iq = 0
     for j in ch.joints:
@@ -175,12 +177,20 @@ def _track(problem, o, z, zn, p2) -> None:
         s = states[bodies.index(ref.bodies[m])]
         p = s.p + s.R @ ca.DM(ref.offsets[m])
         dist += float(ref.weights[m]) * ca.sumsqr(p - pm[3 * m : 3 * m + 3])
-    expr = pw * (term.angles * err + term.markers * dist)
-    par = ca.vertcat(p2, pw, pq, pm)
+    speed = ca.sumsqr(qd - pv) if term.velocities > 0 else 0
+    expr = pw * (term.angles * err + term.markers * dist + term.velocities * speed)
+    par = ca.vertcat(p2, pw, pq, pv, pm)
     fn = ca.Function(function_name(o.name), [z, zn, par], [o.weight * expr])
     times = tr.times
     quats = [slice(a, a + 4) for a, _ in problem.manifold.quats]
+    qd_hat = ref.qd_at(times) if term.velocities > 0 else np.zeros((K, problem.nv))
     P = np.vstack(
-        [problem.sample_params, weights[None, :], ref.q_at(times, quats).T, ref.targets_at(times).reshape(K, -1).T]
+        [
+            problem.sample_params,
+            weights[None, :],
+            ref.q_at(times, quats).T,
+            qd_hat.T,
+            ref.targets_at(times).reshape(K, -1).T,
+        ]
     )
     problem.nlp.add(Block(o.name, fn, np.arange(K), P, objective=True))

@@ -13,19 +13,21 @@ from pathlib import Path
 
 import numpy as np
 
-from spacetime.dynamics import root_residual
+from spacetime.dynamics import root_residual, tangent_derivatives
 from spacetime.mocap.bvh import ClipError, read_bvh
 from spacetime.mocap.contacts import Phase, detect
 from spacetime.mocap.fit import Fit, fit_clip, marker_frames
+from spacetime.mocap.transform import retime, stretch_steps
 from spacetime.task.objectives import Reference
 
 # the objective a scene of a clip starts with: follow its markers and angles, at little effort
 # (weights measured on the walk of the tests: the markers' term ~10× the effort's)
 TRACK_MARKERS = 1e4  # 1/m²
 TRACK_ANGLES = 1e2  # 1/rad²
+TRACK_VELOCITIES = 1.0  # s²/rad², s²/m²
 EFFORT = 1e-3
 FRICTION = 1.0
-SPEC_KEYS = ("file", "start", "end", "convention", "map", "unit", "weights")
+SPEC_KEYS = ("file", "start", "end", "convention", "map", "unit", "weights", "stride", "speed")
 
 
 @dataclass(frozen=True, eq=False)
@@ -50,7 +52,7 @@ def _spec(spec: dict, base: Path | None) -> dict:
     if not f.is_absolute() and base is not None:
         f = base / f
     out["file"] = str(f.resolve())
-    for k in ("start", "end", "unit"):
+    for k in ("start", "end", "unit", "stride", "speed"):
         if k in out and (isinstance(out[k], bool) or not isinstance(out[k], (int, float))):
             raise ClipError(f"expected a number, got {out[k]!r}", k)
     if "map" in out and not isinstance(out["map"], dict):
@@ -64,7 +66,13 @@ def fit_spec(character, spec: dict, base: Path | None = None) -> Imported:
     clip = read_bvh(spec["file"], unit=spec.get("unit")).window(spec.get("start"), spec.get("end"))
     fit = fit_clip(character, clip, spec.get("convention", "auto"), spec.get("map"), spec.get("weights"))
     phases = detect(character, fit.times, fit.q)
-    return Imported(fit, phases, reference_from_fit(character, fit, phases, spec), spec)
+    ref = reference_from_fit(character, fit, phases, spec)
+    if spec.get("stride", 1.0) != 1.0:
+        free = bool(character.joints) and character.joints[0].type == "free"
+        ref = stretch_steps(ref, spec["stride"], free_root=free)
+    if spec.get("speed", 1.0) != 1.0:
+        ref = retime(ref, spec["speed"])
+    return Imported(fit, phases, ref, spec)
 
 
 def reference_from_fit(character, fit: Fit, phases: list | None = None, spec: dict | None = None) -> Reference:
@@ -82,7 +90,10 @@ def reference_from_fit(character, fit: Fit, phases: list | None = None, spec: di
         "fit_rms_marker_error": fit.rms_error,
         "clip_root_force": raw,
     }
-    return Reference(fit.times, fit.q, fit.markers, bodies, offsets, fit.targets, fit.weights, dict(spec or {}), info)
+    qd, _ = tangent_derivatives(character, fit.times, fit.q)
+    return Reference(
+        fit.times, fit.q, fit.markers, bodies, offsets, fit.targets, fit.weights, dict(spec or {}), info, qd
+    )
 
 
 def _active(fit: Fit, phases: list[Phase]) -> list[list[str]]:
@@ -92,6 +103,12 @@ def _active(fit: Fit, phases: list[Phase]) -> list[list[str]]:
         for k in range(ph.first, ph.last + 1):
             out[k].extend(ph.points)
     return out
+
+
+def _s(x) -> float:
+    """A time as a scene writes it: to the nanosecond (frame times are multiples of a 6-digit
+    frame time; 0.23333310000000002 reads as 0.2333331)."""
+    return round(float(x), 9)
 
 
 def reference_of(character, spec: dict, base: Path | None = None) -> Reference:
@@ -108,6 +125,8 @@ def import_clip(
     map: dict | None = None,
     unit: float | None = None,
     name: str | None = None,
+    stride: float = 1.0,
+    speed: float = 1.0,
 ) -> tuple[dict, Imported]:
     """A scene (a dict ready for TOML) that tracks a clip with a built-in character, and what
     the import measured. The scene names the clip by its path as given."""
@@ -120,11 +139,13 @@ def import_clip(
     spec |= {} if convention == "auto" else {"convention": convention}
     spec |= {} if not map else {"map": dict(map)}
     spec |= {} if unit is None else {"unit": float(unit)}
+    spec |= {} if stride == 1.0 else {"stride": float(stride)}
+    spec |= {} if speed == 1.0 else {"speed": float(speed)}
     imp = fit_spec(ch, spec, Path.cwd())
     fit = imp.fit
-    t = fit.times
+    t = imp.reference.times  # the clip's own, or sped up
     contacts = [
-        {"start": float(t[ph.first]), "end": float(t[ph.last]), "points": list(ph.points), "friction": FRICTION}
+        {"start": _s(t[ph.first]), "end": _s(t[ph.last]), "points": list(ph.points), "friction": FRICTION}
         for ph in imp.phases
     ]
     if not contacts:
@@ -139,11 +160,11 @@ def import_clip(
         "description": f"{Path(path).name} ({window}, {fit.convention} skeleton) on the {character}: "
         "the physically valid motion nearest to the clip",
         "character": {"builtin": character},
-        "time": {"duration": float(t[-1]), "steps": int(len(t) - 1)},
+        "time": {"duration": _s(t[-1]), "steps": int(len(t) - 1)},
         "clip": {k: v for k, v in spec.items()},
         "contact": contacts,
         "objective": [
-            {"term": "track", "markers": TRACK_MARKERS, "angles": TRACK_ANGLES},
+            {"term": "track", "markers": TRACK_MARKERS, "angles": TRACK_ANGLES, "velocities": TRACK_VELOCITIES},
             {"term": "effort", "weight": EFFORT},
         ],
     }

@@ -157,7 +157,8 @@ class Reference:
 
     ``times`` (F,) s; ``q`` (F, nq) the fitted coordinates; ``markers`` their names, each a
     body's point (``bodies`` names the body, ``offsets`` (M, 3) m in its frame); ``targets``
-    (F, M, 3) m where the clip puts them; ``weights`` (M,) each marker's share. ``source`` is the
+    (F, M, 3) m where the clip puts them; ``weights`` (M,) each marker's share; ``qd`` (F, nv)
+    the fitted velocities (central differences on the configuration space). ``source`` is the
     scene's ``[clip]`` table that made it (file, window, convention, map), so a scene that tracks a
     clip is written back as it was read; ``info`` what the fit measured (its RMS marker error,
     the raw clip's root force)."""
@@ -171,6 +172,13 @@ class Reference:
     weights: np.ndarray
     source: dict
     info: dict
+    qd: np.ndarray | None = None  # (F, nv) the fitted velocities (central differences of q)
+
+    def qd_at(self, times) -> np.ndarray:
+        """The fitted velocities at ``times`` (zero where the reference has none)."""
+        if self.qd is None:
+            raise TaskError("this reference has no velocities; make it with spacetime.mocap", "track.velocities")
+        return self._interp(times, self.qd)
 
     def _interp(self, times, a):
         t = np.clip(np.asarray(times, float), self.times[0], self.times[-1])
@@ -198,7 +206,9 @@ class Track(ObjectiveTerm):
     """Σ over the samples of the squared distance to a clip: ``angles`` × (Σ (q_j − q̂_j)² over
     hinge and slide coordinates, 4 (1 − (q̂ · q)²) — the rotation angle's square, near it — over
     each ball joint and the root's orientation), plus ``markers`` × Σ w_m |p_m(q) − p̂_m|² (m²),
-    weighed by the grid's quadrature (s). The clip is the scene's ``[clip]`` table, fitted when the
+    plus ``velocities`` × Σ (q̇_j − q̂̇_j)² over every degree of freedom ((m/s)², (rad/s)²),
+    weighed by the grid's quadrature (s). The velocities hold where nothing else does: a task
+    without velocities at its ends would otherwise leave finite differences' end samples free. The clip is the scene's ``[clip]`` table, fitted when the
     scene is read (``spacetime.mocap``), or a ``Reference`` given in Python."""
 
     kind: ClassVar[str] = "track"
@@ -208,17 +218,18 @@ class Track(ObjectiveTerm):
     )
     angles: float = 1.0
     markers: float = 1.0
+    velocities: float = 1.0
     reference: Reference | None = None
 
     def __post_init__(self):
-        for name in ("angles", "markers"):
+        for name in ("angles", "markers", "velocities"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v) or v < 0:
                 raise TaskError(f"the weight {name} must be a finite number ≥ 0, got {v!r}", f"track.{name}")
             object.__setattr__(self, name, float(v))
 
     def parameters(self) -> dict:
-        return {"angles": self.angles, "markers": self.markers}
+        return {"angles": self.angles, "markers": self.markers, "velocities": self.velocities}
 
     def check(self, task) -> None:
         ref = self.reference
@@ -282,8 +293,9 @@ def body_acceleration(body: str) -> BodyAcceleration:
     return BodyAcceleration(body)
 
 
-def track(reference: Reference, angles: float = 1.0, markers: float = 1.0) -> Track:
+def track(reference: Reference, angles: float = 1.0, markers: float = 1.0, velocities: float = 1.0) -> Track:
     """Follow a motion capture clip fitted to the character (``spacetime.mocap.fit_clip`` and
-    ``reference``): ``angles`` weighs the squared joint-angle differences (1/rad²), ``markers``
-    the squared marker distances (1/m²), each summed over the samples by the grid's quadrature."""
-    return Track(angles, markers, reference)
+    ``reference_from_fit``): ``angles`` weighs the squared joint-angle differences (1/rad²),
+    ``markers`` the squared marker distances (1/m²), ``velocities`` the squared velocity
+    differences (s²/m², s²/rad²), each summed over the samples by the grid's quadrature."""
+    return Track(angles, markers, velocities, reference)

@@ -3,8 +3,9 @@
      table 4.1; fractions of body mass M = 70 kg and height H = 1.75 m). A free root at the pelvis;
      lumbar, shoulders and hips are ball joints; neck, elbows and knees hinges; each ankle two hinges
      (pitch, roll): nv = 30. Feet are boxes with a contact site at each corner of the sole. Sites at
-     the wrists, the balls of the feet, the toes and the top of the head are motion capture markers
-     (spacetime.mocap). x forward, y left, z up; standing, the soles are at z = 0 and the feet 0.2 m
+     the wrists, the balls of the feet, the middles of the toes' and heels' edges and the top of the
+     head are motion capture markers (spacetime.mocap); a foot that pivots stands on the middle of
+     its heel or toe. x forward, y left, z up; standing, the soles are at z = 0 and the feet 0.2 m
      apart. -->
 <mujoco model="humanoid">
   <compiler angle="radian" autolimits="true"/>
@@ -77,7 +78,8 @@
             <site name="heel_out_left" pos="-0.05 0.045 -0.069"/>
             <site name="toe_in_left" pos="0.216 -0.045 -0.069"/>
             <site name="ball_left" pos="0.15 0 -0.04"/>
-            <site name="toe_left" pos="0.216 0 -0.04"/>
+            <site name="toe_left" pos="0.216 0 -0.069"/>
+            <site name="heel_left" pos="-0.05 0 -0.069"/>
             <site name="toe_out_left" pos="0.216 0.045 -0.069"/>
           </body>
         </body>
@@ -99,7 +101,8 @@
             <site name="heel_out_right" pos="-0.05 -0.045 -0.069"/>
             <site name="toe_in_right" pos="0.216 0.045 -0.069"/>
             <site name="ball_right" pos="0.15 0 -0.04"/>
-            <site name="toe_right" pos="0.216 0 -0.04"/>
+            <site name="toe_right" pos="0.216 0 -0.069"/>
+            <site name="heel_right" pos="-0.05 0 -0.069"/>
             <site name="toe_out_right" pos="0.216 -0.045 -0.069"/>
           </body>
         </body>
