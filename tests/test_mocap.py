@@ -175,7 +175,7 @@ def test_maps_conventions_and_bad_input_name_the_field(clips, humanoid):
     # a user's map over the convention: the knee marker follows the hip joint instead (nonsense,
     # but it is what was asked), and an empty name drops a marker
     name, m = marker_map(clip, user={"head_top": "", "upper_arm_left": "LeftCollar"})
-    assert name == "user" and "head_top" not in m and m["upper_arm_left"] == "LeftCollar"
+    assert name == "cmu with a user's map" and "head_top" not in m and m["upper_arm_left"] == "LeftCollar"
     with pytest.raises(ClipError, match="did you mean 'LeftKnee'") as e:
         marker_map(clip, user={"shank_left": "leftknee"})
     assert e.value.field == "map.shank_left"
@@ -237,3 +237,29 @@ def test_a_tracked_step_is_physical_at_its_samples(clips, tmp_path):
     assert tr["rms_marker_error"] < 0.04 and tr["rms_angle_error"] < 0.12
     phys = mujoco_residuals(motion.model_xml, motion)  # the root rows included: no hand of God
     assert phys["max_dynamics_residual"] < 1e-6 and phys["samples_checked"] == 16, phys
+
+
+def test_example_scenes_load_and_the_longer_steps_are_longer(clips, tmp_path):
+    """examples/mocap/'s scenes (their clips beside them, as fetch.py leaves them) read back; the
+    20 %-longer step's targets: the pelvis and each foot travel 1.2 times as far in the same time,
+    the joint angles to follow are the clip's own."""
+    src = Path(__file__).resolve().parents[1] / "examples" / "mocap"
+    (tmp_path / "clips").symlink_to(clips)
+    tasks = {}
+    for f in sorted(src.glob("*.toml")):
+        (tmp_path / f.name).write_text(f.read_text())
+        tasks[f.stem] = load_scene(tmp_path / f.name)
+    assert set(tasks) == {"stand", "step", "step-longer", "walk"}
+    ref = {n: next(o.term.reference for o in t.objectives if isinstance(o.term, Track)) for n, t in tasks.items()}
+    assert ref["stand"].info["convention"] == "cmu with a user's map"
+    a, b = ref["step"], ref["step-longer"]
+    np.testing.assert_allclose(b.times, a.times)
+    on = {"pelvis": ["pelvis"]}
+    for side in ("left", "right"):  # a foot's markers, together
+        on[side] = [i for i, body in enumerate(a.bodies) if body == f"foot_{side}"]
+    on["pelvis"] = [a.markers.index("pelvis")]
+    for idx in on.values():
+        pa, pb = a.targets[:, idx, :2].mean(axis=1), b.targets[:, idx, :2].mean(axis=1)
+        np.testing.assert_allclose(pb - pb[0], 1.2 * (pa - pa[0]), atol=1e-12)
+    np.testing.assert_allclose(b.targets[..., 2], a.targets[..., 2])  # heights untouched
+    np.testing.assert_allclose(b.q[:, 7:], a.q[:, 7:])

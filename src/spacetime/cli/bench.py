@@ -740,11 +740,30 @@ def robots_table(rows: list[dict]) -> str:
 
 
 MOCAP = Path(__file__).resolve().parents[3] / "examples" / "mocap"
-# (name, the clip, `spacetime import`'s options, the case it starts from)
+# (name, the clip, `spacetime import`'s options, `spacetime solve`'s, the case it starts from)
 MOCAP_CASES = (
-    ("walk", "test_freebvh.bvh", [], None),
-    ("walk, steps 20 % longer", "test_freebvh.bvh", ["--stride", "1.2"], "walk"),
-    ("stand (CMU style, a user's map)", "test_mocapbank.bvh", ["--end", "3", "--map", "head_top="], None),
+    (
+        "step (the walk's first 0.5 s)",
+        "test_freebvh.bvh",
+        ["--end", "0.5"],
+        ["--representation", "fd", "--refinements", "0"],
+        None,
+    ),
+    (
+        "step, 20 % longer",
+        "test_freebvh.bvh",
+        ["--end", "0.5", "--stride", "1.2"],
+        ["--representation", "fd", "--refinements", "0"],
+        "step (the walk's first 0.5 s)",
+    ),
+    (
+        "stand (CMU style, a user's map), 1 s",
+        "test_mocapbank.bvh",
+        ["--end", "1", "--map", "head_top="],
+        ["--representation", "fd", "--refinements", "0"],
+        None,
+    ),
+    ("walk, turn and walk back (2.27 s)", "test_freebvh.bvh", [], ["--time-limit", "900"], None),
 )
 
 
@@ -760,7 +779,7 @@ def mocap_rows() -> list[dict]:
         raise SystemExit(f"no clips in {clips}: run python {MOCAP / 'fetch.py'} first")
     rows, outs = [], {}
     with tempfile.TemporaryDirectory() as d:
-        for name, clip, opts, start in MOCAP_CASES:
+        for name, clip, opts, solve_opts, start in MOCAP_CASES:
             scene, out = Path(d) / f"{len(rows)}.toml", Path(d) / f"out{len(rows)}"
             cmd = [sys.executable, "-m", "spacetime.cli.main"]
             t0 = time.perf_counter()
@@ -773,11 +792,15 @@ def mocap_rows() -> list[dict]:
                 continue
             warm = ["--start-from", str(outs[start])] if start in outs else []
             t0 = time.perf_counter()
-            p = subprocess.run([*cmd, "solve", str(scene), "-o", str(out), "-q", *warm], capture_output=True, text=True)
+            p = subprocess.run(
+                [*cmd, "solve", str(scene), "-o", str(out), "-q", *solve_opts, *warm], capture_output=True, text=True
+            )
             wall = time.perf_counter() - t0
-            outs[name] = out
-            c = subprocess.run([*cmd, "check", str(out)], capture_output=True, text=True)
-            s = Motion.load(out).summary
+            # an unsolved result goes beside the folder asked for (OUT.unresolved, OUT.timeout …)
+            written = next((f for f in sorted(Path(d).glob(out.name + "*")) if (f / "summary.json").exists()), out)
+            outs[name] = written
+            c = subprocess.run([*cmd, "check", str(written)], capture_output=True, text=True)
+            s = Motion.load(written).summary
             tr = s.get("tracking", {})
             raw, res = tr.get("clip_root_force") or {}, tr.get("root_force") or {}
             rows.append(

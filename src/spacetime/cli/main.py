@@ -578,7 +578,7 @@ def import_(
     raw = info["clip_root_force"]
     w = raw["body_weight"]
     print(
-        f"{clip}: {info['frames']} frames ({fit.times[-1]:g} s), {fit.convention} skeleton, scaled {fit.scale:.3g}; "
+        f"{clip}: {info['frames']} frames ({fit.times[-1]:g} s; skeleton: {fit.convention}), scaled {fit.scale:.3g}; "
         f"fitted in {fit.seconds:.2f} s, markers {100 * fit.rms_error:.2g} cm RMS off the clip"
     )
     print(f"  {len(imp.phases)} contact phases read off the feet (edit them in the scene)")

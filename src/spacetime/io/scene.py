@@ -206,6 +206,8 @@ class ClipSpec(_Strict):
     map: dict[str, str] = Field({}, description='{marker = "ClipJoint"}: the character\'s bodies or sites')
     unit: float | None = Field(None, gt=0, description="m per file unit (default: from the skeleton's height)")
     weights: dict[str, float] = Field({}, description="{marker = weight} in the fit")
+    stride: float = Field(1.0, gt=0, description="steps this many times as long, in the same time")
+    speed: float = Field(1.0, gt=0, description="the clip played this many times as fast")
 
 
 class Scene(_Strict):
@@ -303,7 +305,8 @@ def parse_scene(data: dict, source: str = "<scene>"):
 
 def _clip(ch, spec: ClipSpec, source: str):
     """The Reference of the scene's [clip]: its clip read and fitted to the character."""
-    d = {k: v for k, v in spec.model_dump().items() if v not in (None, {}) and not (k == "convention" and v == "auto")}
+    defaults = {"convention": "auto", "stride": 1.0, "speed": 1.0}
+    d = {k: v for k, v in spec.model_dump().items() if v not in (None, {}) and defaults.get(k, object()) != v}
     try:
         return reference_of(ch, d, Path(source).resolve().parent if source != "<scene>" else Path.cwd())
     except TaskError as e:

@@ -155,9 +155,11 @@ def import_clip(
         )
     stem = name or Path(path).stem
     window = f"{fit.clip.start:g}–{fit.clip.start + fit.clip.duration:g} s"
+    window += f", steps {stride:g}× as long" if stride != 1.0 else ""
+    window += f", {speed:g}× as fast" if speed != 1.0 else ""
     scene = {
         "name": stem,
-        "description": f"{Path(path).name} ({window}, {fit.convention} skeleton) on the {character}: "
+        "description": f"{Path(path).name} ({window}; skeleton: {fit.convention}) on the {character}: "
         "the physically valid motion nearest to the clip",
         "character": {"builtin": character},
         "time": {"duration": _s(t[-1]), "steps": int(len(t) - 1)},

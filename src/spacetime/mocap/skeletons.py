@@ -145,4 +145,4 @@ def marker_map(clip: Clip, convention: str = "auto", user: dict | None = None) -
             f"{clip.source}: no clip joint found for {', '.join(missing)} (convention {name!r}); "
             'map them in the scene\'s [clip.map] (marker = "ClipJoint") or give --map marker=ClipJoint'
         )
-    return ("user" if user else name), m
+    return (f"{name} with a user's map" if user else name), m
