@@ -263,3 +263,15 @@ def test_example_scenes_load_and_the_longer_steps_are_longer(clips, tmp_path):
         np.testing.assert_allclose(pb - pb[0], 1.2 * (pa - pa[0]), atol=1e-12)
     np.testing.assert_allclose(b.targets[..., 2], a.targets[..., 2])  # heights untouched
     np.testing.assert_allclose(b.q[:, 7:], a.q[:, 7:])
+
+
+def test_a_reference_made_in_python_names_its_clip_in_task_toml(walk_fit, humanoid, tmp_path):
+    """A track term built in Python from a fit writes the fit's own [clip] table, which reads back
+    to the same reference."""
+    task = st.Task(humanoid, duration=0.2, steps=6)
+    task.minimize(st.track(reference_from_fit(humanoid, walk_fit), markers=100.0))
+    scene = task_to_scene(task)
+    assert scene["clip"]["file"] == str(Path(walk_fit.clip.source).resolve())
+    again = next(o.term for o in parse_scene(scene, str(tmp_path / "t.toml")).objectives if isinstance(o.term, Track))
+    np.testing.assert_allclose(again.reference.q, walk_fit.q, atol=1e-9)
+    assert again.markers == 100.0

@@ -6,7 +6,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from spacetime.core.errors import SpacetimeError
+from spacetime.core.errors import SceneError, SpacetimeError
 from spacetime.formulation import build_problem
 from spacetime.io.export import export as export_motion
 from spacetime.io.scene import load_scene, task_to_toml
@@ -44,7 +44,12 @@ def save(motion, out, viewer: bool = True, replace_solved: bool = False) -> Path
     def fill(into: Path) -> None:
         motion.write_data(into)
         if motion.task is not None:
-            (into / "task.toml").write_text(task_to_toml(motion.task))
+            try:
+                text = task_to_toml(motion.task)
+            except SceneError as e:  # a task no scene can say (a hand-made reference): the rest is saved
+                print(f"note: no task.toml: {e}", file=sys.stderr)
+            else:
+                (into / "task.toml").write_text(text)
         if viewer and motion.model_xml is not None:
             if BUNDLE.exists():
                 write_viewer(motion, into / "viewer.html")

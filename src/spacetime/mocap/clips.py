@@ -77,7 +77,13 @@ def fit_spec(character, spec: dict, base: Path | None = None) -> Imported:
 
 def reference_from_fit(character, fit: Fit, phases: list | None = None, spec: dict | None = None) -> Reference:
     """The Reference a track term follows, of a fit (and what the import measured: the raw
-    clip's root force with the points of ``phases`` on the floor, none if not given)."""
+    clip's root force with the points of ``phases`` on the floor, none if not given). ``spec``
+    is the [clip] table a scene writes for it; by default the fit's own (its file, window, unit
+    and whole map), which fits the same way again."""
+    if spec is None:
+        c = fit.clip
+        spec = {"file": str(Path(c.source).resolve()), "start": c.start, "end": c.start + c.duration}
+        spec |= {"unit": c.unit, "map": dict(fit.map)}
     bodies = tuple(character.bodies[b].name for b, _ in marker_frames(character, fit.markers))
     offsets = np.array([fit.info["offsets"][n] for n in fit.markers])
     raw = root_residual(character, fit.times, fit.q, _active(fit, phases or []), friction=FRICTION)
