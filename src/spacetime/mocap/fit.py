@@ -71,7 +71,9 @@ def marker_frames(character, names) -> list[tuple[int, np.ndarray]]:
             out.append(character.point(n))
         except Exception:
             raise ClipError(
-                f"the character {character.name!r} has no body or site {n!r}; its bodies: " + ", ".join(bodies),
+                f"the character {character.name!r} has no body or site {n!r} (markers are named as the "
+                "humanoid's); map the clip onto this character's own bodies (map.BODY = \"ClipJoint\"); its bodies: "
+                + ", ".join(bodies),
                 f"map.{n}",
             ) from None
     return out

@@ -16,6 +16,7 @@ skeleton and any character (a robot's bodies) can be mapped by hand.
 
 from __future__ import annotations
 
+import difflib
 import re
 
 from spacetime.mocap.bvh import END, Clip, ClipError
@@ -134,10 +135,17 @@ def marker_map(clip: Clip, convention: str = "auto", user: dict | None = None) -
             continue
         if theirs not in clip.names:
             near = [n for n in clip.names if bare(n).lower() == bare(theirs).lower()]
-            hint = f" (did you mean {near[0]!r}?)" if near else ""
-            raise ClipError(
-                f"the clip has no joint {theirs!r}{hint}; its joints: " + ", ".join(clip.names), f"map.{ours}"
-            )
+            if not near:  # the nearest by name, a namespace prefix left out
+                by_bare = {bare(n): n for n in clip.names}
+                near = [by_bare[b] for b in difflib.get_close_matches(bare(theirs), list(by_bare), n=3, cutoff=0.6)]
+            if near:
+                hint = "did you mean " + " or ".join(repr(n) for n in near) + "?"
+            else:
+                shown = [n for n in clip.names if not n.endswith(END)]
+                hint = (
+                    "its joints: " + ", ".join(shown[:24]) + (f", … ({len(shown)} in all)" if len(shown) > 24 else "")
+                )
+            raise ClipError(f"the clip has no joint {theirs!r}; {hint}", f"map.{ours}")
         m[ours] = theirs
     missing = [leg for leg in LEGS if leg not in m]
     if missing:
