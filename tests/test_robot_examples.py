@@ -44,7 +44,8 @@ def _ctrl_within_range(model, motion) -> float:
     return worst
 
 
-@pytest.mark.parametrize("scene", ["hopper-hop", "walker-step", "cheetah-leap", "go2-trot-step", "g1-squat", "g1-step"])
+# g1-squat is measured by `spacetime bench --robots` only (CI time: g1-step covers the G1 and its soles)
+@pytest.mark.parametrize("scene", ["hopper-hop", "walker-step", "cheetah-leap", "go2-trot-step", "g1-step"])
 def test_robot_scenes_solve_within_their_actuators_and_replay(robots, scene, tmp_path):
     out = tmp_path / scene
     r = subprocess.run(

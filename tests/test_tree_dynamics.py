@@ -233,7 +233,9 @@ def test_humanoid_equals_mujoco():
     assert (h.nq, h.nv) == (36, 30)
     assert h.total_mass == pytest.approx(70.0)
     assert not any(h.actuated[:6]) and all(h.actuated[6:])  # every joint but the root
-    assert len([n for b in h.bodies for n, _ in b.points]) == 8
+    points = [n for b in h.bodies for n, _ in b.points]
+    corners = [n for n in points if n.count("_") == 2]  # heel_in_left …: four corners a sole
+    assert len(corners) == 8 and len(points) == 17  # and 9 motion capture markers (wrists, balls, …)
     from spacetime.model.load import load_character  # noqa: F401  (the builtin is the shipped file)
 
     model = mujoco.MjModel.from_xml_string(to_mjcf(h))  # the shipped file itself, limits included
@@ -254,4 +256,5 @@ def test_humanoid_equals_mujoco():
         np.testing.assert_allclose(np.asarray(M), Mm, atol=1e-9, rtol=0)
     # standing in the rest pose, the soles are on the floor
     fk = st.forward_kinematics(h, h.rest)
-    assert max(abs(fk["point"][n][2]) for n in fk["point"]) < 1e-12
+    soles = corners + [f"{part}_{side}" for part in ("heel", "toe") for side in ("left", "right")]
+    assert max(abs(fk["point"][n][2]) for n in soles) < 1e-12
