@@ -124,3 +124,24 @@ def mujoco_at(model_xml: str, q):
     M = np.zeros((model.nv, model.nv))
     mujoco.mj_fullM(model, data, M)
     return model, data, M
+
+
+def pose_motion(ch, t, q):
+    """A Motion of poses q (K, nq) at times t, at rest between them as far as its arrays say (zero
+    velocities and forces): for checks of geometry (exports, clips) where the dynamics play no part."""
+    from spacetime.model import to_mjcf
+    from spacetime.results import Motion
+
+    z = np.zeros((len(t), ch.nv))
+    summary = {"status": "solved", "character": ch.name, "objective": 0.0, "solver": "none", "iterations": 0}
+    return Motion(
+        t=np.asarray(t, float),
+        q=np.asarray(q, float),
+        qd=z,
+        qdd=z,
+        tau=z,
+        coord_names=np.array(ch.coord_names),
+        dof_names=np.array(ch.dof_names),
+        summary=summary,
+        model_xml=to_mjcf(ch),
+    )

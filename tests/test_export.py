@@ -8,11 +8,10 @@ import pygltflib
 import pytest
 
 import spacetime as st
-from conftest import converged
+from conftest import converged, pose_motion
 from spacetime.dynamics import forward_kinematics
 from spacetime.io.export import C, euler_zyx
 from spacetime.io.scene import load_scene
-from spacetime.model import to_mjcf
 from spacetime.results import Motion
 
 
@@ -50,19 +49,7 @@ def synthetic_motion(ch, K=25, T=1.0, seed=0):
         else:
             q[:, iq] += 0.6 * np.sin(2 * np.pi * t + rng.uniform(0, 6))
             iq += 1
-    z = np.zeros((K, ch.nv))
-    summary = {"status": "solved", "character": ch.name, "objective": 0.0, "solver": "none", "iterations": 0}
-    return Motion(
-        t=t,
-        q=q,
-        qd=z,
-        qdd=z,
-        tau=z,
-        coord_names=np.array(ch.coord_names),
-        dof_names=np.array(ch.dof_names),
-        summary=summary,
-        model_xml=to_mjcf(ch),
-    )
+    return pose_motion(ch, t, q)
 
 
 def _subject(which, luxo):

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import spacetime as st
+from conftest import pose_motion
 from spacetime.dynamics import forward_kinematics, root_residual
 from spacetime.formulation import build_problem
 from spacetime.io.scene import SceneError, load_scene, parse_scene, task_to_scene
@@ -68,31 +69,12 @@ def test_bvh_reader_agrees_with_bvhio_hierarchy_and_stays_rigid(clips):
                 np.testing.assert_allclose(length, length[0], atol=1e-3)
 
 
-def _motion_of(ch, t, q):
-    from spacetime.model import to_mjcf
-    from spacetime.results import Motion
-
-    z = np.zeros((len(t), ch.nv))
-    summary = {"status": "solved", "character": ch.name, "objective": 0.0, "solver": "none", "iterations": 0}
-    return Motion(
-        t=t,
-        q=q,
-        qd=z,
-        qdd=z,
-        tau=z,
-        coord_names=np.array(ch.coord_names),
-        dof_names=np.array(ch.dof_names),
-        summary=summary,
-        model_xml=to_mjcf(ch),
-    )
-
-
 def test_our_own_bvh_export_reads_back_and_fits_back_to_its_motion(walk_fit, humanoid, tmp_path):
     """A motion of the humanoid written as BVH by the exporter, read and fitted with a map of its
     own bodies: the joints come back where forward kinematics has them, and the fit recovers the
     motion (the fit only moves it: its pelvis to the origin, its left hip to +y, its ankles onto
     the floor)."""
-    motion = _motion_of(humanoid, walk_fit.times, walk_fit.q)
+    motion = pose_motion(humanoid, walk_fit.times, walk_fit.q)
     clip = read_bvh(motion.export(tmp_path / "own.bvh"), unit=1.0)
     fk = forward_kinematics(humanoid, walk_fit.q)
     for b in humanoid.bodies:
