@@ -257,3 +257,16 @@ def test_a_reference_made_in_python_names_its_clip_in_task_toml(walk_fit, humano
     again = next(o.term for o in parse_scene(scene, str(tmp_path / "t.toml")).objectives if isinstance(o.term, Track))
     np.testing.assert_allclose(again.reference.q, walk_fit.q, atol=1e-9)
     assert again.markers == 100.0
+
+
+def test_a_solve_stopped_in_its_root_residual_stage_saves_a_task_that_reads_back(clips, tmp_path):
+    """A tracked humanoid stopped by its time limit while its root still has the continuation's
+    helping actuators: task.toml is the user's task (it reads back), and the check grades it."""
+    scene, _ = import_clip(clips / "test_freebvh.bvh", end=0.3)
+    task = parse_scene(scene, str(tmp_path / "short.toml"))
+    motion = task.solve(representation="fd", refinements=0, time_limit=2.0)
+    assert motion.status == "timeout"
+    out = motion.save(tmp_path / "out", viewer=False)
+    again = load_scene(out / "task.toml")
+    assert again.character.nu == task.character.nu and again.steps == task.steps
+    assert [o.name for o in again.objectives] == [o.name for o in task.objectives]

@@ -104,13 +104,25 @@ def solve_task(
             if timed and opts.best is not None and motion is opts.last:
                 # the time limit inside a stage: the last stage that converged is the better motion
                 motion = mark_interrupted(opts.best, signal.SIGALRM, between=True)
-            return timed_out(motion, time_limit)
+            return _of_the_task(timed_out(motion, time_limit), task)
         if opts.last is None:
             raise stopped from None
         keep = opts.last
         if stopped.signum == signal.SIGALRM and keep.status == "interrupted" and opts.best is not None:
             keep = opts.best
-        return timed_out(mark_interrupted(keep, stopped.signum, between=keep.status != "interrupted"), time_limit)
+        stopped_motion = mark_interrupted(keep, stopped.signum, between=keep.status != "interrupted")
+        return _of_the_task(timed_out(stopped_motion, time_limit), task)
+
+
+def _of_the_task(motion: Motion, task) -> Motion:
+    """A motion stopped inside the root-residual stage names the user's task (on the stage's grid),
+    not the stage's, whose extra root actuators no scene can say: its task.toml then reads back,
+    and `spacetime check` grades it (failing it, as a motion with root forces should)."""
+    stage = motion.task
+    if stage is not None and stage is not task and any(o.name == "root_residuals" for o in stage.objectives):
+        motion.task = task.with_steps(stage.steps)
+        motion.task.solver_defaults = dict(stage.solver_defaults)
+    return motion
 
 
 def _solve_task(task, opts: _Options, representation, guess, refine, residuals, announce, refinements) -> Motion:
