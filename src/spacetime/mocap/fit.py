@@ -7,7 +7,9 @@ kinematics frame by frame.
 3. **Place**: turned about the vertical so that at the first frame its left hip is to the left
    (+y) of its right hip (the character faces +x), moved so that its pelvis starts above the
    origin, and lifted so that its lowest ankle over the clip is as high above the floor as the
-   character's ankle stands above its sole.
+   character's ankle stands above its sole. The markers beyond each ankle (the ball, the toe)
+   are put in the foot's frame where the clip has them when the foot is flat
+   (``_calibrated_feet``): feet differ most between skeletons.
 4. **Fit**: each frame's q minimizes Σ w_m |p_m(q) − target_m|² within the joints' ranges, plus a
    small pull toward the previous frame's q (which starts it there, keeps quaternions on one side
    and picks the nearer of two equal fits), by IPOPT on the exact derivatives.
