@@ -410,7 +410,8 @@ def ground_forces(robot: Character, q, qd, qdd, active, friction: float = 1.0, e
         if not pts:
             out[k] = tau[k]
             continue
-        A = np.hstack([point_jacobian(tree, q[k], n)[:, :6].T @ rays for n in pts])
+        out_k = points_function(tree, tuple(pts))(np.asarray(q[k], float))  # (position, J) of each point
+        A = np.hstack([np.asarray(out_k[2 * i + 1])[:, :6].T @ rays for i in range(len(pts))])
         c, _ = nnls(A, tau[k], maxiter=50 * A.shape[1])
         out[k] = tau[k] - A @ c
         for i, n in enumerate(pts):

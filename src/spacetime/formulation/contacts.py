@@ -303,3 +303,12 @@ def pinning_rows(ch, names) -> tuple[list[str], list[tuple[str, int]]]:
             d = ch.point(group[1])[1] - ch.point(group[0])[1]
             horizontal.append((group[1], 1 if abs(d[0]) >= abs(d[1]) else 0))
     return heights, horizontal
+
+
+def points_down(problem) -> tuple[list[list[str]], float]:
+    """The points held on the ground at each sample (from ``problem.in_contact``), and the least
+    friction coefficient of the task's phases: what ``dynamics.ground_forces`` takes."""
+    if not problem.contact_points:
+        return [[] for _ in range(problem.K)], 1.0
+    down = [[n for i, n in enumerate(problem.contact_points) if problem.in_contact[i, k]] for k in range(problem.K)]
+    return down, min((ph.friction for ph in problem.task.contacts), default=1.0)

@@ -14,6 +14,7 @@ from spacetime.dynamics import (
 )
 from spacetime.dynamics.manifold import Manifold
 from spacetime.dynamics.tools import motion_controls
+from spacetime.formulation.contacts import points_down
 from spacetime.task.objectives import Track
 
 
@@ -48,7 +49,7 @@ def keyframe_poses(problem) -> np.ndarray:
     t = problem.tr.times
     ref = _tracked(task)
     if ref is not None:  # a tracked clip: its fitted motion, where no pose says otherwise
-        q = ref.q_at(t, [slice(a, a + 4) for a, _ in problem.manifold.quats])
+        q = ref.q_at(t, ch.quaternion_slices())
         for c in task.poses:
             k = int(np.clip(round(c.time / problem.tr.dt), 0, problem.K - 1))
             for j, v in c.coords.items():
@@ -109,8 +110,7 @@ def _carrying_forces(problem, Z, kin) -> dict:
     """The ground forces (within the friction cones) that best carry a tracked clip's motion
     (``dynamics.ground_forces``), written into Z's force rows."""
     K = problem.K
-    active = [[n for i, n in enumerate(problem.contact_points) if problem.in_contact[i, k]] for k in range(K)]
-    mu = min((ph.friction for ph in problem.task.contacts), default=1.0)
+    active, mu = points_down(problem)
     found, _ = ground_forces(problem.character, kin["q"], kin["qd"], kin["qdd"], active, friction=mu)
     forces = {}
     for i, name in enumerate(problem.contact_points):

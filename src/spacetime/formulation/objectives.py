@@ -182,7 +182,7 @@ def _track(problem, o, z, zn, p2) -> None:
     par = ca.vertcat(p2, pw, pq, pv, pm)
     fn = ca.Function(function_name(o.name), [z, zn, par], [o.weight * expr])
     times = tr.times
-    quats = [slice(a, a + 4) for a, _ in problem.manifold.quats]
+    quats = ch.quaternion_slices()
     qd_hat = ref.qd_at(times) if term.velocities > 0 else np.zeros((K, problem.nv))
     P = np.vstack(
         [

@@ -9,6 +9,7 @@ import numpy as np
 
 from spacetime.core import interrupt
 from spacetime.dynamics import actuator_controls, forward_kinematics, inverse_dynamics, root_residual
+from spacetime.formulation.contacts import points_down
 from spacetime.formulation.impacts import impact_phases
 from spacetime.model import to_mjcf
 from spacetime.model.tree import coordinate_names
@@ -273,8 +274,7 @@ def tracking_report(problem, ref, kin) -> dict:
     force each needs beyond what the ground gives: the raw clip's (measured when it was fitted)
     and the motion's (the same measure on its own q, q̇, q̈: zero where it is physical)."""
     ch, t = problem.character, kin["t"]
-    quats = [slice(a, a + 4) for a, _ in problem.manifold.quats]
-    ang = _angle_errors(ch, kin["q"], ref.q_at(t, quats))
+    ang = _angle_errors(ch, kin["q"], ref.q_at(t, ch.quaternion_slices()))
     fk = forward_kinematics(ch, kin["q"])
     where = []
     for b, off in zip(ref.bodies, ref.offsets):
@@ -291,11 +291,6 @@ def tracking_report(problem, ref, kin) -> dict:
         "clip_root_force": ref.info.get("clip_root_force"),
     }
     if ch.joints and ch.joints[0].type == "free":
-        active = [[] for _ in range(len(t))]
-        for ph in problem.task.contacts:
-            for kk in problem.tr.samples_in(ph.start, ph.end):
-                if 0 <= kk < len(t):
-                    active[kk].extend(ph.points)
-        mu = min((ph.friction for ph in problem.task.contacts), default=1.0)
+        active, mu = points_down(problem)
         out["root_force"] = root_residual(ch, t, kin["q"], active, friction=mu, qd=kin["qd"], qdd=kin["qdd"])
     return out
