@@ -16,7 +16,7 @@ $(STAMP): pyproject.toml constraints.txt
 	touch $(STAMP)
 
 # the viewer's script: three.js (pinned in viewer/package-lock.json) bundled by esbuild
-$(BUNDLE): viewer/src/main.js viewer/package.json viewer/package-lock.json
+$(BUNDLE): viewer/src/main.js viewer/src/editor.js viewer/package.json viewer/package-lock.json
 	cd viewer && npm ci --no-audit --no-fund --loglevel=error && npm run --silent build
 
 viewer: $(BUNDLE)

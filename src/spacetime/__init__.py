@@ -38,6 +38,7 @@ _LAZY = {
     "load_character": "spacetime.model",
     "forward_kinematics": "spacetime.dynamics",
     "inverse_kinematics": "spacetime.dynamics",
+    "nearest_pose": "spacetime.dynamics",
     "place_on_ground": "spacetime.dynamics",
     "inverse_dynamics": "spacetime.dynamics",
     "forward_dynamics": "spacetime.dynamics",

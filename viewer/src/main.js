@@ -4,6 +4,7 @@
 // Built by esbuild into one script (npm run build), inlined by spacetime.viz into viewer.html.
 import * as THREE from "three";
 import { OrbitControls } from "three/examples/jsm/controls/OrbitControls.js";
+import { runEditor } from "./editor.js";
 
 function decode(b64, Type) {
   const bin = atob(b64);
@@ -13,14 +14,18 @@ function decode(b64, Type) {
 }
 
 const T_START = performance.now();
-const data = JSON.parse(document.getElementById("motion").textContent);
-const F = data.t.length;
+
+// the viewer, on its first motion: inline in viewer.html, or the first one the editor's server
+// sends (spacetime edit), which replaces it after every solve (setMotion)
+function boot(first) {
+let data = first;
+let F = data.t.length;
 const NB = data.bodies.length;
-const pose = decode(data.pose, Float32Array); // F × NB × 7 (x y z qw qx qy qz)
-const com = decode(data.com, Float32Array); // F × 3
-const C = data.contacts.names.length;
-const cpoint = decode(data.contacts.point, Float32Array); // F × C × 3
-const cforce = decode(data.contacts.force, Float32Array); // F × C × 3
+let pose = decode(data.pose, Float32Array); // F × NB × 7 (x y z qw qx qy qz)
+let com = decode(data.com, Float32Array); // F × 3
+let C = data.contacts.names.length;
+let cpoint = decode(data.contacts.point, Float32Array); // F × C × 3
+let cforce = decode(data.contacts.force, Float32Array); // F × C × 3
 
 // ------------------------------------------------------------------ scene
 const view = document.getElementById("view");
@@ -139,9 +144,9 @@ const bodyNodes = data.bodies.map((b) => {
 });
 
 // centre-of-mass path and marker
-const comPath = new THREE.BufferGeometry();
-comPath.setAttribute("position", new THREE.BufferAttribute(com, 3));
-scene.add(new THREE.Line(comPath, new THREE.LineBasicMaterial({ color: 0xc0392b })));
+const comLine = new THREE.Line(new THREE.BufferGeometry(), new THREE.LineBasicMaterial({ color: 0xc0392b }));
+comLine.geometry.setAttribute("position", new THREE.BufferAttribute(com, 3));
+scene.add(comLine);
 const comMarker = new THREE.Mesh(
   new THREE.SphereGeometry(0.012 * size + 0.005, 16, 12),
   new THREE.MeshBasicMaterial({ color: 0xc0392b }),
@@ -151,16 +156,25 @@ scene.add(comMarker);
 // contact forces: arrows whose length is the force over the character's weight × forceScale
 const forceScale = 0.5 * size;
 const arrows = [];
-for (let c = 0; c < C; c++) {
-  const a = new THREE.ArrowHelper(new THREE.Vector3(0, 0, 1), new THREE.Vector3(), 0.1, 0xe8590c);
-  a.visible = false;
-  scene.add(a);
-  arrows.push(a);
+function makeArrows() {
+  while (arrows.length < C) {
+    const a = new THREE.ArrowHelper(new THREE.Vector3(0, 0, 1), new THREE.Vector3(), 0.1, 0xe8590c);
+    a.visible = false;
+    scene.add(a);
+    arrows.push(a);
+  }
+  for (let c = C; c < arrows.length; c++) arrows[c].visible = false;
 }
+makeArrows();
 
 // ------------------------------------------------------------------ plots
 const COLORS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf"];
-const plots = data.series.map((s) => {
+let plots = [];
+function makePlots() {
+  document.getElementById("plots").replaceChildren();
+  plots = data.series.map(makePlot);
+}
+function makePlot(s) {
   const box = document.createElement("div");
   box.className = "plot";
   const title = document.createElement("div");
@@ -190,7 +204,8 @@ const plots = data.series.map((s) => {
   }
   canvas.addEventListener("pointerdown", (e) => seekFromPlot(e, canvas));
   return { s, canvas, values, lo, hi, n: s.names.length };
-});
+}
+makePlots();
 
 function seekFromPlot(e, canvas) {
   const r = canvas.getBoundingClientRect();
@@ -251,6 +266,26 @@ function drawPlot(p, frame) {
 // ------------------------------------------------------------------ playback
 const scrub = document.getElementById("scrub");
 scrub.max = String(F - 1);
+
+// a new motion of the same character (the editor's re-solve): its arrays, paths and plots
+// replace the old ones; the time shown stays where it was
+function setMotion(next) {
+  data = next;
+  F = data.t.length;
+  pose = decode(data.pose, Float32Array);
+  com = decode(data.com, Float32Array);
+  C = data.contacts.names.length;
+  cpoint = decode(data.contacts.point, Float32Array);
+  cforce = decode(data.contacts.force, Float32Array);
+  comLine.geometry.dispose();
+  comLine.geometry = new THREE.BufferGeometry();
+  comLine.geometry.setAttribute("position", new THREE.BufferAttribute(com, 3));
+  makeArrows();
+  makePlots();
+  scrub.max = String(F - 1);
+  simTime = Math.min(Math.max(simTime, data.t[0]), data.t[F - 1]);
+  showFrame(frameAt(simTime));
+}
 const playBtn = document.getElementById("play");
 const speedSel = document.getElementById("speed");
 const clock = document.getElementById("clock");
@@ -294,8 +329,10 @@ function showFrame(k) {
   scrub.value = String(k);
   clock.textContent = data.t[k].toFixed(3) + " s / " + data.t[F - 1].toFixed(3) + " s";
   for (const p of plots) drawPlot(p, k);
+  for (const fn of frameHooks) fn(k);
   render();
 }
+const frameHooks = []; // the editor's: its handles follow the frame shown
 
 function setTime(t) {
   simTime = t;
@@ -367,6 +404,8 @@ sc.right = sc.top = 2 * size + 0.5;
 sc.updateProjectionMatrix();
 
 window.addEventListener("resize", resize);
+// the view's own size changes too (the editor's panels fill in after it is drawn)
+if (window.ResizeObserver) new ResizeObserver(() => resize()).observe(view);
 resize();
 updateButton();
 
@@ -395,7 +434,8 @@ setTimeout(() => {
 // a small hook for scripts and tests: window.spacetime.frame(k) shows sample k
 window.spacetime = {
   frames: F,
-  frame: (k) => showFrame(Math.max(0, Math.min(F - 1, k))),
+  frame: (k) => setTime(data.t[Math.max(0, Math.min(F - 1, k))]),
+  frameNow: () => frame,
   playing: () => playing,
   time: () => simTime,
   ready: true,
@@ -403,3 +443,30 @@ window.spacetime = {
   scriptMs: T_START,
   shadows: false,
 };
+
+return {
+  THREE,
+  scene,
+  camera,
+  renderer,
+  controls,
+  size,
+  render,
+  setMotion: (d) => {
+    setMotion(d);
+    window.spacetime.frames = F;
+  },
+  data: () => data,
+  frame: () => frame,
+  setTime,
+  pause: () => {
+    playing = false;
+    updateButton();
+  },
+  frameHooks,
+};
+}
+
+const inline = document.getElementById("motion");
+if (inline) boot(JSON.parse(inline.textContent));
+else runEditor(boot);

@@ -345,6 +345,55 @@ def view(
 
 
 @app.command()
+def edit(
+    scene: Annotated[str, typer.Argument(help="a scene file (.toml) or a built-in example name")],
+    out: Annotated[
+        Optional[Path], typer.Option("-o", "--out", help="the folder save writes [default: out/<scene name>]")
+    ] = None,
+    scene_out: Annotated[
+        Optional[Path],
+        typer.Option("--scene-out", help="the scene file save writes [default: SCENE itself, or <name>.toml here]"),
+    ] = None,
+    port: Annotated[int, typer.Option("--port", help="port on 127.0.0.1 (0: any free one)")] = 0,
+    no_browser: Annotated[bool, typer.Option("--no-browser", help="print the URL, open nothing")] = False,
+) -> None:
+    """Edit a motion by hand in the browser: drag the character's points, move keyframes and
+    contact phases on the timeline, change the duration and the terms; it re-solves as you edit.
+
+    Serves 127.0.0.1 only, behind a random token in the URL it prints (and opens). Save writes
+    the scene and the folder `spacetime solve` writes. Ctrl-C stops."""
+    from spacetime.core import interrupt
+    from spacetime.core.errors import SpacetimeError
+    from spacetime.edit import Session
+    from spacetime.edit.server import EditServer
+
+    if not 0 <= port <= 65535:
+        _fail_input(f"--port: must be 0 (any free one) to 65535, got {port}")
+    try:
+        session = Session(scene)
+    except SpacetimeError as e:
+        _fail_input(str(e))
+    server = None
+    try:
+        session.default_out, session.default_scene_path = out, scene_out
+        server = EditServer(session, port=port).start()
+        print(f"editing {session.name} at {server.url} (Ctrl-C stops)", flush=True)
+        if not no_browser:
+            import webbrowser
+
+            webbrowser.open(server.url)
+        server.serve_forever()
+    except SpacetimeError as e:
+        _fail_input(str(e))
+    except (KeyboardInterrupt, interrupt.Interrupted):
+        print("stopped", file=sys.stderr)
+    finally:
+        if server is not None:
+            server.stop()
+        session.close()
+
+
+@app.command()
 def plot(
     out: Annotated[Path, typer.Argument(help="a folder written by `spacetime solve`")],
     kind: Annotated[

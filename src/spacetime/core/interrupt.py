@@ -43,6 +43,18 @@ def requested() -> int | None:
     return _state["signal"]
 
 
+def request(signum: int = signal.SIGINT) -> None:
+    """Stop the solve that runs, as a signal would, from another thread (the editor's worker
+    cancels a solve a newer edit replaces): recorded only; the solver sees it at its next
+    iteration (``solvers.progress``) and the pipeline ends as on Ctrl-C, "interrupted"."""
+    _state["signal"] = signum
+
+
+def clear() -> None:
+    """Forget a request once the solve it stopped has ended (the next one starts afresh)."""
+    _state["signal"] = None
+
+
 def name(signum: int | None = None) -> str:
     """How a signal is named to the user ("Ctrl-C", "SIGTERM")."""
     s = requested() if signum is None else signum

@@ -166,6 +166,51 @@ def inverse_kinematics(robot: Character, targets: dict, q0=None, tolerance: floa
     return IKResult(qs, max(errors.values(), default=0.0) <= tolerance, errors, tolerance)
 
 
+def nearest_pose(robot: Character, targets: dict, q0, tolerance: float = 1e-9) -> IKResult:
+    """The configuration nearest q0 (least Σ (q − q0)², within the joints' limits) that puts the
+    named points exactly at their targets ({point: (x, y, z) m, None for a free axis}): a
+    dragged point moves the pose it belongs to and nothing else (``inverse_kinematics`` instead
+    minimizes the distance to the targets, and may change what does not need to)."""
+    t = _tree(robot)
+    q0 = np.asarray(q0, dtype=float)
+    solver, residual, names = _nearest_functions(t, tuple(targets))
+    goal = np.concatenate([[0.0 if v is None else float(v) for v in targets[n]] for n in names])
+    given = np.concatenate([[0.0 if v is None else 1.0 for v in targets[n]] for n in names])
+    lbx, ubx = np.full(t.nq, -np.inf), np.full(t.nq, np.inf)
+    iq = 0
+    for j in t.joints:
+        if j.limits is not None:
+            lbx[iq], ubx[iq] = j.limits
+        iq += len(coordinate_names(j))
+    nquat = len(t.quaternion_slices())
+    x0 = np.clip(q0, lbx, ubx)
+    r = solver(x0=x0, p=np.concatenate([goal, given, q0]), lbx=lbx, ubx=ubx, lbg=0.0, ubg=0.0)
+    qs = t.normalized(np.asarray(r["x"]).ravel()) if nquat else np.asarray(r["x"]).ravel()
+    rv = np.asarray(residual(qs, goal, given)).ravel().reshape(-1, 3)
+    errors = {n: float(np.linalg.norm(e)) for n, e in zip(names, rv)}
+    return IKResult(qs, max(errors.values(), default=0.0) <= tolerance, errors, tolerance)
+
+
+@lru_cache(maxsize=32)
+def _nearest_functions(robot: Tree, names: tuple) -> tuple:
+    """IPOPT on min |q − q0|² s.t. p(q) = targets (given axes) and unit quaternions."""
+    q = ca.SX.sym("q", robot.nq)
+    targets = ca.SX.sym("targets", 3 * len(names))
+    axes = ca.SX.sym("axes", 3 * len(names))
+    q0 = ca.SX.sym("q0", robot.nq)
+    states, _ = forward_kinematics_sx(robot, q)
+    resid = []
+    for i, name in enumerate(names):
+        s, r = point_offset(robot, states, name)
+        resid.append(s.p + r - targets[3 * i : 3 * i + 3])
+    r = ca.vertcat(*resid) * axes
+    unit = [ca.sumsqr(q[sl]) - 1 for sl in robot.quaternion_slices()]
+    opts = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-12, "ipopt.max_iter": 200}
+    p = ca.vertcat(targets, axes, q0)
+    nlp = {"x": q, "p": p, "f": ca.sumsqr(q - q0), "g": ca.vertcat(r, *unit)}
+    return ca.nlpsol("nearest_pose", "ipopt", nlp, opts), ca.Function("residual", [q, targets, axes], [r]), names
+
+
 def _point_forces_expr(robot: Tree, q, forces: dict | None):
     """Σ Jᵀ f of world forces f (N) applied at named points, as SX (nv,), and their SX symbols."""
     if not forces:

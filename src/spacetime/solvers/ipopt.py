@@ -47,6 +47,23 @@ class Ipopt(Solver):
         return {"ipopt.mu_strategy": "adaptive"}
 
     def solve(self, problem, w0, lam_g0, lam_x0, max_iterations, tolerance, printer, solver_options):
+        # IPOPT records its own iterations, so it gets the callback only when something displays
+        # them (measured: a Python callback per iteration is 10–15 % of luxo-jump's solve at N = 100)
+        return run_nlpsol(
+            problem,
+            self.name,
+            "ipopt",
+            self.options(problem, max_iterations, tolerance, solver_options),
+            w0,
+            lam_g0,
+            lam_x0,
+            printer,
+            callback=printer is not None,
+            outcome=outcome,
+        )
+
+    def options(self, problem, max_iterations, tolerance, solver_options) -> dict:
+        """IPOPT's options for the problem (the user's ``solver_options`` on top)."""
         nlp = problem.nlp
         qp = nlp.is_qp
         opts = {
@@ -84,17 +101,9 @@ class Ipopt(Solver):
         if nlp.constant_hessian:
             opts["ipopt.hessian_constant"] = "yes"
         opts.update(solver_options or {})
-        # IPOPT records its own iterations, so it gets the callback only when something displays
-        # them (measured: a Python callback per iteration is 10–15 % of luxo-jump's solve at N = 100)
-        return run_nlpsol(
-            problem,
-            self.name,
-            "ipopt",
-            opts,
-            w0,
-            lam_g0,
-            lam_x0,
-            printer,
-            callback=printer is not None,
-            outcome=lambda status, success: _OUTCOMES.get(status, "not_converged"),
-        )
+        return opts
+
+
+def outcome(status: str, success: bool) -> str:
+    """The contract's word for IPOPT's return status."""
+    return _OUTCOMES.get(status, "not_converged")

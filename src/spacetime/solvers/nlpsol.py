@@ -53,20 +53,47 @@ def run_nlpsol(
     top). ``callback``: attach the per-iteration callback (the live display and the log of
     solvers that keep none themselves). ``status_key``: the statistic that holds the return
     status as a word; ``outcome`` maps it to the contract's word."""
+    cb = Progress(problem.nlp, printer) if callback else None
+    t0 = time.perf_counter()
+    S = make_nlpsol(problem, name, plugin, options, cb)
+    return call_nlpsol(S, cb, problem, w0, lam_g0, lam_x0, outcome, status_key, time.perf_counter() - t0)
+
+
+def make_nlpsol(problem, name: str, plugin: str, options: dict, cb=None) -> ca.Function:
+    """CasADi's nlpsol ``plugin`` on the problem's NLP (``cb``: its iteration callback). The
+    function depends on the NLP's structure only, not on its bounds: a task whose numbers moved
+    (a target, a window's fixed stages) is solved again by the same function
+    (``pipeline.resolve``)."""
     nlp = problem.nlp
-    cb = Progress(nlp, printer) if callback else None
     # no multipliers for parameters (there are none) and no clipping pass afterwards: each cost
     # a derivative of the whole mapped graph at setup (0.9 s of 1.4 s at N = 100 000)
     opts = {"print_time": False, "calc_lam_p": False, "bound_consistency": False, **options}
     if cb is not None:
         opts["iteration_callback"] = cb
-    t0 = time.perf_counter()
     try:
-        S = ca.nlpsol("spacetime", plugin, {"x": nlp.w, "f": nlp.f, "g": nlp.g}, opts)
+        return ca.nlpsol("spacetime", plugin, {"x": nlp.w, "f": nlp.f, "g": nlp.g}, opts)
     except RuntimeError as e:
         raise SolverError(f"could not start {name}: {first_error_line(str(e))}") from e
+
+
+def call_nlpsol(
+    S,
+    cb,
+    problem,
+    w0,
+    lam_g0,
+    lam_x0,
+    outcome=outcome_of,
+    status_key: str = "return_status",
+    setup_seconds: float = 0.0,
+    bounds: dict | None = None,
+) -> SolverResult:
+    """Run the nlpsol function ``S`` from w0 (and multipliers), on the problem's bounds or on
+    ``bounds`` ({"lbg", "ubg", "lbx", "ubx"}: another task of the same structure)."""
+    nlp = problem.nlp
     t1 = time.perf_counter()
     args = {"x0": w0, "lbg": nlp.lbg, "ubg": nlp.ubg, "lbx": nlp.flat(nlp.lbx), "ubx": nlp.flat(nlp.ubx)}
+    args.update(bounds or {})
     if lam_g0 is not None:
         args["lam_g0"] = lam_g0
     if lam_x0 is not None:
@@ -96,7 +123,7 @@ def run_nlpsol(
         message=status,
         iterations=int(st.get("iter_count", max(len(log) - 1, 0))),
         log=log,
-        setup_seconds=t1 - t0,
+        setup_seconds=setup_seconds,
         solve_seconds=t2 - t1,
         function_seconds=float(sum(st[k] for k in fn_keys)) if fn_keys else None,
     )

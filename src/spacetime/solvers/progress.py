@@ -13,7 +13,7 @@ from spacetime.core import interrupt
 
 class Progress(ca.Callback):
     """Called by the solver after every iteration: records objective and primal infeasibility,
-    and, when a printer is attached, the dual infeasibility ‖∇f + Jᵀλ_g + λ_x‖∞ (unscaled: one
+    and, when a printer is attached (unless its ``dual`` attribute is False), the dual infeasibility ‖∇f + Jᵀλ_g + λ_x‖∞ (unscaled: one
     gradient and one Jacobian evaluation more per iteration) and hands the row to the printer."""
 
     def __init__(self, nlp, printer):
@@ -54,7 +54,8 @@ class Progress(ca.Callback):
             self._record(arg)
         except interrupt.Interrupted:  # Ctrl-C while in this callback: ask the solver to stop
             return [1]
-        return [0]
+        # a stop asked for from another thread (interrupt.request: a newer edit in the editor)
+        return [1 if interrupt.requested() else 0]
 
     def _record(self, arg):
         # the iterate, kept for a solver that lets an interrupt escape (sqpmethod): its last one
@@ -63,7 +64,7 @@ class Progress(ca.Callback):
         g = np.asarray(arg[2]).ravel()
         inf_pr = float(np.max(np.maximum(self.lbg - g, 0) + np.maximum(g - self.ubg, 0), initial=0.0))
         row = {"iteration": len(self.rows), "objective": f, "inf_pr": inf_pr, "elapsed": time.perf_counter() - self.t0}
-        if self.printer is not None:
+        if self.printer is not None and getattr(self.printer, "dual", True):  # (a printer may not want it)
             x = np.asarray(arg[0]).ravel()
             grad = np.asarray(self.nlp.grad_f_fn(x, [])[1]).ravel()
             jac = self.nlp.jac_g_fn(x, [])[1]

@@ -1,0 +1,99 @@
+"""The editor's page: the viewer's (the same script, shapes, forces, plots and scrubber) with a
+toolbar, a timeline and the controls; its motion comes over the WebSocket."""
+
+from __future__ import annotations
+
+import json
+
+from spacetime.core.errors import SpacetimeError
+from spacetime.viz.viewer import BUNDLE
+
+
+def editor_html(session, ws_url: str, port: int) -> str:
+    if not BUNDLE.exists():
+        raise SpacetimeError(
+            f"the viewer's script {BUNDLE.name} is not built; run `make viewer` (it needs Node.js and npm) "
+            "or install spacetime from a built wheel"
+        )
+    config = json.dumps({"ws": ws_url}).replace("</", "<\\/")
+    csp = (
+        "default-src 'none'; script-src 'unsafe-inline'; style-src 'unsafe-inline'; img-src data: blob:; "
+        f"connect-src ws://127.0.0.1:{port}"
+    )
+    return _PAGE.format(
+        title=_esc(f"spacetime edit · {session.name}"),
+        csp=csp,
+        config=config,
+        script=BUNDLE.read_text().replace("</script", "<\\/script"),
+    )
+
+
+def _esc(s: str) -> str:
+    return s.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
+
+
+_PAGE = """<!doctype html>
+<html lang="en">
+<head>
+<meta charset="utf-8">
+<meta name="viewport" content="width=device-width, initial-scale=1">
+<meta http-equiv="Content-Security-Policy" content="{csp}">
+<title>{title}</title>
+<style>
+html, body {{ margin: 0; height: 100%; font: 13px system-ui, sans-serif; color: #222; background: #f7f8fa; }}
+#app {{ display: flex; flex-direction: column; height: 100%; }}
+#tools {{ display: flex; gap: 6px; align-items: center; padding: 4px 8px; background: #fff; border-bottom: 1px solid #dde; flex-wrap: wrap; }}
+#status {{ flex: 1; min-width: 20em; color: #334; }}
+#status[data-kind="solving"] {{ color: #1864ab; }}
+#status[data-kind="ok"] {{ color: #2b8a3e; }}
+#status[data-kind="error"] {{ color: #c92a2a; }}
+#error {{ display: none; background: #fff5f5; color: #c92a2a; border-bottom: 1px solid #ffc9c9; padding: 4px 8px; }}
+#view {{ flex: 1 1 55%; min-height: 220px; position: relative; overflow: hidden; }}
+#view canvas {{ display: block; }}
+#bar {{ display: flex; gap: 10px; align-items: center; padding: 6px 10px; background: #fff; border-top: 1px solid #dde; }}
+#scrub {{ flex: 1; }}
+#clock {{ font-variant-numeric: tabular-nums; min-width: 12em; text-align: right; }}
+#timeline {{ width: 100%; height: 66px; display: block; background: #fff; border-top: 1px solid #eef; cursor: pointer; }}
+#controls {{ display: flex; gap: 12px; align-items: center; padding: 4px 10px; background: #fff; flex-wrap: wrap; }}
+#controls input {{ width: 6em; }}
+.term {{ white-space: nowrap; }}
+#plots {{ display: flex; gap: 8px; padding: 6px 8px; flex: 0 0 auto; }}
+.plot {{ flex: 1; min-width: 0; background: #fff; border: 1px solid #dde; border-radius: 4px; padding: 4px; }}
+.plot canvas {{ width: 100%; height: 120px; display: block; cursor: crosshair; }}
+.ptitle {{ font-weight: 600; margin-bottom: 2px; }}
+.legend {{ font-size: 11px; display: flex; flex-wrap: wrap; gap: 2px 10px; }}
+button, select, input {{ font: inherit; }}
+</style>
+</head>
+<body>
+<div id="app">
+  <div id="tools">
+    <button id="undo" title="Ctrl-Z">undo</button>
+    <button id="redo" title="Ctrl-Shift-Z">redo</button>
+    <button id="add-key" title="a pose keyframe here, from the motion">+ keyframe</button>
+    <button id="add-contact" title="a contact phase around this time">+ contact</button>
+    <button id="delete" title="the keyframe or phase selected on the timeline (Delete)">delete</button>
+    <span>window <button id="win-auto">auto</button><button id="win-whole">whole</button></span>
+    <button id="cancel" title="stop the solve in flight">cancel</button>
+    <button id="save" title="the scene and the folder spacetime solve writes">save</button>
+    <span id="status">starting</span>
+  </div>
+  <div id="error"></div>
+  <div id="view"><div id="info"></div></div>
+  <div id="bar">
+    <button id="play">pause</button>
+    <input id="scrub" type="range" min="0" max="0" step="1" value="0" aria-label="time">
+    <label>speed <select id="speed">
+      <option value="0.1">0.1×</option><option value="0.25">0.25×</option><option value="0.5">0.5×</option>
+      <option value="1" selected>1×</option><option value="2">2×</option></select></label>
+    <span id="clock"></span>
+  </div>
+  <canvas id="timeline"></canvas>
+  <div id="controls"></div>
+  <div id="plots"></div>
+</div>
+<script id="editor-config" type="application/json">{config}</script>
+<script>{script}</script>
+</body>
+</html>
+"""
