@@ -472,9 +472,17 @@ export function runEditor(boot) {
       const add = document.createElement("select");
       add.id = "add-term";
       add.append(new Option("+ style term …", ""));
-      for (const t of ed.terms || []) if (!t.params.length) add.append(new Option(t.name, t.name));
+      // the terms the task's registry describes: those that need nothing, and a body's for each body
+      for (const t of ed.terms || []) {
+        if (t.name === "track") continue; // (it follows a clip: `spacetime import` writes it)
+        const label = `${t.name}: ${t.description}`;
+        if (!t.params.length) add.append(new Option(label, JSON.stringify({ term: t.name })));
+        else if (t.params.length === 1 && t.params[0] === "body")
+          for (const b of v.data().bodies)
+            add.append(new Option(`${t.name} (${b.name})`, JSON.stringify({ term: t.name, params: { body: b.name } })));
+      }
       add.onchange = () => {
-        if (add.value) ed.edit({ op: "add_objective", term: add.value, weight: 1.0 });
+        if (add.value) ed.edit({ op: "add_objective", weight: 1.0, ...JSON.parse(add.value) });
       };
       box.append(add);
       $("undo").disabled = !ed.canUndo;

@@ -1,4 +1,4 @@
-"""Benchmarks: `spacetime bench [--quick] [--compare OLD.json] [--viewer-only] [--robots] [--mocap] [--validity] [--representations] [--newton-step] [--peer] [--solvers]` (`make bench`).
+"""Benchmarks: `spacetime bench [--quick] [--compare OLD.json] [--viewer-only] [--robots] [--mocap] [--edit] [--validity] [--representations] [--newton-step] [--peer] [--solvers]` (`make bench`).
 
 Measures P1 (the jet particle) on N = 100 … 100 000 steps for each solver, every built-in scene
 as `spacetime solve` runs it (iterations include continuation stages), luxo-jump at N = 100 …
@@ -615,8 +615,15 @@ def main(argv: list[str] | None = None) -> None:
         help="only the sweeps: luxo-jump's landing over 21 points with and without continuation, and a 40-point "
         "sweep on 1 and 2 workers (about 20 minutes on 2 cores)",
     )
+    ap.add_argument(
+        "--edit",
+        action="store_true",
+        help="only the editor: 20 scripted drags of luxo-jump's landing in headless Chromium (release to "
+        "drawn), and hand drags of the humanoid's flight re-solved in their window (about 6 minutes)",
+    )
     a = ap.parse_args(argv)
     only = [
+        (a.edit, "edit", edit_rows, edit_table),
         (a.robots, "robots", robot_rows, robots_table),
         (a.mocap, "mocap", mocap_rows, mocap_table),
         (a.sweep, "sweep", sweep_rows, sweep_table),
@@ -1153,3 +1160,149 @@ def table(result: dict, old: dict | None = None) -> str:
 
 if __name__ == "__main__":
     main()
+
+
+EDIT_DRAGS = 20  # luxo-jump's landing moved 5 cm and back, this many times
+
+
+def edit_rows() -> list[dict]:
+    """The editor as a user meets it. luxo-jump: `spacetime edit`'s server and page (headless
+    Chromium), EDIT_DRAGS drags of the toe at the landing keyframe, 5 cm forward then back, each
+    timed from its release to the new motion drawn (the page's own clock). humanoid-jump: a
+    session, the right wrist dragged at 0.6 s (in flight) 5 cm up, 10 cm up and back, each timed
+    from the edit to its motion (re-solved in the flight's window)."""
+    import shutil
+    import statistics
+
+    import numpy as np
+
+    from spacetime.edit import Session
+    from spacetime.edit.edits import point_names
+    from spacetime.edit.points import point_positions
+    from spacetime.edit.server import EditServer
+    from spacetime.viz.viewer import HEADLESS_CHROMIUM_ARGS
+
+    rows = []
+    chromium = shutil.which("chromium")
+    if chromium is None:
+        raise SystemExit("the editor's bench drives Debian's chromium: install it (make browser)")
+    from playwright.sync_api import sync_playwright
+
+    t0 = time.perf_counter()
+    s = Session("luxo-jump")
+    server = EditServer(s).start()
+    try:
+        first = s.wait(timeout=600)
+        first_s = time.perf_counter() - t0
+        with sync_playwright() as pw:
+            browser = pw.chromium.launch(executable_path=chromium, args=list(HEADLESS_CHROMIUM_ARGS), headless=True)
+            page = browser.new_page(viewport={"width": 1000, "height": 800})
+            page.goto(server.url)
+            end = time.monotonic() + 120
+            while not page.evaluate("!!(window.spacetime && window.spacetime.ready)"):
+                if time.monotonic() > end:
+                    raise SystemExit("the editor's page did not show its first motion in 2 minutes")
+                time.sleep(0.05)
+            page.click("#play")
+            page.evaluate("window.spacetime.frame(window.spacetime.frames - 1)")
+            toe = np.array(page.evaluate("window.spacetime.editor.handlePosition('toe')"))
+            drags = []
+            for i in range(EDIT_DRAGS):
+                target = toe + ([0.05, 0, 0] if i % 2 == 0 else [0.0, 0, 0])
+                page.evaluate(f"window.spacetime.editor.drag('toe', {json.dumps([float(v) for v in target])})")
+                end = time.monotonic() + 120
+                while page.evaluate("window.spacetime.editor.latencies.length") < i + 1:
+                    errors = page.evaluate("window.spacetime.editor.errors")
+                    if errors:
+                        raise SystemExit(f"drag {i + 1} was refused: {errors[-1]}")
+                    if time.monotonic() > end:
+                        raise SystemExit(f"drag {i + 1} got no motion in 2 minutes")
+                    time.sleep(0.005)
+                m = page.evaluate(
+                    "(() => { const m = window.spacetime.editor.motion; "
+                    "return {status: m.status, iterations: m.iterations, seconds: m.seconds, how: m.how}; })()"
+                )
+                m["latency_ms"] = page.evaluate(f"window.spacetime.editor.latencies[{i}]")
+                drags.append(m)
+                print(m, flush=True)
+            browser.close()
+        lat = sorted(d["latency_ms"] for d in drags)
+        rows.append(
+            {
+                "case": f"luxo-jump: landing dragged 5 cm ({EDIT_DRAGS} drags, page in Chromium)",
+                "first_solve_s": first_s,
+                "first_status": first.get("status"),
+                "p50_ms": statistics.median(lat),
+                "p95_ms": lat[min(len(lat) - 1, int(round(0.95 * (len(lat) - 1))))],
+                "max_ms": lat[-1],
+                "solver_s_median": statistics.median(d["seconds"] for d in drags),
+                "iterations_median": statistics.median(d["iterations"] for d in drags),
+                "solved": sum(d["status"] == "solved" for d in drags),
+                "drags": len(drags),
+                "how": sorted({d["how"] for d in drags}),
+            }
+        )
+    finally:
+        server.stop()
+        s.close()
+
+    t0 = time.perf_counter()
+    with Session("humanoid-jump") as h:
+        first = h.wait(timeout=1800)
+        first_s = time.perf_counter() - t0
+        ch = h.task.character
+        t = np.array(first["t"])
+        k = int(np.argmin(np.abs(t - 0.6)))
+        i = point_names(ch).index("wrist_right")
+        p = point_positions(ch, np.array(first["q"])[k])[0, i]
+        drags = []
+        for dz in (0.05, 0.10, 0.0):
+            t1 = time.perf_counter()
+            h.edit({"op": "point", "time": float(t[k]), "point": "wrist_right", "position": list(p + [0, 0, dz])})
+            m = h.wait(timeout=600)
+            got = point_positions(ch, np.array(m["q"])[k])[0, i]
+            drags.append(
+                {
+                    "seconds": time.perf_counter() - t1,
+                    "status": m["status"],
+                    "iterations": m["iterations"],
+                    "window": m["window"],
+                    "how": m["how"],
+                    "error_m": float(np.abs(got - (p + [0, 0, dz])).max()),
+                }
+            )
+            print(drags[-1], flush=True)
+        rows.append(
+            {
+                "case": "humanoid-jump: right wrist dragged in flight (0.6 s), 5 cm, 10 cm, back",
+                "first_solve_s": first_s,
+                "first_status": first.get("status"),
+                "p50_ms": 1000 * statistics.median(d["seconds"] for d in drags),
+                "p95_ms": 1000 * max(d["seconds"] for d in drags),
+                "max_ms": 1000 * max(d["seconds"] for d in drags),
+                "solver_s_median": statistics.median(d["seconds"] for d in drags),
+                "iterations_median": statistics.median(d["iterations"] for d in drags),
+                "solved": sum(d["status"] == "solved" for d in drags),
+                "drags": len(drags),
+                "how": sorted({d["how"] for d in drags}),
+                "window": drags[0]["window"],
+                "max_error_m": max(d["error_m"] for d in drags),
+            }
+        )
+    return rows
+
+
+def edit_table(rows: list[dict]) -> str:
+    out = [
+        "| case | first solve s (status) | release → drawn p50 / p95 / max ms | solve s (median) | "
+        "iterations (median) | solved | re-solve |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        how = ", ".join(r["how"]) + (f" [{r['window'][0]:.2f}, {r['window'][1]:.2f}] s" if r.get("window") else "")
+        out.append(
+            f"| {r['case']} | {r['first_solve_s']:.1f} ({r['first_status']}) | {r['p50_ms']:.0f} / "
+            f"{r['p95_ms']:.0f} / {r['max_ms']:.0f} | {r['solver_s_median']:.2f} | {r['iterations_median']:.0f} | "
+            f"{r['solved']} of {r['drags']} | {how} |"
+        )
+    return "\n".join(out)

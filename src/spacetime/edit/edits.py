@@ -72,6 +72,12 @@ def _clean(t: float) -> float:
     return float(f"{t:.12g}")
 
 
+def _value(v: float) -> float:
+    """A coordinate or position as a scene says it: 12 digits, nothing below 1e-12 (a float32
+    handle's 8e-17 is 0)."""
+    return float(f"{round(float(v), 12):.12g}") + 0.0
+
+
 def _time(scene, message, key="time") -> float:
     return sample_time(scene, _number(message, key), key)
 
@@ -88,7 +94,7 @@ def _axes_of(character, position, key: str) -> dict:
         if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
             raise SceneError(f"must be [x, y, z] of finite numbers (m), got {position!r}", key)
     names = ("x", "z") if character is not None and character.planar else ("x", "y", "z")
-    return {a: float(position["xyz".index(a)]) for a in names}
+    return {a: _value(position["xyz".index(a)]) for a in names}
 
 
 PARTICLE = "particle"  # a particle's one point: the particle itself (its coordinates are its position)
@@ -166,17 +172,16 @@ def _drag_pose(scene, t, name, target, keyframe, character, motion):
     else:
         q0 = character.rest
     xyz = [target.get(a) for a in "xyz"]
+    given = [v is not None for v in xyz]  # (a planar character's y is free for every point)
     now = forward_kinematics(character, q0)["point"]
-    moved = np.array([0.0 if v is None else v for v in xyz]) - now[name] * np.array([v is not None for v in xyz])
+    moved = [xyz[a] - now[name][a] if given[a] else 0.0 for a in range(3)]
     body = character.point(name)[0]
     targets = {name: xyz}
     for p in _in_contact(scene, t):
         if p == name or p not in now:
             continue
-        if character.point(p)[0] == body:
-            targets[p] = list(now[p] + np.where([v is not None for v in xyz], moved, 0.0))
-        else:
-            targets[p] = list(now[p])
+        shift = moved if character.point(p)[0] == body else [0.0, 0.0, 0.0]
+        targets[p] = [float(now[p][a] + shift[a]) if given[a] else None for a in range(3)]
     ik = nearest_pose(character, targets, q0=q0)
     if not ik.reached:
         worst = max(ik.errors, key=ik.errors.get)
@@ -185,7 +190,7 @@ def _drag_pose(scene, t, name, target, keyframe, character, motion):
             f"{ik.errors[worst]:.3g} m at {worst}); drag it within reach",
             "position",
         )
-    pose = [_clean(v) for v in ik.q]
+    pose = [_value(v) for v in ik.q]
     if keyframe is None:
         keyframe = {"at": t}
         scene["constraint"].append(keyframe)
@@ -215,7 +220,7 @@ def pose(scene, message, character, motion):
     if values is None:
         if motion is None:
             raise SceneError("give the pose's coordinates (no motion to take it from yet)", "pose")
-        values = [_clean(v) for v in _frame(motion, t)]
+        values = [_value(v) for v in _frame(motion, t)]
     elif not isinstance(values, list) or (character is not None and len(values) != character.nq):
         n = character.nq if character is not None else "nq"
         raise SceneError(f"must be a list of the {n} coordinates, got {values!r}", "pose")

@@ -214,13 +214,17 @@ def _default(o):
 
 
 def terms() -> list[dict]:
-    """The objective's terms a user can add: name, help, and their own parameters."""
+    """The objective's terms a user can add: name, help, the parameters it needs (``params``:
+    no default) and those it may take (``optional``)."""
     import dataclasses
 
     from spacetime.task.objectives import TERMS
 
     out = []
     for name, cls in TERMS.items():
-        params = [f.name for f in dataclasses.fields(cls)] if dataclasses.is_dataclass(cls) else []
-        out.append({"name": name, "description": cls.description, "params": params})
+        fields = dataclasses.fields(cls) if dataclasses.is_dataclass(cls) else ()
+        missing = dataclasses.MISSING
+        needs = [f.name for f in fields if f.default is missing and f.default_factory is missing]
+        optional = [f.name for f in fields if f.name not in needs]
+        out.append({"name": name, "description": cls.description, "params": needs, "optional": optional})
     return out

@@ -4,6 +4,8 @@ outputs land in the NLP's global vectors and matrices."""
 
 from __future__ import annotations
 
+import hashlib
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import casadi as ca
@@ -97,19 +99,66 @@ class KernelSymbols:
 def derive(gi: int, blocks: list, syms: KernelSymbols, nw: int) -> tuple[KernelGroup, dict]:
     """The group's kernels by exact differentiation, and what they say of the NLP:
     {"coupling": block names that tie stages together, "linear": the constraints' Jacobian is
-    constant, "constant_hessian": the Lagrangian's Hessian is}."""
-    zs, zn, zz, nz = syms.zs, syms.zn, syms.zz, syms.nz
+    constant, "constant_hessian": the Lagrangian's Hessian is}.
+
+    The differentiation depends on the blocks' functions only, not on their stages: it is kept
+    (``_DERIVED``, by the functions' serialized text) and reused by any later NLP whose group has
+    the same functions — a moved keyframe, a re-solve's window, a sweep's next point (the
+    humanoid's: 0.7 s of its 0.9 s build)."""
     stages, partner = blocks[0].stages, blocks[0].partner
     n = stages.size
     cons = [b for b in blocks if not b.objective]
     objs = [b for b in blocks if b.objective]
-    pks = [ca.SX.sym(f"p{j}", b.params.shape[0]) for j, b in enumerate(blocks)]
-    out = {id(b): b.fn(zs, zn, pk) for b, pk in zip(blocks, pks)}
+    d = _derived(blocks, syms)
     coupling = {  # constraints other than the chain's links that tie two stages together
         b.name.split("@")[0]
-        for b in cons
-        if not b.chain and (not np.array_equal(b.partner, b.stages + 1) or uses(out[id(b)], syms.zn_names))
+        for b, reads_next in zip(cons, d["cons_read_next"])
+        if not b.chain and (not np.array_equal(b.partner, b.stages + 1) or reads_next)
     }
+    facts = {"coupling": coupling, "linear": d["linear"], "constant_hessian": d["constant_hessian"]}
+    zs, zn, P = d["zs"], d["zn"], d["P"]
+    rows = np.vstack([b.rows for b in cons]) if cons else np.zeros((0, n), dtype=np.int64)
+    group = KernelGroup(
+        blocks=blocks,
+        stages=stages,
+        partner=partner,
+        cons=cons,
+        objs=objs,
+        rows=rows,
+        params=np.vstack([b.params for b in blocks]) if P.numel() else np.zeros((0, n)),
+        places=places(
+            syms.nz, nw, stages, partner, d["jac"].sparsity(), d["grad"].sparsity(), d["hess"].sparsity(), rows
+        ),
+        # values, Jacobian and gradient in separate kernels: a mapped call evaluates all of its
+        # outputs, and IPOPT asks for f and g about twice as often as for their derivatives
+        values=ca.Function(f"group{gi}", [zs, zn, P], [d["r"], d["terms"]]),
+        jac=ca.Function(f"group{gi}_jac", [zs, zn, P], [_nonzeros(d["jac"])]),
+        grad=ca.Function(f"group{gi}_grad", [zs, zn, P], [_nonzeros(d["grad"])]),
+        hess=ca.Function(f"group{gi}_hess", [zs, zn, P, d["lam"], d["sigma"]], [_nonzeros(d["hess"])]),
+    )
+    return group, facts
+
+
+_DERIVED: OrderedDict = OrderedDict()  # content key → the symbolic derivatives of a group
+DERIVED_KEPT = 256
+
+
+def _derived(blocks: list, syms: KernelSymbols) -> dict:
+    """The symbolic values and derivatives of a group's blocks (see ``derive``), from the cache
+    when the same functions were differentiated before."""
+    h = hashlib.sha256(f"{syms.nz}".encode())
+    for b in blocks:
+        h.update(b.fn.serialize().encode())
+        h.update(f"|{b.params.shape[0]}|{b.objective}|".encode())
+    key = h.hexdigest()
+    if key in _DERIVED:
+        _DERIVED.move_to_end(key)
+        return _DERIVED[key]
+    zs, zn, zz, nz = syms.zs, syms.zn, syms.zz, syms.nz
+    cons = [b for b in blocks if not b.objective]
+    objs = [b for b in blocks if b.objective]
+    pks = [ca.SX.sym(f"p{j}", b.params.shape[0]) for j, b in enumerate(blocks)]
+    out = {id(b): b.fn(zs, zn, pk) for b, pk in zip(blocks, pks)}
     r = ca.vertcat(*[out[id(b)] for b in cons]) if cons else ca.SX(0, 1)
     terms = ca.vertcat(*[out[id(b)] for b in objs]) if objs else ca.SX(0, 1)
     # one node per distinct subexpression before differentiating (the kinematics of a
@@ -122,30 +171,25 @@ def derive(gi: int, blocks: list, syms: KernelSymbols, nw: int) -> tuple[KernelG
     sigma = ca.SX.sym("sigma")
     lagr = (sigma * ca.sum1(terms) if objs else 0) + (ca.dot(lam, r) if m else 0)
     hess = ca.triu(ca.hessian(lagr, zz)[0]) if (m or objs) else ca.SX(2 * nz, 2 * nz)
-    facts = {
-        "coupling": coupling,
+    d = {
+        "zs": zs,
+        "zn": zn,
+        "P": ca.vertcat(*pks),
+        "r": r,
+        "terms": terms,
+        "jac": jac,
+        "grad": grad,
+        "hess": hess,
+        "lam": lam,
+        "sigma": sigma,
+        "cons_read_next": [uses(out[id(b)], syms.zn_names) for b in cons],
         "linear": not (jac.nnz() and uses(jac, syms.zz_names)),
         "constant_hessian": not (hess.nnz() and uses(hess, syms.zz_names)),
     }
-    P = ca.vertcat(*pks)
-    rows = np.vstack([b.rows for b in cons]) if cons else np.zeros((0, n), dtype=np.int64)
-    group = KernelGroup(
-        blocks=blocks,
-        stages=stages,
-        partner=partner,
-        cons=cons,
-        objs=objs,
-        rows=rows,
-        params=np.vstack([b.params for b in blocks]) if P.numel() else np.zeros((0, n)),
-        places=places(nz, nw, stages, partner, jac.sparsity(), grad.sparsity(), hess.sparsity(), rows),
-        # values, Jacobian and gradient in separate kernels: a mapped call evaluates all of its
-        # outputs, and IPOPT asks for f and g about twice as often as for their derivatives
-        values=ca.Function(f"group{gi}", [zs, zn, P], [r, terms]),
-        jac=ca.Function(f"group{gi}_jac", [zs, zn, P], [_nonzeros(jac)]),
-        grad=ca.Function(f"group{gi}_grad", [zs, zn, P], [_nonzeros(grad)]),
-        hess=ca.Function(f"group{gi}_hess", [zs, zn, P, lam, sigma], [_nonzeros(hess)]),
-    )
-    return group, facts
+    _DERIVED[key] = d
+    while len(_DERIVED) > DERIVED_KEPT:
+        _DERIVED.popitem(last=False)
+    return d
 
 
 def places(nz: int, nw: int, stages, partner, jsp, gsp, hsp, rows) -> dict:

@@ -6,12 +6,14 @@ functions; only bounds moved (a dragged target, a weight is no bound and rebuild
 by that function again with the new bounds: nothing is rebuilt or re-derived. The start is the
 motion on screen (its decision vector), so a small change takes few iterations.
 
-A *time window* [k0, k1] of samples re-solves only there: every variable of the stages before
-k0 and after k1 is fixed at the motion's value (IPOPT takes fixed variables out of its linear
-algebra), so the chain's links across the window's ends hold the positions and velocities
-there, and the constraints wholly outside are left as they were (their rows freed: constant
-rows would make IPOPT's Jacobian rank-deficient). The NLP is the whole task's, so a window
-needs no function of its own either.
+A *time window* [k0, k1] of samples re-solves only there (``window_nlp``): an NLP of the whole
+task's blocks on the window's stages and one fixed stage at each end, held at the motion's
+values — so the chain's links across the window's ends hold the positions and velocities there,
+and every equation of the whole task holds on the merged motion (its residuals are computed on
+the whole problem, not on the window's). The window's blocks are the whole problem's functions,
+so their derivatives come from the kernels' cache (``nlp.kernels``) and its build is cheap; its
+iterations evaluate the window's stages only (the humanoid: a third of the motion, a third of
+the cost).
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ import numpy as np
 from spacetime.core import interrupt
 from spacetime.core.errors import TaskError
 from spacetime.formulation import Problem
+from spacetime.nlp.stage_nlp import Block, StageNLP
 from spacetime.pipeline.result import make_motion, mark_interrupted
 from spacetime.results import Motion
 from spacetime.solvers import get_solver
@@ -47,15 +50,21 @@ def structure_key(problem: Problem) -> str:
     return h.hexdigest()
 
 
+# IPOPT's options on top of its own for a re-solve: no point is "acceptable" short of the
+# tolerance. From a nearby optimum a line search can fail at a point that meets IPOPT's looser
+# acceptable criteria, and IPOPT stops there (luxo-jump, the landing back 2 cm: 24 iterations,
+# residuals 6e-7: not solved); without them it restores and goes on (33 iterations, solved;
+# measured over five landings in a row, all solved)
+RESOLVE_OPTIONS = {"ipopt.acceptable_tol": 1e-10, "ipopt.acceptable_constr_viol_tol": 1e-10}
+
+
 class Resolver:
     """Re-solves tasks of one structure warm, reusing the nlpsol function (see the module)."""
 
     def __init__(self, max_iterations: int = 500, tolerance: float = 1e-9, solver_options: dict | None = None):
         self.max_iterations, self.tolerance = max_iterations, tolerance
-        self.solver_options = solver_options
-        self._key = None
-        self._S = None
-        self._cb: Progress | None = None
+        self.solver_options = {**RESOLVE_OPTIONS, **(solver_options or {})}
+        self._cache: dict = {}  # (structure key, window stages) → (nlpsol function, callback)
         self.reused = 0  # solves that reused the function (for the bench)
         self.built = 0
 
@@ -67,30 +76,33 @@ class Resolver:
         representation = guess.summary.get("representation", "fd")
         t0 = time.perf_counter()
         problem = Problem(task, representation)
-        if problem.K != guess.t.size:
-            raise TaskError(f"the motion has {guess.t.size} samples, the task on {representation} {problem.K}", "guess")
-        key = structure_key(problem)
-        ipopt = get_solver("ipopt")
-        reused = key == self._key
+        w0, lam_g, lam_x = _start(problem, guess)
+        part = None if window is None else WindowNLP(problem, w0, window)
+        nlp_of = problem if part is None else part
+        key = (structure_key(problem), None if part is None else (part.a, part.b))
+        reused = key in self._cache
         if not reused:
-            opts = ipopt.options(problem, self.max_iterations, self.tolerance, self.solver_options)
-            self._cb = Progress(problem.nlp, None)
-            self._S = make_nlpsol(problem, "ipopt", "ipopt", opts, self._cb)
-            self._key = key
+            opts = get_solver("ipopt").options(nlp_of, self.max_iterations, self.tolerance, self.solver_options)
+            cb = Progress(nlp_of.nlp, None)
+            self._cache = {key: (make_nlpsol(nlp_of, "ipopt", "ipopt", opts, cb), cb)}  # the newest only
             self.built += 1
         else:
             self.reused += 1
-        cb = self._cb
+        S, cb = self._cache[key]
         cb.printer, cb.rows, cb.last, cb.t0 = progress, [], None, time.perf_counter()
-        w0, lam_g, lam_x = _start(problem, guess)
-        bounds = window_bounds(problem, w0, window) if window is not None else None
+        cb.lbg, cb.ubg = nlp_of.nlp.lbg, nlp_of.nlp.ubg
         setup = time.perf_counter() - t0
-        res = call_nlpsol(self._S, cb, problem, w0, lam_g, lam_x, outcome, setup_seconds=setup, bounds=bounds)
+        if part is None:
+            res = call_nlpsol(S, cb, problem, w0, lam_g, lam_x, outcome, setup_seconds=setup)
+        else:
+            sub = part.start(lam_g, lam_x)
+            res = part.merge(call_nlpsol(S, cb, part, sub[0], sub[1], sub[2], outcome, setup_seconds=setup))
         motion = make_motion(problem, res, "ipopt", build_seconds=setup)
         motion.summary["resolve"] = {
             "reused_function": reused,
             "window": None if window is None else [int(window[0]), int(window[1])],
             "window_seconds": None if window is None else [float(motion.t[window[0]]), float(motion.t[window[1]])],
+            "variables": int(nlp_of.nlp.nw),
         }
         if interrupt.requested():
             return mark_interrupted(motion, interrupt.requested())
@@ -112,29 +124,91 @@ def _start(problem: Problem, guess: Motion):
     return problem.guess_from_motion(guess), None, None
 
 
-def window_bounds(problem: Problem, w0: np.ndarray, window: tuple[int, int]) -> dict:
-    """The bounds that re-solve only samples k0 … k1: the stages outside fixed at w0, the rows
-    that then depend on fixed variables alone freed."""
-    nlp = problem.nlp
-    k0, k1 = int(window[0]), int(window[1])
-    if not 0 <= k0 < k1 <= problem.K - 1:
-        raise TaskError(f"a window runs over samples 0 … {problem.K - 1}, k0 < k1; got {k0} … {k1}", "window")
-    fixed = np.ones(nlp.S, dtype=bool)
-    fixed[k0 : k1 + 1] = False
-    lbx, ubx = nlp.flat(nlp.lbx).copy(), nlp.flat(nlp.ubx).copy()
-    Z0 = nlp.unflat(w0)
-    Zl, Zu = nlp.unflat(lbx), nlp.unflat(ubx)
-    Zl[:, fixed] = Z0[:, fixed]
-    Zu[:, fixed] = Z0[:, fixed]
-    lbg, ubg = nlp.lbg.copy(), nlp.ubg.copy()
-    for b in nlp.cons:
-        on_next = _depends_on_next(b.fn)  # (m,) rows that read the partner stage's variables
-        for j in range(b.stages.size):
-            if not fixed[b.stages[j]]:
+class WindowNLP:
+    """The whole problem's blocks on samples k0 … k1 (their stages free) and one stage on each
+    side fixed at w0: ``nlp`` to solve, ``start`` its start from the whole problem's, ``merge``
+    its result back into the whole problem's decision vector and multipliers."""
+
+    def __init__(self, problem: Problem, w0: np.ndarray, window: tuple[int, int]):
+        full = problem.nlp
+        K, S = problem.K, full.S
+        k0, k1 = int(window[0]), int(window[1])
+        if not 0 <= k0 < k1 <= K - 1:
+            raise TaskError(f"a window runs over samples 0 … {K - 1}, k0 < k1; got {k0} … {k1}", "window")
+        lo, hi = k0, (k1 if k1 < K - 1 else S - 1)  # the last sample takes the terminal stage with it
+        a, b = (lo - 1 if lo > 0 else lo), (hi + 1 if hi < S - 1 else hi)
+        self.full, self.w0, self.a, self.b = full, np.asarray(w0, float), a, b
+        fixed = np.ones(b - a + 1, dtype=bool)
+        fixed[lo - a : hi - a + 1] = False
+        sub = StageNLP(full.nz, b - a + 1, terminal=full.nterm if b == S - 1 else full.nz)
+        Z0 = full.unflat(w0)
+        self.pairs = []  # (the whole problem's block, its columns taken, the window's block)
+        for blk in full.blocks:
+            st, pa = blk.stages, blk.partner
+            inside = (st >= a) & (st <= b) & (pa >= a) & (pa <= b)
+            free_st = (st >= lo) & (st <= hi)
+            free_pa = (pa >= lo) & (pa <= hi)
+            if np.any((free_st | free_pa) & ~inside):
+                raise TaskError(
+                    f"{blk.name} ties the window's samples to others outside it; re-solve the whole motion", "window"
+                )
+            sel = np.flatnonzero(inside & (free_st | free_pa))  # instances on fixed stages alone are constants
+            if sel.size == 0:
                 continue
-            rows = b.rows[:, j] if fixed[b.partner[j]] else b.rows[~on_next, j]
-            lbg[rows], ubg[rows] = -np.inf, np.inf
-    return {"lbx": nlp.flat(Zl), "ubx": nlp.flat(Zu), "lbg": lbg, "ubg": ubg}
+            lower = upper = None
+            if not blk.objective:
+                lower, upper = blk.lower[:, sel].copy(), blk.upper[:, sel].copy()
+                reads = _depends_on_next(blk.fn)
+                for j, c in enumerate(sel):
+                    if not free_st[c]:  # its stage fixed, its partner free: only rows that read the partner
+                        lower[~reads, j], upper[~reads, j] = -np.inf, np.inf
+            nb = Block(
+                blk.name,
+                blk.fn,
+                st[sel] - a,
+                blk.params[:, sel],
+                lower,
+                upper,
+                objective=blk.objective,
+                partner=pa[sel] - a,
+                chain=blk.chain,
+            )
+            sub.add(nb)
+            self.pairs.append((blk, sel, nb))
+        sub.lbx[:, :] = full.lbx[:, a : b + 1]
+        sub.ubx[:, :] = full.ubx[:, a : b + 1]
+        sub.lbx[:, fixed] = Z0[:, a : b + 1][:, fixed]
+        sub.ubx[:, fixed] = Z0[:, a : b + 1][:, fixed]
+        sub.build()
+        self.nlp = sub
+
+    def start(self, lam_g, lam_x):
+        """(w, λ_g, λ_x) of the window from the whole problem's."""
+        sub, full = self.nlp, self.full
+        w = sub.flat(full.unflat(self.w0)[:, self.a : self.b + 1])
+        lg = None
+        if lam_g is not None:
+            lg = np.zeros(sub.ng)
+            for blk, sel, nb in self.pairs:
+                if not blk.objective:
+                    lg[nb.rows.ravel()] = lam_g[blk.rows[:, sel].ravel()]
+        lx = None if lam_x is None else sub.flat(full.unflat(lam_x)[:, self.a : self.b + 1])
+        return w, lg, lx
+
+    def merge(self, res):
+        """The window's SolverResult as the whole problem's (the motion outside unchanged)."""
+        import dataclasses
+
+        sub, full = self.nlp, self.full
+        Z = full.unflat(self.w0)
+        Z[:, self.a : self.b + 1] = sub.unflat(res.w)
+        lam_g = np.zeros(full.ng)
+        for blk, sel, nb in self.pairs:
+            if not blk.objective:
+                lam_g[blk.rows[:, sel].ravel()] = res.lam_g[nb.rows.ravel()]
+        LX = np.zeros((full.nz, full.S))
+        LX[:, self.a : self.b + 1] = sub.unflat(res.lam_x)
+        return dataclasses.replace(res, w=full.flat(Z), lam_g=lam_g, lam_x=full.flat(LX))
 
 
 _NEXT: dict = {}
@@ -143,9 +217,11 @@ _NEXT: dict = {}
 def _depends_on_next(fn) -> np.ndarray:
     """(m,) bool: which outputs of a block's function (z_k, z_next, p) read z_next."""
     key = id(fn)
-    if key not in _NEXT:
+    if key not in _NEXT or _NEXT[key][0] is not fn:
         sp = fn.jac_sparsity(0, 1)
         dep = np.zeros(fn.size1_out(0), dtype=bool)
         dep[np.unique(np.asarray(sp.get_triplet()[0], dtype=int))] = True
+        if len(_NEXT) > 2048:  # (each build makes new functions: keep the newest only)
+            _NEXT.clear()
         _NEXT[key] = (fn, dep)
     return _NEXT[key][1]
