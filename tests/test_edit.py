@@ -295,11 +295,57 @@ def test_the_page_drags_a_handle_resolves_and_saves(tmp_path):
 
             got = site(characters.luxo(), q[50], "head_tip")
             np.testing.assert_allclose(got[[0, 2]], np.array(edit["position"])[[0, 2]], atol=1e-6)
+            # the timeline: the new point constraint's diamond dragged from 0.5 s to 0.55 s moves
+            # it; Ctrl-Z takes the move back
+            n = len(page.evaluate("window.spacetime.editor.scene.constraint"))
+            box = page.locator("#timeline").bounding_box()
+            x_of = lambda t: box["x"] + 90 + t / 1.0 * (box["width"] - 90 - 12)  # noqa: E731 (editor.js: PADL 90)
+            page.mouse.move(x_of(0.5), box["y"] + 14)
+            page.mouse.down()
+            page.mouse.move(x_of(0.53), box["y"] + 14, steps=3)
+            page.mouse.move(x_of(0.55), box["y"] + 14, steps=3)
+            page.mouse.up()
+            moved = "window.spacetime.editor.scene.constraint.some(c => c.point === 'head_tip' && Math.abs(c.at - 0.55) < 1e-9)"
+            _wait(page, moved)
+            _wait(page, "window.spacetime.editor.state === 'solved'")
+            page.keyboard.press("Control+z")
+            _wait(page, "!(" + moved + ")")
+            _wait(
+                page,
+                "window.spacetime.editor.state === 'solved' && window.spacetime.editor.shown === window.spacetime.editor.gen",
+            )
+            assert len(page.evaluate("window.spacetime.editor.scene.constraint")) == n
             # a bad edit from the page: said, and the motion stays
             shown = page.evaluate("window.spacetime.editor.shown")
             page.evaluate("window.spacetime.editor.edit({op: 'point', time: 0.5, point: 'nose', position: [0, 0, 1]})")
             _wait(page, "document.getElementById('error').textContent.includes('nose')")
             assert page.evaluate("window.spacetime.editor.shown") == shown
+            # a second client, a script on the same socket: its edit reaches the page too
+            from websockets.exceptions import InvalidStatus
+            from websockets.sync.client import connect
+
+            ws_url = f"ws://127.0.0.1:{port}/ws?token={token}"
+            with pytest.raises(InvalidStatus):
+                connect(ws_url.replace(token, "x" + token), open_timeout=10)
+            before = page.evaluate("(() => { const m = window.spacetime.editor.motion; return [m.objective, m.q]; })()")
+            with connect(ws_url, open_timeout=10) as ws:
+                first = json.loads(ws.recv(timeout=30))
+                assert first["type"] == "scene" and first["scene"]["name"] == "luxo-jump"
+                weight = 1.5
+                ws.send(json.dumps({"type": "edit", "edit": {"op": "objective", "index": 0, "weight": weight}}))
+                gen = None
+                while True:
+                    msg = json.loads(ws.recv(timeout=120))
+                    if msg["type"] == "scene" and msg["scene"]["objective"][0].get("weight") == weight:
+                        gen = msg["gen"]
+                    if gen is not None and msg["type"] == "motion" and msg["gen"] == gen:
+                        break
+                assert msg["status"] == "solved"
+                # effort is the only term: weighting it scales the objective, not the optimal motion
+                assert msg["objective"] == pytest.approx(weight * before[0], rel=1e-6)
+                np.testing.assert_allclose(np.array(msg["q"]), np.array(before[1]), atol=1e-5)
+            _wait(page, f"window.spacetime.editor.shown >= {gen}")
+            page_scene = page.evaluate("window.spacetime.editor.scene")
             # save: the scene file and the folder spacetime solve writes
             page.click("#save")
             _wait(page, "!!window.spacetime.editor.saved", timeout=300)
@@ -320,6 +366,7 @@ def test_the_page_drags_a_handle_resolves_and_saves(tmp_path):
     scene = tomllib.loads((tmp_path / "edited.toml").read_text())
     (entry,) = [c for c in scene["constraint"] if c.get("point") == "head_tip" and c["at"] == 0.5]
     assert entry["position"] == pytest.approx({"x": edit["position"][0], "z": edit["position"][2]}, abs=1e-12)
+    assert scene == page_scene  # the file reads back as the scene edited, exactly
     summary = json.loads((Path(saved["out"]) / "summary.json").read_text())
     assert summary["status"] == "solved"
 

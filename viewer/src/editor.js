@@ -317,8 +317,13 @@ export function runEditor(boot) {
       else g.fillRect(X(0), ROW.window - 6, X(T()) - X(0), 12);
       g.fillStyle = "#335";
       g.fillText(Array.isArray(ed.window) ? "set" : ed.window === "whole" ? "whole" : "auto", X(T()) - 30, ROW.window + 4);
-      (ed.scene.contact || []).forEach((c, i) => {
+      (ed.scene.contact || []).forEach((c0, i) => {
         const sel = selected && selected.kind === "contact" && selected.index === i;
+        let c = c0;
+        if (tdrag && tdrag.kind === "contact" && tdrag.index === i) {
+          if (tdrag.edge) c = { ...c0, [tdrag.edge]: tdrag.t };
+          else c = { ...c0, start: c0.start + tdrag.t - tdrag.from, end: c0.end + tdrag.t - tdrag.from };
+        }
         g.fillStyle = sel ? "#e8590c" : "#adb5bd";
         g.fillRect(X(c.start), ROW.contacts - 6, Math.max(X(c.end) - X(c.start), 2), 12);
         g.fillStyle = "#222";
@@ -372,7 +377,7 @@ export function runEditor(boot) {
       const y = e.clientY - b.top;
       const p = pick(x, y);
       selected = p && p.kind !== "window" ? { kind: p.kind, index: p.index } : null;
-      if (p && (p.kind === "constraint" || p.edge)) tdrag = { ...p, t: tAt(x) };
+      if (p && (p.kind === "constraint" || p.kind === "contact")) tdrag = { ...p, t: snap(tAt(x)), from: snap(tAt(x)) };
       else if (p && p.kind === "window") tdrag = { kind: "window", t0: snap(tAt(x)), t: snap(tAt(x)) };
       else {
         v.pause();
@@ -394,6 +399,12 @@ export function runEditor(boot) {
       if (d.kind === "constraint" && Math.abs(d.t - ed.scene.constraint[d.index].at) > 1e-9)
         ed.edit({ op: "move", index: d.index, time: d.t });
       else if (d.kind === "contact" && d.edge) ed.edit({ op: "contact", index: d.index, [d.edge]: d.t });
+      else if (d.kind === "contact" && Math.abs(d.t - d.from) > 1e-9) {
+        // the whole phase moved, kept within the motion
+        const c = ed.scene.contact[d.index];
+        const shift = Math.max(-c.start, Math.min(T() - c.end, d.t - d.from));
+        ed.edit({ op: "contact", index: d.index, start: snap(c.start + shift), end: snap(c.end + shift) });
+      }
       else if (d.kind === "window" && Math.abs(d.t - d.t0) > 1e-9)
         send({ type: "window", window: [Math.min(d.t0, d.t), Math.max(d.t0, d.t)] });
       drawTimeline();

@@ -92,10 +92,14 @@ class EditServer:
             await self._stopped.wait()
 
     def stop(self) -> None:
+        """Stop serving (a second call does nothing)."""
         if self._from_session in self.session.listeners:
             self.session.listeners.remove(self._from_session)
-        if self._loop is not None and self._stopped is not None:
-            self._loop.call_soon_threadsafe(self._stopped.set)
+        if self._loop is not None and self._stopped is not None and not self._loop.is_closed():
+            try:
+                self._loop.call_soon_threadsafe(self._stopped.set)
+            except RuntimeError:  # the loop closed meanwhile: nothing left to stop
+                pass
         if self._thread is not None:
             self._thread.join(5)
         self._pool.shutdown(wait=False, cancel_futures=True)
