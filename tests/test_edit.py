@@ -26,6 +26,7 @@ import pytest
 from spacetime.core.errors import SceneError
 from spacetime.edit import Session, apply_edit
 from spacetime.io.scene import parse_scene, scene_path
+from spacetime.model import characters
 from spacetime.model.mjcf import to_mjcf
 from spacetime.pipeline.resolve import RESOLVE_OPTIONS, Resolver
 from spacetime.viz.viewer import HEADLESS_CHROMIUM_ARGS
@@ -291,10 +292,24 @@ def test_the_page_drags_a_handle_resolves_and_saves(tmp_path):
             assert edit["op"] == "point" and edit["point"] == "head_tip" and edit["time"] == pytest.approx(0.5)
             assert page.evaluate("window.spacetime.editor.state") == "solved"
             q = np.array(page.evaluate("window.spacetime.editor.motion.q"))
-            from spacetime.model import characters
-
             got = site(characters.luxo(), q[50], "head_tip")
             np.testing.assert_allclose(got[[0, 2]], np.array(edit["position"])[[0, 2]], atol=1e-6)
+            # a newer drag stops the solve in flight: the landing dragged 30 cm, then, while that
+            # solves, 2 cm; only the second is answered, and its motion puts the toe there
+            page.evaluate("window.spacetime.frame(window.spacetime.frames - 1)")
+            toe = np.array(page.evaluate("window.spacetime.editor.handlePosition('toe')"))
+            g0 = page.evaluate("window.spacetime.editor.gen")
+            page.evaluate(f"window.spacetime.editor.drag('toe', {[float(toe[0] + 0.3), 0.0, 0.0]})")
+            _wait(page, f"window.spacetime.editor.gen > {g0} && window.spacetime.editor.state === 'solving'")
+            time.sleep(0.3)
+            page.evaluate(f"window.spacetime.editor.drag('toe', {[float(toe[0] + 0.02), 0.0, 0.0]})")
+            _wait(page, f"window.spacetime.editor.shown >= {g0 + 2}")
+            assert page.evaluate("window.spacetime.editor.cancelled").count(g0 + 1) == 1
+            m = page.evaluate("window.spacetime.editor.motion")
+            assert m["gen"] == g0 + 2 and m["status"] == "solved"
+            got = site(characters.luxo(), np.array(m["q"])[-1], "toe")
+            np.testing.assert_allclose(got[[0, 2]], [toe[0] + 0.02, 0.0], atol=1e-6)
+            page.evaluate("window.spacetime.frame(50)")
             # the timeline: the new point constraint's diamond dragged from 0.5 s to 0.55 s moves
             # it; Ctrl-Z takes the move back
             n = len(page.evaluate("window.spacetime.editor.scene.constraint"))

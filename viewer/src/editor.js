@@ -15,6 +15,7 @@ export function runEditor(boot) {
     lastEdit: null,
     messages: 0,
     errors: [],
+    cancelled: [], // generations whose solve a newer edit stopped
     viewer: null,
   };
   window.spacetime = Object.assign(window.spacetime || {}, { editor: ed, ready: false });
@@ -118,6 +119,7 @@ export function runEditor(boot) {
         break;
       }
       case "cancelled":
+        ed.cancelled.push(msg.gen);
         break;
       case "error":
         ed.errors.push(msg);
