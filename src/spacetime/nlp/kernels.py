@@ -116,7 +116,7 @@ def derive(gi: int, blocks: list, syms: KernelSymbols, nw: int) -> tuple[KernelG
         if not b.chain and (not np.array_equal(b.partner, b.stages + 1) or reads_next)
     }
     facts = {"coupling": coupling, "linear": d["linear"], "constant_hessian": d["constant_hessian"]}
-    zs, zn, P = d["zs"], d["zn"], d["P"]
+    P = d["P"]
     rows = np.vstack([b.rows for b in cons]) if cons else np.zeros((0, n), dtype=np.int64)
     group = KernelGroup(
         blocks=blocks,
@@ -129,14 +129,25 @@ def derive(gi: int, blocks: list, syms: KernelSymbols, nw: int) -> tuple[KernelG
         places=places(
             syms.nz, nw, stages, partner, d["jac"].sparsity(), d["grad"].sparsity(), d["hess"].sparsity(), rows
         ),
-        # values, Jacobian and gradient in separate kernels: a mapped call evaluates all of its
-        # outputs, and IPOPT asks for f and g about twice as often as for their derivatives
-        values=ca.Function(f"group{gi}", [zs, zn, P], [d["r"], d["terms"]]),
-        jac=ca.Function(f"group{gi}_jac", [zs, zn, P], [_nonzeros(d["jac"])]),
-        grad=ca.Function(f"group{gi}_grad", [zs, zn, P], [_nonzeros(d["grad"])]),
-        hess=ca.Function(f"group{gi}_hess", [zs, zn, P, d["lam"], d["sigma"]], [_nonzeros(d["hess"])]),
+        **_kernels(d, gi),
     )
     return group, facts
+
+
+def _kernels(d: dict, gi: int) -> dict:
+    """The group's four kernel functions, made once per derivation (making them costs as much
+    as a rebuild's other work: the humanoid's, 0.2 s) and shared by every NLP that reuses it."""
+    if "kernels" not in d:
+        zs, zn, P = d["zs"], d["zn"], d["P"]
+        d["kernels"] = {
+            # values, Jacobian and gradient in separate kernels: a mapped call evaluates all of its
+            # outputs, and IPOPT asks for f and g about twice as often as for their derivatives
+            "values": ca.Function(f"group{gi}", [zs, zn, P], [d["r"], d["terms"]]),
+            "jac": ca.Function(f"group{gi}_jac", [zs, zn, P], [_nonzeros(d["jac"])]),
+            "grad": ca.Function(f"group{gi}_grad", [zs, zn, P], [_nonzeros(d["grad"])]),
+            "hess": ca.Function(f"group{gi}_hess", [zs, zn, P, d["lam"], d["sigma"]], [_nonzeros(d["hess"])]),
+        }
+    return dict(d["kernels"])
 
 
 _DERIVED: OrderedDict = OrderedDict()  # content key → the symbolic derivatives of a group
