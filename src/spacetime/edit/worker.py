@@ -191,7 +191,6 @@ class Worker:
             return
         if motion.status == "solved" or self.good is None:
             self.good = motion
-        self.motion = motion
         self.send(motion_message(motion, gen, how, window, time.perf_counter() - t0))
 
     def _save(self, job: dict) -> None:
@@ -248,9 +247,13 @@ def _num(x):
 
 
 def _same_grid(motion, task) -> bool:
-    """Whether a re-solve can start from the motion: the same character and steps."""
+    """Whether a re-solve can start from the motion: the same coordinates and steps (a
+    character's shapes or masses may change; its coordinates may not)."""
     t = motion.task
-    return t is not None and t.character == task.character and t.steps == task.steps
+    if t is None or t.steps != task.steps:
+        return False
+    a, b = t.character, task.character
+    return a.coord_names == b.coord_names and a.dof_names == b.dof_names and a.actuated == b.actuated
 
 
 def _scaled(motion, task):
