@@ -97,22 +97,28 @@ class IKResult:
 
 
 @lru_cache(maxsize=64)
-def _ik_functions(robot: Tree, names: tuple) -> tuple:
-    """IPOPT on Σ |p(q) − target|² + pull |q − q0|² for these points, and the residual p(q) − target,
-    both with the targets, q0 and the pull as parameters: made once per character and point set
-    (an initial guess solves IK at every keyframe; building the solver each time cost more than
-    solving)."""
+def _point_residuals(robot: Tree, names: tuple) -> tuple:
+    """Symbols q, targets, axes (1 where a target gives the axis, 0 where it is free), q0, and
+    the residuals (p(q) − target) · axes of the named points, (3 × points,) SX."""
     q = ca.SX.sym("q", robot.nq)
     targets = ca.SX.sym("targets", 3 * len(names))
-    axes = ca.SX.sym("axes", 3 * len(names))  # 1 where a target gives the axis, 0 where it is free
+    axes = ca.SX.sym("axes", 3 * len(names))
     q0 = ca.SX.sym("q0", robot.nq)
-    pull = ca.SX.sym("pull")
     states, _ = forward_kinematics_sx(robot, q)
     resid = []
     for i, name in enumerate(names):
         s, r = point_offset(robot, states, name)
         resid.append(s.p + r - targets[3 * i : 3 * i + 3])
-    r = ca.vertcat(*resid) * axes
+    return q, targets, axes, q0, ca.vertcat(*resid) * axes
+
+
+def _ik_functions(robot: Tree, names: tuple) -> tuple:
+    """IPOPT on Σ |p(q) − target|² + pull |q − q0|² for these points, and the residual p(q) − target,
+    both with the targets, q0 and the pull as parameters: made once per character and point set
+    (an initial guess solves IK at every keyframe; building the solver each time cost more than
+    solving)."""
+    q, targets, axes, q0, r = _point_residuals(robot, names)
+    pull = ca.SX.sym("pull")
     opts = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-14, "ipopt.max_iter": 500}
     p = ca.vertcat(targets, axes, q0, pull)
     solver = ca.nlpsol("ik", "ipopt", {"x": q, "p": p, "f": ca.sumsqr(r) + pull * ca.sumsqr(q - q0)}, opts)
@@ -194,16 +200,7 @@ def nearest_pose(robot: Character, targets: dict, q0, tolerance: float = 1e-9) -
 @lru_cache(maxsize=32)
 def _nearest_functions(robot: Tree, names: tuple) -> tuple:
     """IPOPT on min |q − q0|² s.t. p(q) = targets (given axes) and unit quaternions."""
-    q = ca.SX.sym("q", robot.nq)
-    targets = ca.SX.sym("targets", 3 * len(names))
-    axes = ca.SX.sym("axes", 3 * len(names))
-    q0 = ca.SX.sym("q0", robot.nq)
-    states, _ = forward_kinematics_sx(robot, q)
-    resid = []
-    for i, name in enumerate(names):
-        s, r = point_offset(robot, states, name)
-        resid.append(s.p + r - targets[3 * i : 3 * i + 3])
-    r = ca.vertcat(*resid) * axes
+    q, targets, axes, q0, r = _point_residuals(robot, names)
     unit = [ca.sumsqr(q[sl]) - 1 for sl in robot.quaternion_slices()]
     opts = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-12, "ipopt.max_iter": 200}
     p = ca.vertcat(targets, axes, q0)

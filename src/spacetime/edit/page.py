@@ -1,12 +1,12 @@
-"""The editor's page: the viewer's (the same script, shapes, forces, plots and scrubber) with a
-toolbar, a timeline and the controls; its motion comes over the WebSocket."""
+"""The editor's page: the viewer's (the same script, style, shapes, forces, plots and scrubber)
+with a toolbar, a timeline and the controls; its motion comes over the WebSocket."""
 
 from __future__ import annotations
 
 import json
 
 from spacetime.core.errors import SpacetimeError
-from spacetime.viz.viewer import BUNDLE
+from spacetime.viz.viewer import BUNDLE, STYLE
 
 
 def editor_html(session, ws_url: str, port: int) -> str:
@@ -22,6 +22,7 @@ def editor_html(session, ws_url: str, port: int) -> str:
     )
     return _PAGE.format(
         title=_esc(f"spacetime edit · {session.name}"),
+        style=STYLE,
         csp=csp,
         config=config,
         script=BUNDLE.read_text().replace("</script", "<\\/script"),
@@ -40,29 +41,21 @@ _PAGE = """<!doctype html>
 <meta http-equiv="Content-Security-Policy" content="{csp}">
 <title>{title}</title>
 <style>
-html, body {{ margin: 0; height: 100%; font: 13px system-ui, sans-serif; color: #222; background: #f7f8fa; }}
-#app {{ display: flex; flex-direction: column; height: 100%; }}
+{style}
 #tools {{ display: flex; gap: 6px; align-items: center; padding: 4px 8px; background: #fff; border-bottom: 1px solid #dde; flex-wrap: wrap; }}
 #status {{ flex: 1; min-width: 20em; color: #334; }}
 #status[data-kind="solving"] {{ color: #1864ab; }}
 #status[data-kind="ok"] {{ color: #2b8a3e; }}
 #status[data-kind="error"] {{ color: #c92a2a; }}
 #error {{ display: none; background: #fff5f5; color: #c92a2a; border-bottom: 1px solid #ffc9c9; padding: 4px 8px; }}
-#view {{ flex: 1 1 55%; min-height: 220px; position: relative; overflow: hidden; }}
-#view canvas {{ display: block; }}
-#bar {{ display: flex; gap: 10px; align-items: center; padding: 6px 10px; background: #fff; border-top: 1px solid #dde; }}
-#scrub {{ flex: 1; }}
-#clock {{ font-variant-numeric: tabular-nums; min-width: 12em; text-align: right; }}
+#view {{ flex: 1 1 55%; min-height: 220px; overflow: hidden; }}
 #timeline {{ width: 100%; height: 66px; display: block; background: #fff; border-top: 1px solid #eef; cursor: pointer; }}
 #controls {{ display: flex; gap: 12px; align-items: center; padding: 4px 10px; background: #fff; flex-wrap: wrap; }}
 #controls input {{ width: 6em; }}
 .term {{ white-space: nowrap; }}
-#plots {{ display: flex; gap: 8px; padding: 6px 8px; flex: 0 0 auto; }}
-.plot {{ flex: 1; min-width: 0; background: #fff; border: 1px solid #dde; border-radius: 4px; padding: 4px; }}
-.plot canvas {{ width: 100%; height: 120px; display: block; cursor: crosshair; }}
-.ptitle {{ font-weight: 600; margin-bottom: 2px; }}
-.legend {{ font-size: 11px; display: flex; flex-wrap: wrap; gap: 2px 10px; }}
+.plot canvas {{ height: 120px; }}
 button, select, input {{ font: inherit; }}
+#info:empty {{ display: none; }}
 </style>
 </head>
 <body>

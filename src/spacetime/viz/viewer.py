@@ -260,7 +260,11 @@ def viewer_html(motion, max_frames: int = MAX_FRAMES) -> str:
         f"{motion.t.size} samples · {s.get('iterations', '?')} iterations of {s.get('solver', '?')}"
     )
     return _PAGE.format(
-        title=_esc(title), info=_esc(info), data=data, script=BUNDLE.read_text().replace("</script", "<\\/script")
+        title=_esc(title),
+        info=_esc(info),
+        data=data,
+        style=STYLE,
+        script=BUNDLE.read_text().replace("</script", "<\\/script"),
     )
 
 
@@ -278,6 +282,23 @@ def write_viewer(motion, path, max_frames: int = MAX_FRAMES) -> Path:
     return path
 
 
+# the page's style, shared with the editor's page (spacetime.edit.page), which adds its own
+STYLE = """html, body { margin: 0; height: 100%; font: 13px system-ui, sans-serif; color: #222; background: #f7f8fa; }
+#app { display: flex; flex-direction: column; height: 100%; }
+#view { flex: 1 1 60%; min-height: 240px; position: relative; }
+#view canvas { display: block; }
+#info { position: absolute; left: 8px; top: 6px; color: #445; background: #ffffffb0; padding: 2px 6px; border-radius: 4px; }
+#bar { display: flex; gap: 10px; align-items: center; padding: 6px 10px; background: #fff; border-top: 1px solid #dde; }
+#scrub { flex: 1; }
+#clock { font-variant-numeric: tabular-nums; min-width: 12em; text-align: right; }
+#plots { display: flex; gap: 8px; padding: 6px 8px; flex: 0 0 auto; }
+.plot { flex: 1; min-width: 0; background: #fff; border: 1px solid #dde; border-radius: 4px; padding: 4px; }
+.plot canvas { width: 100%; height: 150px; display: block; cursor: crosshair; }
+.ptitle { font-weight: 600; margin-bottom: 2px; }
+.legend { font-size: 11px; display: flex; flex-wrap: wrap; gap: 2px 10px; }
+button, select { font: inherit; }
+"""
+
 _PAGE = """<!doctype html>
 <html lang="en">
 <head>
@@ -286,21 +307,7 @@ _PAGE = """<!doctype html>
 <meta http-equiv="Content-Security-Policy" content="default-src 'none'; script-src 'unsafe-inline'; style-src 'unsafe-inline'; img-src data: blob:">
 <title>{title}</title>
 <style>
-html, body {{ margin: 0; height: 100%; font: 13px system-ui, sans-serif; color: #222; background: #f7f8fa; }}
-#app {{ display: flex; flex-direction: column; height: 100%; }}
-#view {{ flex: 1 1 60%; min-height: 240px; position: relative; }}
-#view canvas {{ display: block; }}
-#info {{ position: absolute; left: 8px; top: 6px; color: #445; background: #ffffffb0; padding: 2px 6px; border-radius: 4px; }}
-#bar {{ display: flex; gap: 10px; align-items: center; padding: 6px 10px; background: #fff; border-top: 1px solid #dde; }}
-#scrub {{ flex: 1; }}
-#clock {{ font-variant-numeric: tabular-nums; min-width: 12em; text-align: right; }}
-#plots {{ display: flex; gap: 8px; padding: 6px 8px; flex: 0 0 auto; }}
-.plot {{ flex: 1; min-width: 0; background: #fff; border: 1px solid #dde; border-radius: 4px; padding: 4px; }}
-.plot canvas {{ width: 100%; height: 150px; display: block; cursor: crosshair; }}
-.ptitle {{ font-weight: 600; margin-bottom: 2px; }}
-.legend {{ font-size: 11px; display: flex; flex-wrap: wrap; gap: 2px 10px; }}
-button, select {{ font: inherit; }}
-</style>
+{style}</style>
 </head>
 <body>
 <div id="app">
