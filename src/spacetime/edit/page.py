@@ -53,6 +53,7 @@ _PAGE = """<!doctype html>
 #controls {{ display: flex; gap: 12px; align-items: center; padding: 4px 10px; background: #fff; flex-wrap: wrap; }}
 #controls input {{ width: 6em; }}
 .term {{ white-space: nowrap; }}
+#add-term {{ max-width: 24em; }}
 .plot canvas {{ height: 120px; }}
 button, select, input {{ font: inherit; }}
 #info:empty {{ display: none; }}
