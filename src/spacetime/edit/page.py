@@ -6,7 +6,7 @@ from __future__ import annotations
 import json
 
 from spacetime.core.errors import SpacetimeError
-from spacetime.viz.viewer import BUNDLE, STYLE
+from spacetime.viz.viewer import BAR, BUNDLE, STYLE
 
 
 def editor_html(session, ws_url: str, port: int) -> str:
@@ -23,6 +23,7 @@ def editor_html(session, ws_url: str, port: int) -> str:
     return _PAGE.format(
         title=_esc(f"spacetime edit · {session.name}"),
         style=STYLE,
+        bar=BAR,
         csp=csp,
         config=config,
         script=BUNDLE.read_text().replace("</script", "<\\/script"),
@@ -74,14 +75,7 @@ button, select, input {{ font: inherit; }}
   </div>
   <div id="error"></div>
   <div id="view"><div id="info"></div></div>
-  <div id="bar">
-    <button id="play">pause</button>
-    <input id="scrub" type="range" min="0" max="0" step="1" value="0" aria-label="time">
-    <label>speed <select id="speed">
-      <option value="0.1">0.1×</option><option value="0.25">0.25×</option><option value="0.5">0.5×</option>
-      <option value="1" selected>1×</option><option value="2">2×</option></select></label>
-    <span id="clock"></span>
-  </div>
+{bar}
   <canvas id="timeline"></canvas>
   <div id="controls"></div>
   <div id="plots"></div>

@@ -264,6 +264,7 @@ def viewer_html(motion, max_frames: int = MAX_FRAMES) -> str:
         info=_esc(info),
         data=data,
         style=STYLE,
+        bar=BAR,
         script=BUNDLE.read_text().replace("</script", "<\\/script"),
     )
 
@@ -282,7 +283,17 @@ def write_viewer(motion, path, max_frames: int = MAX_FRAMES) -> Path:
     return path
 
 
-# the page's style, shared with the editor's page (spacetime.edit.page), which adds its own
+# the playback bar under the view, shared with the editor's page (spacetime.edit.page)
+BAR = """  <div id="bar">
+    <button id="play">pause</button>
+    <input id="scrub" type="range" min="0" max="0" step="1" value="0" aria-label="time">
+    <label>speed <select id="speed">
+      <option value="0.1">0.1×</option><option value="0.25">0.25×</option><option value="0.5">0.5×</option>
+      <option value="1" selected>1×</option><option value="2">2×</option></select></label>
+    <span id="clock"></span>
+  </div>"""
+
+# the page's style, shared with the editor's page, which adds its own
 STYLE = """html, body { margin: 0; height: 100%; font: 13px system-ui, sans-serif; color: #222; background: #f7f8fa; }
 #app { display: flex; flex-direction: column; height: 100%; }
 #view { flex: 1 1 60%; min-height: 240px; position: relative; }
@@ -312,14 +323,7 @@ _PAGE = """<!doctype html>
 <body>
 <div id="app">
   <div id="view"><div id="info">{info}</div></div>
-  <div id="bar">
-    <button id="play">pause</button>
-    <input id="scrub" type="range" min="0" max="0" step="1" value="0" aria-label="time">
-    <label>speed <select id="speed">
-      <option value="0.1">0.1×</option><option value="0.25">0.25×</option><option value="0.5">0.5×</option>
-      <option value="1" selected>1×</option><option value="2">2×</option></select></label>
-    <span id="clock"></span>
-  </div>
+{bar}
   <div id="plots"></div>
 </div>
 <script id="motion" type="application/json">{data}</script>
