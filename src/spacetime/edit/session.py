@@ -144,18 +144,17 @@ class Session:
         return parse_scene(scene, self._src())
 
     def undo(self) -> int:
-        if not self.past:
-            raise SceneError("nothing to undo", "op")
-        self.future.append(self.scene)
-        self.scene = self.past.pop()
-        self.task = self._parse(self.scene)
-        return self._solve(None)
+        return self._travel(self.past, self.future, "undo")
 
     def redo(self) -> int:
-        if not self.future:
-            raise SceneError("nothing to redo", "op")
-        self.past.append(self.scene)
-        self.scene = self.future.pop()
+        return self._travel(self.future, self.past, "redo")
+
+    def _travel(self, source: list, other: list, what: str) -> int:
+        """The scene on top of ``source`` made current, the current one kept on ``other``."""
+        if not source:
+            raise SceneError(f"nothing to {what}", "op")
+        other.append(self.scene)
+        self.scene = source.pop()
         self.task = self._parse(self.scene)
         return self._solve(None)
 

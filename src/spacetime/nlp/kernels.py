@@ -35,6 +35,7 @@ class KernelGroup:
     jac: ca.Function  # -> nonzeros of ∂r/∂(z_k, z_partner)
     grad: ca.Function  # -> nonzeros of ∂Σterms/∂(z_k, z_partner)
     hess: ca.Function  # (…, λ (m,), σ) -> nonzeros of the upper triangle of ∇²(σ Σterms + λᵀ r)
+    key: str = ""  # a digest of the blocks' functions (the derivation's, ``_derived``)
 
     @property
     def n(self) -> int:
@@ -130,6 +131,7 @@ def derive(gi: int, blocks: list, syms: KernelSymbols, nw: int) -> tuple[KernelG
             syms.nz, nw, stages, partner, d["jac"].sparsity(), d["grad"].sparsity(), d["hess"].sparsity(), rows
         ),
         **_kernels(d, gi),
+        key=d["key"],
     )
     return group, facts
 
@@ -183,6 +185,7 @@ def _derived(blocks: list, syms: KernelSymbols) -> dict:
     lagr = (sigma * ca.sum1(terms) if objs else 0) + (ca.dot(lam, r) if m else 0)
     hess = ca.triu(ca.hessian(lagr, zz)[0]) if (m or objs) else ca.SX(2 * nz, 2 * nz)
     d = {
+        "key": key,
         "zs": zs,
         "zn": zn,
         "P": ca.vertcat(*pks),

@@ -1,12 +1,12 @@
 """Solving a task again after a small change, fast: the editor's re-solve (``spacetime.edit``).
 
-A ``Resolver`` keeps the last problem it built and IPOPT's nlpsol function on it. A task whose
-NLP has the same structure as the last one — the same blocks, stages, parameters and stage
-functions; only bounds moved (a dragged target, a weight is no bound and rebuilds) — is solved
-by that function again with the new bounds: nothing is rebuilt or re-derived. The start is the
+A ``Resolver`` keeps IPOPT's nlpsol function of the last task it solved. A task whose NLP has
+the same structure — the same stage functions, stages and parameters; only bounds moved (a
+dragged target; a weight is no bound and rebuilds) — is solved by that function again with the
+new bounds: no nlpsol is made again, and the stage derivatives come from the kernels' cache. The start is the
 motion on screen (its decision vector), so a small change takes few iterations.
 
-A *time window* [k0, k1] of samples re-solves only there (``window_nlp``): an NLP of the whole
+A *time window* [k0, k1] of samples re-solves only there (``WindowNLP``): an NLP of the whole
 task's blocks on the window's stages and one fixed stage at each end, held at the motion's
 values — so the chain's links across the window's ends hold the positions and velocities there,
 and every equation of the whole task holds on the merged motion (its residuals are computed on
@@ -28,6 +28,7 @@ from spacetime.core.errors import TaskError
 from spacetime.formulation import Problem
 from spacetime.nlp.stage_nlp import Block, StageNLP
 from spacetime.pipeline.result import make_motion, mark_interrupted
+from spacetime.pipeline.solve import warm_start
 from spacetime.results import Motion
 from spacetime.solvers import get_solver
 from spacetime.solvers.ipopt import outcome
@@ -37,16 +38,15 @@ from spacetime.solvers.progress import Progress
 
 def structure_key(problem: Problem) -> str:
     """A digest of what the NLP's functions depend on (not its bounds): equal keys, the same
-    nlpsol function solves both."""
+    nlpsol function solves both. Each kernel group's functions are digested once, by the
+    derivation (``nlp.kernels``)."""
     nlp = problem.nlp
     h = hashlib.sha256()
     h.update(f"{problem.representation}|{nlp.nz}|{nlp.S}|{nlp.nw}|{nlp.ng}".encode())
-    for b in nlp.blocks:
-        h.update(b.name.encode())
-        h.update(b.fn.serialize().encode())
-        for a in (b.stages, b.partner, b.params):
+    for g in nlp.groups:
+        h.update(g.key.encode())
+        for a in (g.stages, g.partner, g.params, g.rows):
             h.update(np.ascontiguousarray(a).tobytes())
-        h.update(b"o" if b.objective else b"c")
     return h.hexdigest()
 
 
@@ -110,18 +110,12 @@ class Resolver:
 
 
 def _start(problem: Problem, guess: Motion):
-    """(w0, λ_g0, λ_x0): the guess's own decision vector when it has one of this size, else its
-    arrays turned into one."""
-    sol = guess.solution or {}
-    w = sol.get("w")
-    if w is not None and w.size == problem.nlp.nw:
-        lg, lx = sol.get("lam_g"), sol.get("lam_x")
-        return (
-            w,
-            lg if lg is not None and lg.size == problem.nlp.ng else None,
-            lx if lx is not None and lx.size == problem.nlp.nw else None,
-        )
-    return problem.guess_from_motion(guess), None, None
+    """(w0, λ_g0, λ_x0): the guess's own decision vector and multipliers when they fit this
+    problem (``pipeline.solve.warm_start``), else its arrays turned into a start."""
+    try:
+        return warm_start(problem, guess)
+    except TaskError:
+        return problem.guess_from_motion(guess), None, None
 
 
 class WindowNLP:
@@ -158,10 +152,11 @@ class WindowNLP:
             lower = upper = None
             if not blk.objective:
                 lower, upper = blk.lower[:, sel].copy(), blk.upper[:, sel].copy()
-                reads = _depends_on_next(blk.fn)
-                for j, c in enumerate(sel):
-                    if not free_st[c]:  # its stage fixed, its partner free: only rows that read the partner
-                        lower[~reads, j], upper[~reads, j] = -np.inf, np.inf
+                held = ~free_st[sel]  # its stage fixed, its partner free: only rows that read the partner
+                if held.any():
+                    constant = ~_reads_next(blk.fn)
+                    for j in np.flatnonzero(held):
+                        lower[constant, j], upper[constant, j] = -np.inf, np.inf
             nb = Block(
                 blk.name,
                 blk.fn,
@@ -211,17 +206,8 @@ class WindowNLP:
         return dataclasses.replace(res, w=full.flat(Z), lam_g=lam_g, lam_x=full.flat(LX))
 
 
-_NEXT: dict = {}
-
-
-def _depends_on_next(fn) -> np.ndarray:
+def _reads_next(fn) -> np.ndarray:
     """(m,) bool: which outputs of a block's function (z_k, z_next, p) read z_next."""
-    key = id(fn)
-    if key not in _NEXT or _NEXT[key][0] is not fn:
-        sp = fn.jac_sparsity(0, 1)
-        dep = np.zeros(fn.size1_out(0), dtype=bool)
-        dep[np.unique(np.asarray(sp.get_triplet()[0], dtype=int))] = True
-        if len(_NEXT) > 2048:  # (each build makes new functions: keep the newest only)
-            _NEXT.clear()
-        _NEXT[key] = (fn, dep)
-    return _NEXT[key][1]
+    dep = np.zeros(fn.size1_out(0), dtype=bool)
+    dep[np.unique(np.asarray(fn.jac_sparsity(0, 1).get_triplet()[0], dtype=int))] = True
+    return dep

@@ -357,7 +357,7 @@ def _start(problem, solver, task, guess, solver_options):
         return solver.start(problem), None, None, solver_options
     w = (guess.solution or {}).get("w")
     if guess.q.shape[0] == problem.K and w is not None and w.size == problem.nlp.nw:
-        return (*_warm(problem, guess), solver_options)
+        return (*warm_start(problem, guess), solver_options)
     if cont.floating_on_contacts(task) and solver.refinement_options():
         # a refinement of a 3D character: the resampled start is off its dynamics where contact
         # begins and ends (the humanoid's jump: 1 700 N at take-off and landing). The monotone
@@ -372,7 +372,9 @@ def _start(problem, solver, task, guess, solver_options):
     return problem.guess_from_motion(guess), None, None, solver_options
 
 
-def _warm(problem, guess: Motion):
+def warm_start(problem, guess: Motion):
+    """(w, λ_g, λ_x) of a guess solved on this problem's grid (λ_g None when it does not
+    fit); a TaskError when its decision vector does not fit."""
     sol = guess.solution or {}
     w = sol.get("w")
     if w is not None and w.size == problem.nlp.nw:

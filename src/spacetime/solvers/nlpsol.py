@@ -62,7 +62,7 @@ def run_nlpsol(
 def make_nlpsol(problem, name: str, plugin: str, options: dict, cb=None) -> ca.Function:
     """CasADi's nlpsol ``plugin`` on the problem's NLP (``cb``: its iteration callback). The
     function depends on the NLP's structure only, not on its bounds: a task whose numbers moved
-    (a target, a window's fixed stages) is solved again by the same function
+    (a dragged target) is solved again by the same function
     (``pipeline.resolve``)."""
     nlp = problem.nlp
     # no multipliers for parameters (there are none) and no clipping pass afterwards: each cost
@@ -86,14 +86,12 @@ def call_nlpsol(
     outcome=outcome_of,
     status_key: str = "return_status",
     setup_seconds: float = 0.0,
-    bounds: dict | None = None,
 ) -> SolverResult:
-    """Run the nlpsol function ``S`` from w0 (and multipliers), on the problem's bounds or on
-    ``bounds`` ({"lbg", "ubg", "lbx", "ubx"}: another task of the same structure)."""
+    """Run the nlpsol function ``S`` from w0 (and multipliers) on the problem's bounds (``S`` may
+    have been made on another problem of the same structure: ``pipeline.resolve``)."""
     nlp = problem.nlp
     t1 = time.perf_counter()
     args = {"x0": w0, "lbg": nlp.lbg, "ubg": nlp.ubg, "lbx": nlp.flat(nlp.lbx), "ubx": nlp.flat(nlp.ubx)}
-    args.update(bounds or {})
     if lam_g0 is not None:
         args["lam_g0"] = lam_g0
     if lam_x0 is not None:
