@@ -31,6 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
+from spacetime.viz.viewer import finite_number
+
 # a task at most this large (steps × velocities) is re-solved whole; a larger one in a window
 WHOLE_BELOW = 1500
 STATUS_EVERY = 0.1  # s between two progress messages of one solve
@@ -142,8 +144,8 @@ class Worker:
                         "gen": gen,
                         "state": "solving",
                         "iteration": row["iteration"],
-                        "objective": _num(row["objective"]),
-                        "inf_pr": _num(row["inf_pr"]),
+                        "objective": finite_number(row["objective"]),
+                        "inf_pr": finite_number(row["inf_pr"]),
                     }
                 )
 
@@ -238,14 +240,6 @@ def _field(e: BaseException):
     return getattr(e, "field", None)
 
 
-def _num(x):
-    try:
-        x = float(x)
-    except (TypeError, ValueError):
-        return None
-    return x if np.isfinite(x) else None
-
-
 def _same_grid(motion, task) -> bool:
     """Whether a re-solve can start from the motion: the same coordinates and steps (a
     character's shapes or masses may change; its coordinates may not)."""
@@ -280,9 +274,9 @@ def choose_window(task, edit_time, window, motion) -> tuple[int, int] | None:
         return None
     else:
         t0, t1 = float(window[0]), float(window[1])
-    times = np.asarray(motion.t, float)
     if task.timing is not None or task.periodic_map is not None:
         return None  # free timing moves every sample; a periodic motion ties its ends together
+    times = np.asarray(motion.t, float)
     k0, k1 = int(np.argmin(np.abs(times - t0))), int(np.argmin(np.abs(times - t1)))
     if k1 - k0 < 2 or (k0 == 0 and k1 == times.size - 1):
         return None
@@ -315,12 +309,12 @@ def motion_message(motion, gen: int, how: str, window, seconds: float) -> dict:
         "reason": s.get("reason"),
         "how": how,
         "iterations": s.get("iterations"),
-        "objective": _num(s.get("objective")),
-        "objective_terms": {k: _num(v) for k, v in (s.get("objective_terms") or {}).items()},
-        "max_constraint_violation": _num(s.get("max_constraint_violation")),
-        "max_dynamics_residual": _num(s.get("max_dynamics_residual")),
+        "objective": finite_number(s.get("objective")),
+        "objective_terms": {k: finite_number(v) for k, v in (s.get("objective_terms") or {}).items()},
+        "max_constraint_violation": finite_number(s.get("max_constraint_violation")),
+        "max_dynamics_residual": finite_number(s.get("max_dynamics_residual")),
         "seconds": seconds,
-        "solve_seconds": _num(s.get("solve_seconds")),
+        "solve_seconds": finite_number(s.get("solve_seconds")),
         "window": None if window is None else [float(motion.t[window[0]]), float(motion.t[window[1]])],
         "t": np.nan_to_num(np.asarray(motion.t, float)).tolist(),
         "q": np.nan_to_num(np.asarray(motion.q, float)).tolist(),

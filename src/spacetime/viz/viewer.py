@@ -162,9 +162,9 @@ def payload(motion, max_frames: int = MAX_FRAMES) -> dict:
     return {
         "name": str(motion.summary.get("character", "")),
         "status": str(motion.summary.get("status", "")),
-        "objective": _finite(motion.summary.get("objective")),
+        "objective": finite_number(motion.summary.get("objective")),
         "samples": int(motion.t.size),
-        "t": [_finite(x) or 0.0 for x in motion.t[frames]],
+        "t": [finite_number(x) or 0.0 for x in motion.t[frames]],
         "bodies": [{"name": n, "geoms": _geoms(m, b + 1)} for b, n in enumerate(names)],
         "pose": _b64(pose),
         "com": _b64(com),
@@ -176,7 +176,7 @@ def payload(motion, max_frames: int = MAX_FRAMES) -> dict:
         "series": series,
         # a failed solve may hold non-finite numbers: the page still opens (JSON has no NaN)
         "extent": [float(x) for x in np.nan_to_num(np.concatenate([lo, hi]), nan=0.0, posinf=1.0, neginf=-1.0)],
-        "floor": _finite(floor) or 0.0,
+        "floor": finite_number(floor) or 0.0,
         # higher grounds than the floor (a platform to take off from): height and the x-y range
         # of the contact points standing on it
         "platforms": [
@@ -184,7 +184,7 @@ def payload(motion, max_frames: int = MAX_FRAMES) -> dict:
             for h, r in grounds.items()
             if h > floor + 1e-9
         ],
-        "weight": _finite(mass * g) or 1.0,
+        "weight": finite_number(mass * g) or 1.0,
     }
 
 
@@ -219,7 +219,8 @@ def _grounds(motion) -> dict:
     return out
 
 
-def _finite(x):
+def finite_number(x):
+    """x as a float, or None when it is no finite number (JSON has no NaN)."""
     try:
         x = float(x)
     except (TypeError, ValueError):
