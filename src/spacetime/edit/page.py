@@ -5,33 +5,23 @@ from __future__ import annotations
 
 import json
 
-from spacetime.core.errors import SpacetimeError
-from spacetime.viz.viewer import BAR, BUNDLE, STYLE
+from spacetime.viz.viewer import BAR, STYLE, escape_html, script_text
 
 
 def editor_html(session, ws_url: str, port: int) -> str:
-    if not BUNDLE.exists():
-        raise SpacetimeError(
-            f"the viewer's script {BUNDLE.name} is not built; run `make viewer` (it needs Node.js and npm) "
-            "or install spacetime from a built wheel"
-        )
     config = json.dumps({"ws": ws_url}).replace("</", "<\\/")
     csp = (
         "default-src 'none'; script-src 'unsafe-inline'; style-src 'unsafe-inline'; img-src data: blob:; "
         f"connect-src ws://127.0.0.1:{port}"
     )
     return _PAGE.format(
-        title=_esc(f"spacetime edit · {session.name}"),
+        title=escape_html(f"spacetime edit · {session.name}"),
         style=STYLE,
         bar=BAR,
         csp=csp,
         config=config,
-        script=BUNDLE.read_text().replace("</script", "<\\/script"),
+        script=script_text(),
     )
-
-
-def _esc(s: str) -> str:
-    return s.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
 
 
 _PAGE = """<!doctype html>

@@ -245,13 +245,19 @@ def _reach(m) -> np.ndarray:
     return r
 
 
-def viewer_html(motion, max_frames: int = MAX_FRAMES) -> str:
-    """The text of viewer.html for the motion."""
+def script_text() -> str:
+    """The viewer's script, ready to inline in a page (also the editor's: spacetime.edit.page)."""
     if not BUNDLE.exists():
         raise SpacetimeError(
             f"the viewer's script {BUNDLE.name} is not built; run `make viewer` (it needs Node.js and npm) "
             "or install spacetime from a built wheel"
         )
+    return BUNDLE.read_text().replace("</script", "<\\/script")
+
+
+def viewer_html(motion, max_frames: int = MAX_FRAMES) -> str:
+    """The text of viewer.html for the motion."""
+    script = script_text()
     data = json.dumps(payload(motion, max_frames), separators=(",", ":"), allow_nan=False)
     data = data.replace("</", "<\\/")  # never closes the script element early
     title = f"spacetime · {motion.summary.get('character', 'motion')}"
@@ -261,16 +267,16 @@ def viewer_html(motion, max_frames: int = MAX_FRAMES) -> str:
         f"{motion.t.size} samples · {s.get('iterations', '?')} iterations of {s.get('solver', '?')}"
     )
     return _PAGE.format(
-        title=_esc(title),
-        info=_esc(info),
+        title=escape_html(title),
+        info=escape_html(info),
         data=data,
         style=STYLE,
         bar=BAR,
-        script=BUNDLE.read_text().replace("</script", "<\\/script"),
+        script=script,
     )
 
 
-def _esc(s: str) -> str:
+def escape_html(s: str) -> str:
     return s.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
 
 
