@@ -56,7 +56,6 @@ class Session:
         self.default_out = None  # where save writes when it is not told (spacetime edit -o)
         self.default_scene_path = None
         self.listeners = list(listeners)
-        self.latest: dict = {}  # the last message of each type
         self.shown: dict | None = None  # the last motion message (what the page shows)
         self._cond = threading.Condition()
         self._messages: list[dict] = []
@@ -94,7 +93,6 @@ class Session:
             self.task = self._parse(self.scene)
             msg = msg | {"reverted": True}
         with self._cond:
-            self.latest[msg["type"]] = msg
             if msg["type"] == "motion":
                 self.shown = msg
             self._messages.append(msg)

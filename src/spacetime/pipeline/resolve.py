@@ -65,7 +65,7 @@ class Resolver:
         self.max_iterations, self.tolerance = max_iterations, tolerance
         self.solver_options = {**RESOLVE_OPTIONS, **(solver_options or {})}
         self._cache: dict = {}  # (structure key, window stages) → (nlpsol function, callback)
-        self.reused = 0  # solves that reused the function (for the bench)
+        self.reused = 0  # solves that reused the function, and those that made one
         self.built = 0
 
     def solve(self, task, guess: Motion, window: tuple[int, int] | None = None, progress=None) -> Motion:
