@@ -68,6 +68,24 @@ def test_refinement_doubles_the_grid_until_the_motion_replays():
     assert m.summary["iterations"] == sum(g["iterations"] for g in grids)
 
 
+@pytest.mark.refinement
+def test_a_time_limit_is_refinements_budget(monkeypatch):
+    """Without a time limit the budget is a multiple of the first grid's time (shrunk here so that
+    it stops at once); with one, the limit is the budget and refinement goes on to a motion that
+    MuJoCo replays."""
+    from spacetime.pipeline import refinement
+
+    monkeypatch.setattr(refinement, "MIN_BUDGET", 0.0)
+    monkeypatch.setattr(refinement, "BUDGET", 1.0)
+    task = st.load_scene("arm3-reach").with_steps(40)
+    stopped = task.solve()
+    assert stopped.status == "unresolved" and [g["steps"] for g in stopped.summary["refinements"]] == [40]
+    assert "refinement stopped after 0 of 3" in stopped.summary["reason"] and "--time-limit" in stopped.summary["reason"]
+    m = task.solve(time_limit=600)
+    assert m.solved and len(m.summary["refinements"]) > 1
+    assert replay(m.model_xml, m)["max_relative_defect"] <= 0.01
+
+
 def test_hermite_simpson_is_exact_on_p1_at_any_grid():
     for n in (4, 20):
         m = p1_task(n).solve(representation="hermite-simpson")

@@ -21,7 +21,7 @@ from spacetime.results.replay import impact_holds, replay, replays
 
 REFINEMENTS = 3  # default: at most 8× the task's steps
 MAX_STEPS = 6400  # no refinement beyond this many steps (memory, minutes)
-BUDGET = 3.0  # refinement stops before a grid that would take the whole solve past this × the first grid's
+BUDGET = 3.0  # without a time limit, refinement stops before a grid that would take the whole solve past this × the first grid's
 MIN_BUDGET = 120.0  # s: … or past this, whichever is larger
 GROWTH = 2.5  # a grid of twice the steps (or Hermite–Simpson on the same) takes about this × the last one
 FIRST = "fd"  # auto's first grid
@@ -96,11 +96,20 @@ def entry(motion, seconds: float) -> dict:
     }
 
 
-def within_budget(grids: list[dict]) -> bool:
-    """Whether one more grid fits the time budget (measured: the humanoid's jump takes 160 s on its
-    60 steps; finite differences doubled three times would take most of an hour)."""
+def budget(grids: list[dict], time_limit: float | None = None) -> float:
+    """Seconds the whole solve may take with its refinements: the solve's own time limit when it has
+    one (the user said how long to wait), else BUDGET × the first grid's, at least MIN_BUDGET."""
+    if time_limit is not None:
+        return float(time_limit)
+    return max(MIN_BUDGET, BUDGET * grids[0]["seconds"])
+
+
+def within_budget(grids: list[dict], time_limit: float | None = None) -> bool:
+    """Whether one more grid fits the budget (``budget``), projected at GROWTH × the last grid's
+    seconds (measured: the humanoid's jump takes ~100 s on fd 60; finite differences doubled three
+    times would take most of an hour)."""
     spent = sum(g["seconds"] for g in grids)
-    return spent + GROWTH * grids[-1]["seconds"] <= max(MIN_BUDGET, BUDGET * grids[0]["seconds"])
+    return spent + GROWTH * grids[-1]["seconds"] <= budget(grids, time_limit)
 
 
 def choice_reason(first_status: str, grids: list[dict]) -> str:

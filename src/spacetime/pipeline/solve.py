@@ -35,6 +35,7 @@ class _Options:
     last: Motion | None = None  # the last stage's motion (what an interrupt keeps)
     best: Motion | None = None  # the last stage that converged (what a stop mid-stage keeps instead)
     memory_check: bool = True  # refuse a grid whose solve would not fit in memory (pipeline.size)
+    time_limit: float | None = None  # s: the solve's wall-time limit, which is then refinement's budget
 
 
 def solve_task(
@@ -86,7 +87,16 @@ def solve_task(
     interrupt before any solver has run raises ``core.interrupt.Interrupted``."""
     # (the representation is set once the task is checked: mesh.first_representation)
     opts = _Options(
-        solver, "fd", max_iterations, tolerance, progress, solver_options, compile, {}, memory_check=memory_check
+        solver,
+        "fd",
+        max_iterations,
+        tolerance,
+        progress,
+        solver_options,
+        compile,
+        {},
+        memory_check=memory_check,
+        time_limit=time_limit,
     )
     if time_limit is not None and (isinstance(time_limit, bool) or not 0 < time_limit < float("inf")):
         raise TaskError(f"must be a number of seconds above 0, got {time_limit!r}", "time_limit")
@@ -153,10 +163,12 @@ def _solve_task(task, opts: _Options, representation, guess, refine, residuals, 
         # fd did not converge: one solve on the same steps, started afresh (not from its last
         # iterate), outside the budget, which bounds the doublings
         retry = motion.status in mesh.RETRY
-        if not retry and not mesh.within_budget(grids):
+        if not retry and not mesh.within_budget(grids, opts.time_limit):
             motion.summary["reason"] += (
                 f"; refinement stopped after {len(grids) - 1} of {limit}: the next grid would take the solve past "
-                f"{max(mesh.MIN_BUDGET, mesh.BUDGET * grids[0]['seconds']):.0f} s (give --steps to start finer)"
+                f"{mesh.budget(grids, opts.time_limit):.0f} s ("
+                + ("its time limit" if opts.time_limit is not None else "give --time-limit to allow more")
+                + ", or --steps to start finer)"
             )
             break
         if opts.memory_check:
