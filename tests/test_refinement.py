@@ -80,7 +80,8 @@ def test_a_time_limit_is_refinements_budget(monkeypatch):
     task = st.load_scene("arm3-reach").with_steps(40)
     stopped = task.solve()
     assert stopped.status == "unresolved" and [g["steps"] for g in stopped.summary["refinements"]] == [40]
-    assert "refinement stopped after 0 of 3" in stopped.summary["reason"] and "--time-limit" in stopped.summary["reason"]
+    reason = stopped.summary["reason"]
+    assert "refinement stopped after 0 of 3" in reason and "--time-limit" in reason
     m = task.solve(time_limit=600)
     assert m.solved and len(m.summary["refinements"]) > 1
     assert replay(m.model_xml, m)["max_relative_defect"] <= 0.01
