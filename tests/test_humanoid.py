@@ -1,9 +1,8 @@
 """P5: the 3D humanoid's jump as the scene ships it, on its first grid (fd, 60 steps: refined from a
 15-step solve with root residuals), checked with MuJoCo and on the task's own numbers. The scene's
-refinement to Hermite–Simpson 120 steps, where it replays, takes ~8 minutes: `spacetime bench
---validity` measures it. (The 15-step motion itself is
-no longer a jump since touchdown and lift-off are at rest: on steps of 80 ms its pelvis stays
-below standing height.)"""
+refinement to Hermite–Simpson 120 steps, where it replays, takes about 7 minutes: `spacetime bench
+--validity` measures it. (The 15-step motion itself is no longer a jump since touchdown and
+lift-off are at rest: on steps of 80 ms its pelvis stays below standing height.)"""
 
 import numpy as np
 import pytest

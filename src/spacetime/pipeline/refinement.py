@@ -21,7 +21,7 @@ from spacetime.results.replay import impact_holds, replay, replays
 
 REFINEMENTS = 3  # default: at most 8× the task's steps
 MAX_STEPS = 6400  # no refinement beyond this many steps (memory, minutes)
-BUDGET = 3.0  # without a time limit, refinement stops before a grid that would take the whole solve past this × the first grid's
+BUDGET = 3.0  # no time limit: refinement stops before a grid taking the whole solve past this × the first grid's
 MIN_BUDGET = 120.0  # s: … or past this, whichever is larger
 GROWTH = 2.5  # a grid of twice the steps (or Hermite–Simpson on the same) takes about this × the last one
 FIRST = "fd"  # auto's first grid

@@ -168,7 +168,7 @@ def _solve_task(task, opts: _Options, representation, guess, refine, residuals, 
                 f"; refinement stopped after {len(grids) - 1} of {limit}: the next grid would take the solve past "
                 f"{mesh.budget(grids, opts.time_limit):.0f} s ("
                 + ("its time limit" if opts.time_limit is not None else "give --time-limit to allow more")
-                + ", or --steps to start finer)"
+                + "; or --steps to start finer)"
             )
             break
         if opts.memory_check:
