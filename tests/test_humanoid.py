@@ -82,3 +82,25 @@ def test_ball_joints_stay_in_their_mjcf_range_and_the_grid_resolves_every_turn(j
         assert angle.max() <= model.jnt_range[j][1] + 1e-6, model.joint(j).name
         # at most a quarter turn per step: |h ω_i| ≤ π / (2√3), so ‖h ω‖ ≤ π/2
         assert np.abs(m.qd[:, va : va + 3]).max() * h <= np.pi / (2 * np.sqrt(3)) + 1e-6
+
+
+def test_the_arms_do_not_whip(jump):
+    # effort alone bought the jump with the light arms at the grid's rate (elbows swinging between
+    # their limits at 46 rad/s, the shoulders' twist at 45: docs/theory.md); with the scene's
+    # smoothness term they stay within what a human arm does in a jump. The speeds are MuJoCo's
+    # own: q̇ differentiated from the motion's q by mj_differentiatePos, not the solver's q̇
+    import mujoco
+
+    m = jump
+    model = mujoco.MjModel.from_xml_string(m.model_xml)
+    h = m.t[1] - m.t[0]
+    v = np.zeros((m.t.size - 1, model.nv))
+    for k in range(m.t.size - 1):
+        mujoco.mj_differentiatePos(model, v[k], h, m.q[k], m.q[k + 1])
+    arms = []
+    for j in range(model.njnt):  # the arms' dofs as MuJoCo's joints name them
+        if model.joint(j).name.startswith(("shoulder", "elbow")):
+            a = model.jnt_dofadr[j]
+            arms += range(a, a + (3 if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_BALL else 1))
+    assert len(arms) == 8
+    assert np.abs(v[:, arms]).max() < 25.0  # rad/s (measured: 20.5; on effort alone 54.7)
