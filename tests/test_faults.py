@@ -268,6 +268,23 @@ def test_an_export_estimate_matches_the_file_and_nothing_partial_stays(solved, t
     assert sorted(p.name for p in tmp_path.iterdir()) == ["m.bvh", "m.csv", "m.glb"]
 
 
+def test_a_file_written_whole_keeps_the_old_one_when_its_writer_fails(tmp_path):
+    from spacetime.core.files import write_text_whole, write_whole
+
+    f = tmp_path / "table.csv"
+    write_text_whole(f, "old\n")
+
+    def half_then_fail(tmp):
+        tmp.write_text("ne")
+        raise OSError(28, "No space left on device")
+
+    with pytest.raises(OSError):
+        write_whole(f, half_then_fail)
+    assert f.read_text() == "old\n" and [p.name for p in tmp_path.iterdir()] == ["table.csv"]
+    write_whole(f, lambda tmp: tmp.write_text("new\n"))
+    assert f.read_text() == "new\n" and [p.name for p in tmp_path.iterdir()] == ["table.csv"]
+
+
 # ------------------------------------------------------------------------ scenes' small faults
 def _scene(tmp_path, base: str, edit) -> str:
     from spacetime.io.scene import EXAMPLES

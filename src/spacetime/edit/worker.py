@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from spacetime.core.files import write_whole
 from spacetime.viz.viewer import finite_number
 
 # a task at most this large (steps × velocities) is re-solved whole; a larger one in a window
@@ -225,11 +226,9 @@ class Worker:
 
 
 def _write_whole(path: Path, write) -> None:
-    """Write a file beside its place, then rename it there: never half-written."""
+    """Write a file beside its place, then rename it there (in a folder made for it)."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".saving")
-    write(tmp)
-    tmp.replace(path)
+    write_whole(path, write)
 
 
 def _message(e: BaseException) -> str:

@@ -11,13 +11,13 @@ handedness and angles are preserved. Lengths stay in metres, times in seconds.
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
 
 from spacetime.core import quaternion
 from spacetime.core.errors import SpacetimeError
+from spacetime.core.files import write_whole
 from spacetime.io.shapes import geom_triangles
 from spacetime.model.load import geoms_of
 from spacetime.results.check import mujoco_model
@@ -60,15 +60,10 @@ def export(motion, path, format: str | None = None, fps: float | None = None) ->
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         raise SpacetimeError(f"-o: cannot create the folder of {str(path)!r} ({e.strerror or e})") from None
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     try:
-        WRITERS[fmt](motion, tmp)
-        os.replace(tmp, path)
+        write_whole(path, lambda tmp: WRITERS[fmt](motion, tmp))
     except OSError as e:
         raise SpacetimeError(f"-o: cannot write {str(path)!r} ({e.strerror or e}); nothing was written") from None
-    finally:
-        if tmp.exists():
-            tmp.unlink()
     return path
 
 

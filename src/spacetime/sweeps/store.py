@@ -16,10 +16,10 @@ from __future__ import annotations
 import csv
 import json
 import math
-import os
 import shutil
 from pathlib import Path
 
+from spacetime.core.files import write_text_whole, write_whole
 from spacetime.results import folder
 from spacetime.sweeps.axes import SweepError
 
@@ -53,12 +53,6 @@ UNFINISHED = ("interrupted",)
 
 def point_name(index: int, n: int) -> str:
     return f"p{index:0{max(3, len(str(n - 1)))}d}"
-
-
-def _write_text(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def _json_value(v):
@@ -123,7 +117,7 @@ class Store:
         out.mkdir(parents=True, exist_ok=True)
         (out / "rows").mkdir(exist_ok=True)
         self._tidy()
-        _write_text(manifest, json.dumps(self.definition, indent=2, default=_json_value) + "\n")
+        write_text_whole(manifest, json.dumps(self.definition, indent=2, default=_json_value) + "\n")
         return self._finished() if resume else {}
 
     def _tidy(self) -> None:
@@ -184,7 +178,7 @@ class Store:
 
             folder.replace(self.folder(i), fill)
         row = {k: _json_value(v) for k, v in row.items()}
-        _write_text(self.out / "rows" / f"{name}.json", json.dumps(row, indent=1) + "\n")
+        write_text_whole(self.out / "rows" / f"{name}.json", json.dumps(row, indent=1) + "\n")
         return row
 
     def write_table(self, rows: dict[int, dict], parquet: bool = True) -> list[str]:
@@ -195,10 +189,12 @@ class Store:
         lines = [columns]
         for r in ordered:
             lines.append([_csv_cell(r.get(c)) for c in columns])
-        tmp = self.out / f".sweep.csv.tmp-{os.getpid()}"
-        with open(tmp, "w", newline="") as f:
-            csv.writer(f).writerows(lines)
-        os.replace(tmp, self.out / "sweep.csv")
+
+        def write_csv(tmp):
+            with open(tmp, "w", newline="") as f:
+                csv.writer(f).writerows(lines)
+
+        write_whole(self.out / "sweep.csv", write_csv)
         written = ["sweep.csv"]
         if parquet:
             try:
@@ -207,9 +203,7 @@ class Store:
             except ImportError:
                 return written
             table = pa.Table.from_pylist([{c: r.get(c) for c in columns} for r in ordered])
-            tmp = self.out / f".sweep.parquet.tmp-{os.getpid()}"
-            pq.write_table(table, tmp)
-            os.replace(tmp, self.out / "sweep.parquet")
+            write_whole(self.out / "sweep.parquet", lambda tmp: pq.write_table(table, tmp))
             written.append("sweep.parquet")
         return written
 

@@ -12,6 +12,8 @@ import json
 import math
 from pathlib import Path
 
+from spacetime.core.files import write_text_whole
+
 PLAYERS = 6  # motions shown side by side at first (the page lets the user pick others)
 COLOURS = ("#2563eb", "#d97706", "#059669", "#7c3aed", "#dc2626", "#0891b2", "#4d7c0f", "#be185d")
 
@@ -231,10 +233,7 @@ def write_gallery(path: Path, name: str, keys: list[str], rows: list[dict]) -> P
 <script>{_SCRIPT}</script>
 </body></html>
 """
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(page)
-    tmp.replace(path)
-    return path
+    return write_text_whole(path, page)
 
 
 def _script_json(o) -> str:
