@@ -250,3 +250,62 @@ def test_a_contact_names_bodies_for_the_points_on_their_geoms(robots):
     data["contact"][0]["bodies"] = []
     with pytest.raises(st.SceneError, match=r'contact\[0\]: name its points = \["..."\] or bodies'):
         parse_scene(data, str(robots / "hopper-hop.toml"))
+
+
+def test_a_hold_from_straight_legs_keeps_the_contact_rows_independent(robots):
+    """The walker crouching from straight legs with both feet held (examples/robots/walker-crouch):
+    MuJoCo's Jacobians of the two feet (x, z, pitch) lose a rank there — each foot's height says
+    only that the root does not move vertically — and the formulation keeps the independent rows at
+    that sample (with both, the smallest singular value of the equality rows was 0 and IPOPT took
+    741 iterations on Hermite–Simpson 40; 130 now)."""
+    scene = robots / "walker-crouch.toml"
+    data = tomllib.loads(scene.read_text())
+    model = mujoco.MjModel.from_xml_path(str(robots / "models" / "dm_control" / "walker.xml"))
+    d = mujoco.MjData(model)
+    start = data["constraint"][0]["pose"]
+    for j in range(model.njnt):
+        d.qpos[model.jnt_qposadr[j]] = start[model.joint(j).name]
+    mujoco.mj_kinematics(model, d)
+    mujoco.mj_comPos(model, d)
+    rows = []
+    for foot in ("right_foot", "left_foot"):
+        jp, jr = np.zeros((3, model.nv)), np.zeros((3, model.nv))
+        mujoco.mj_jacBody(model, d, jp, jr, model.body(foot).id)
+        rows += [jp[0], jp[2], jr[1]]
+    feet = np.linalg.svd(np.array(rows), compute_uv=False)
+    assert feet.min() < 1e-12 * feet.max()  # the premise: straight legs are singular
+    data["character"]["file"] = str(robots / data["character"]["file"])
+    data["time"]["steps"] = 10
+    for representation in ("hermite-simpson", "fd"):
+        sv = _equality_singular_values(data, representation)
+        assert sv.min() > 1e-10 * sv.max(), representation
+
+
+def test_the_crouch_from_straight_legs_solves_and_replays(robots, tmp_path):
+    """The whole scene as a user runs it: solved (130 iterations on Hermite–Simpson 40, where it
+    took 741), checked by MuJoCo against the unedited file and replayed, the feet where they stood
+    (MuJoCo's positions of the capsules' ends, within 0.1 mm) and the controls within ctrlrange."""
+    out = tmp_path / "crouch"
+    scene = robots / "walker-crouch.toml"
+    r = subprocess.run(
+        [sys.executable, "-m", "spacetime.cli.main", "solve", str(scene), "-o", str(out), "-q"],
+        capture_output=True,
+        text=True,
+    )
+    assert r.returncode == 0, r.stderr[-2000:]
+    check = subprocess.run(
+        [sys.executable, "-m", "spacetime.cli.main", "check", str(out)], capture_output=True, text=True
+    )
+    assert check.returncode == 0, check.stdout[-2000:]
+    motion = st.Motion.load(out)
+    assert motion.summary["status"] == "solved"
+    model = mujoco.MjModel.from_xml_path(str(robots / "models" / "dm_control" / "walker.xml"))
+    assert _ctrl_within_range(model, motion) <= 1e-6
+    d = mujoco.MjData(model)
+    ends = []
+    for q in motion.q:
+        d.qpos[:] = q
+        mujoco.mj_kinematics(model, d)
+        ends.append([d.geom_xpos[model.geom(f"{side}_foot").id] for side in ("left", "right")])
+    ends = np.array(ends)
+    assert np.abs(ends - ends[0]).max() < 1e-4

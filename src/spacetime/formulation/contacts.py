@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import casadi as ca
 import numpy as np
+import scipy.linalg
 
 from spacetime.core.errors import TaskError
 from spacetime.dynamics import forward_kinematics
@@ -183,6 +184,20 @@ def _held(problem, s, ph, cols, ks, posed) -> None:
     # alone left that sample's forces free: luxo-hard-landing's last interval replayed 7.8 % off)
     tail = [k for k in held if k + 1 in posed and k + 1 > anchor]
     held = [k for k in held if k not in set(tail)]
+    # at rest: every velocity prescribed, and zero
+    rest = {
+        k
+        for c in problem.task.poses
+        if len(c.velocity) == problem.nv and not any(c.velocity.values())
+        for k in [int(round(c.time / problem.tr.dt))]
+        if abs(problem.tr.times[k] - c.time) < 1e-9
+    }
+    keep = _independent_at_rest(problem, ph, rows, posed[anchor]) if anchor in rest and anchor in posed else None
+    if keep is not None:  # the anchor's own rows, the dependent ones left out
+        held = [k for k in held if k != anchor]
+        sub = ca.vertcat(*[(pts[n][1] @ s.qd)[a] for n, a in (rows[i] for i in keep)])
+        fn = s.function("still_anchor", ca.jtimes(sub, s.z, _flow(problem, s)))
+        nlp.add(Block(f"contact_acceleration:{names}", fn, [anchor], sp[:, [anchor]], 0.0, 0.0))
     if tail:
         axes = [a for a in ((0, 2) if problem.character.planar else (0, 1, 2)) if a == 2 or ph.friction > 0.0]
         lam_next = s.zn[problem.lam_slice]
@@ -193,11 +208,35 @@ def _held(problem, s, ph, cols, ks, posed) -> None:
         nlp.add(Block(f"contact_height:{names}", fz, [anchor], sp[:, [anchor]], ph.ground, ph.ground))
     if anchor not in still:  # at rest there: prescribed velocities say so themselves
         nlp.add(Block(f"contact_velocity:{names}", s.function("held", vel), [anchor], sp[:, [anchor]], 0.0, 0.0))
-    # d/dt of (q, q̇, …): on a quaternion dq/dt = ½ q ⊗ (0, ω)
-    rate = quaternion_rate(problem.manifold, s.q, s.qd)
-    flow = ca.vertcat(rate, s.qdd, ca.SX.zeros(problem.nz - problem.nq - problem.nv))
-    acc = ca.jtimes(vel, s.z, flow)
+    acc = ca.jtimes(vel, s.z, _flow(problem, s))
     nlp.add(Block(f"contact_acceleration:{names}", s.function("still", acc), held, sp[:, held], 0.0, 0.0))
+
+
+def _flow(problem, s):
+    """d/dt of the stage's (q, q̇, …): on a quaternion dq/dt = ½ q ⊗ (0, ω)."""
+    rate = quaternion_rate(problem.manifold, s.q, s.qd)
+    return ca.vertcat(rate, s.qdd, ca.SX.zeros(problem.nz - problem.nq - problem.nv))
+
+
+def _independent_at_rest(problem, ph, rows, pose) -> list[int] | None:
+    """The rows (point, axis) whose accelerations are independent at a sample whose ``pose``
+    prescribes every coordinate and which is at rest, or None when all are. There the rows' Jacobian
+    is a number, and at rest J q̈ = 0 is all they say (J̇ q̇ = 0): a dependent row repeats the others.
+    They are dependent in a kinematic singularity — straight legs, where each held foot's height
+    says only that the root does not move vertically (measured: dm_control's walker crouching 10 cm
+    from straight legs with both feet held, Hermite–Simpson 40: the rows' smallest singular value
+    0, and IPOPT took 741 iterations, 21 s; from the knees bent 0.09 rad, 15)."""
+    nq = problem.nq
+    qs = ca.SX.sym("q", nq)
+    jac = dict(zip(ph.points, (J for _, J in points_sx(problem.character, qs, ph.points))))
+    A = ca.Function("rows", [qs], [ca.vertcat(*[jac[n][a, :] for n, a in rows])])
+    A = np.asarray(A(np.array([pose.coords[j] for j in range(nq)], float)))
+    if A.size == 0:
+        return None
+    _, r, piv = scipy.linalg.qr(A.T, pivoting=True, mode="economic")
+    d = np.abs(np.diag(r))
+    rank = int(np.sum(d > 1e-9 * max(d.max(initial=0.0), 1.0)))
+    return None if rank == len(rows) else sorted(int(i) for i in piv[:rank])
 
 
 def _rest_at_edges(problem, s, ph, ks) -> None:
