@@ -116,6 +116,39 @@ def test_plan_starts_every_point_from_an_adjacent_one():
         assert p is None or (g[p][1] == g[i][1] and abs(g[p][0] - g[i][0]) == 1)
 
 
+def test_an_idle_worker_splits_the_longest_branch():
+    """19 points, one root (9): one side has run to its end while the other is at its first point;
+    an idle worker then takes the waiting point whose branch is nearest half of that side's waiting
+    points and starts it from the root (the nearest finished point before it), never cold."""
+    from spacetime.sweeps.run import STEAL_MIN, steal
+
+    pl = plan([(i,) for i in range(19)], [True], "grid", roots=1)
+    assert pl.roots == [9]
+    far: dict = {}
+    assert steal(pl, {9}, {}, far) is None  # the root alone in flight: nothing finished to start from
+    done = {i: {"status": "solved"} for i in range(0, 10)}  # the root and its lower side finished
+    submitted = set(done) | {10}  # 10 in flight, 11 … 18 (8 points) waiting behind it
+    assert steal(pl, submitted, done, far) == 15 and far == {15: 9}  # 15 … 18: half of the 8
+    assert 15 not in pl.children[14] and pl.parent[15] == 14 and pl.children[15] == [16]
+    submitted.add(15)
+    # 11 … 14 wait behind 10 (STEAL_MIN of them: split again, from the root), 16 … 18 behind 15
+    # (fewer: left whole)
+    assert STEAL_MIN == 4
+    assert steal(pl, submitted, done, far) == 13 and far[13] == 9
+    submitted.add(13)
+    assert steal(pl, submitted, done, far) is None
+    # a failed root is no start: nothing is stolen then
+    assert (
+        steal(
+            plan([(i,) for i in range(19)], [True], "grid", roots=1),
+            {*range(10), 10},
+            {9: {"status": "infeasible"}},
+            {},
+        )
+        is None
+    )
+
+
 # ---------------------------------------------------------------- a sweep, its files
 @pytest.fixture(scope="module")
 def particle_sweep(tmp_path_factory):

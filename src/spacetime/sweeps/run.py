@@ -120,9 +120,11 @@ def _run(sw, store, finished, workers, ray, roots, timeout, options, viewer, che
             submitted = set(rows)
             ready = [i for i in pl.order if i not in rows and (pl.parent[i] is None or pl.parent[i] in rows)]
 
+            far: dict[int, int] = {}  # a stolen point: the finished point it starts from (see steal)
+
             def job(i: int) -> Job:
                 start, guess = "cold", None
-                for j in _candidates(pl, i) if continuation else []:
+                for j in ([far[i]] if i in far else []) + (_candidates(pl, i) if continuation else []):
                     if j in rows and rows[j].get("status") in STARTS:
                         guess = cache.get(j) or _load(store.folder(j))
                         if guess is not None:
@@ -147,6 +149,12 @@ def _run(sw, store, finished, workers, ray, roots, timeout, options, viewer, che
                     i = ready.pop(0)
                     submitted.add(i)
                     eng.submit(job(i))
+                while continuation and not ready and eng.busy() < eng.capacity:
+                    i = steal(pl, submitted, rows, far)
+                    if i is None:
+                        break
+                    submitted.add(i)
+                    eng.submit(job(i))
                 for answer in engines.wait_some(eng):
                     i = answer["index"]
                     if answer["status"] == "interrupted":
@@ -162,8 +170,9 @@ def _run(sw, store, finished, workers, ray, roots, timeout, options, viewer, che
                     for c in pl.children[i]:
                         if c not in submitted and c not in ready:
                             ready.append(c)
-                    for j in [i, *pl.neighbours[i]]:  # a motion no neighbour still waits for is let go
-                        if j in cache and all(k in submitted for k in pl.neighbours[j]):
+                    for j in [i, *pl.neighbours[i], *_up(pl, i)]:  # a motion no point still waits for is let go
+                        # (its neighbours, and the points of its branch: a stolen one starts from it)
+                        if j in cache and all(k in submitted for k in [*pl.neighbours[j], *_branch(pl, j)]):
                             del cache[j]
                     if interrupt.requested():
                         raise interrupt.Interrupted(interrupt.requested())
@@ -181,6 +190,83 @@ def _run(sw, store, finished, workers, ray, roots, timeout, options, viewer, che
         write_gallery(store.out / "index.html", sw.name, [a.key for a in sw.axes], [rows[i] for i in sorted(rows)])
         files.append("index.html")
     return Outcome(rows, stopped, store.out, time.perf_counter() - t_start, files)
+
+
+STEAL_MIN = 4  # a branch is split for an idle worker when this many of its points wait
+
+
+def steal(pl, submitted: set, rows: dict, far: dict) -> int | None:
+    """A point for an idle worker when none is ready: the plan's branches are uneven (a side
+    whose points take longer), so the one with the most points waiting behind a point in flight
+    is split — the waiting point whose own branch is nearest half of it is detached and starts
+    from the nearest finished point before it (``far``), its branch behind it. None when no
+    branch has STEAL_MIN points waiting, or when nothing before them is finished (a start is
+    never cold: one worker's plan keeps its roots). Work stealing with warm starts kept: a
+    stolen point starts a few steps from its start instead of one."""
+    size: dict[int, int] = {}
+
+    def waiting(i: int) -> int:  # the points of i's branch not yet submitted, i included
+        if i not in size:
+            size[i] = (i not in submitted) + sum(waiting(c) for c in pl.children[i])
+        return size[i]
+
+    best = None  # (points waiting, the point to detach, its start)
+    for f in submitted:
+        if f in rows:
+            continue
+        total = waiting(f)
+        if total < STEAL_MIN:
+            continue
+        start = _finished_before(pl, f, rows)
+        if start is None:
+            continue
+        # the waiting point whose branch is nearest half of the waiting ones
+        stack, pick = list(pl.children[f]), None
+        while stack:
+            c = stack.pop()
+            if c in submitted:
+                continue
+            if pick is None or abs(waiting(c) - total / 2) < abs(waiting(pick) - total / 2):
+                pick = c
+            stack += pl.children[c]
+        if pick is not None and (best is None or total > best[0]):
+            best = (total, pick, start)
+    if best is None:
+        return None
+    _, i, start = best
+    parent = pl.parent[i]
+    pl.children[parent].remove(i)
+    far[i] = start
+    return i
+
+
+def _finished_before(pl, i: int, rows: dict) -> int | None:
+    """The nearest point up i's branch (i's parent, its parent, …) that finished as a start."""
+    j = pl.parent[i]
+    while j is not None:
+        if j in rows and rows[j].get("status") in STARTS:
+            return j
+        j = pl.parent[j]
+    return None
+
+
+def _up(pl, i: int) -> list[int]:
+    """The points up i's branch: its parent, the parent's parent, … ."""
+    out, j = [], pl.parent[i]
+    while j is not None:
+        out.append(j)
+        j = pl.parent[j]
+    return out
+
+
+def _branch(pl, i: int) -> list[int]:
+    """The points behind i in the plan (its children, theirs, …)."""
+    out, stack = [], list(pl.children[i])
+    while stack:
+        c = stack.pop()
+        out.append(c)
+        stack += pl.children[c]
+    return out
 
 
 def _candidates(pl, i: int) -> list[int]:
