@@ -170,10 +170,12 @@ def _run(sw, store, finished, workers, ray, roots, timeout, options, viewer, che
                     for c in pl.children[i]:
                         if c not in submitted and c not in ready:
                             ready.append(c)
-                    for j in [i, *pl.neighbours[i], *_up(pl, i)]:  # a motion no point still waits for is let go
-                        # (its neighbours, and the points of its branch: a stolen one starts from it)
-                        if j in cache and all(k in submitted for k in [*pl.neighbours[j], *_branch(pl, j)]):
-                            del cache[j]
+                    for j in [i, *pl.neighbours[i]]:  # a motion no point still waits for is let go: its
+                        # neighbours are all submitted, and none of its children is in flight (a point
+                        # stolen from behind one starts from it)
+                        if j in cache and all(k in submitted for k in pl.neighbours[j]):
+                            if not any(c in submitted and c not in rows for c in pl.children[j]):
+                                del cache[j]
                     if interrupt.requested():
                         raise interrupt.Interrupted(interrupt.requested())
                 if stopped:
@@ -248,25 +250,6 @@ def _finished_before(pl, i: int, rows: dict) -> int | None:
             return j
         j = pl.parent[j]
     return None
-
-
-def _up(pl, i: int) -> list[int]:
-    """The points up i's branch: its parent, the parent's parent, … ."""
-    out, j = [], pl.parent[i]
-    while j is not None:
-        out.append(j)
-        j = pl.parent[j]
-    return out
-
-
-def _branch(pl, i: int) -> list[int]:
-    """The points behind i in the plan (its children, theirs, …)."""
-    out, stack = [], list(pl.children[i])
-    while stack:
-        c = stack.pop()
-        out.append(c)
-        stack += pl.children[c]
-    return out
 
 
 def _candidates(pl, i: int) -> list[int]:
