@@ -137,6 +137,10 @@ def test_an_idle_worker_splits_the_longest_branch():
     assert steal(pl, submitted, done, far) == 13 and far[13] == 9
     submitted.add(13)
     assert steal(pl, submitted, done, far) is None
+    # a long chain (1 499 waiting behind one point in flight): split in its middle, from the root
+    long = plan([(i,) for i in range(3001)], [True], "grid", roots=1)
+    done = {i: {"status": "solved"} for i in range(1501)}
+    assert long.roots == [1500] and steal(long, set(done) | {1501}, done, far := {}) == 2251 and far == {2251: 1500}
     # a failed root is no start: nothing is stolen then
     assert (
         steal(

@@ -205,18 +205,19 @@ def steal(pl, submitted: set, rows: dict, far: dict) -> int | None:
     branch has STEAL_MIN points waiting, or when nothing before them is finished (a start is
     never cold: one worker's plan keeps its roots). Work stealing with warm starts kept: a
     stolen point starts a few steps from its start instead of one."""
-    size: dict[int, int] = {}
-
-    def waiting(i: int) -> int:  # the points of i's branch not yet submitted, i included
-        if i not in size:
-            size[i] = (i not in submitted) + sum(waiting(c) for c in pl.children[i])
-        return size[i]
+    # the points of each branch not yet submitted, its first included: summed from the leaves up,
+    # in reverse breadth-first order (a recursion would pass Python's limit on a long chain)
+    waiting = dict.fromkeys(pl.order, 0)
+    for i in reversed(pl.order):
+        waiting[i] += i not in submitted
+        if pl.parent[i] is not None and i in pl.children[pl.parent[i]]:
+            waiting[pl.parent[i]] += waiting[i]
 
     best = None  # (points waiting, the point to detach, its start)
     for f in submitted:
         if f in rows:
             continue
-        total = waiting(f)
+        total = waiting[f]
         if total < STEAL_MIN:
             continue
         start = _finished_before(pl, f, rows)
@@ -228,7 +229,7 @@ def steal(pl, submitted: set, rows: dict, far: dict) -> int | None:
             c = stack.pop()
             if c in submitted:
                 continue
-            if pick is None or abs(waiting(c) - total / 2) < abs(waiting(pick) - total / 2):
+            if pick is None or abs(waiting[c] - total / 2) < abs(waiting[pick] - total / 2):
                 pick = c
             stack += pl.children[c]
         if pick is not None and (best is None or total > best[0]):
