@@ -157,15 +157,18 @@ def _held(problem, s, ph, cols, ks, posed) -> None:
     col = dict(zip(ph.points, cols))
     sp, nlp, names = problem.sample_params, problem.nlp, "+".join(ph.points)
     # samples where the task prescribes every velocity (a pose at rest, or velocity = 0 alone)
-    still = {
-        k
+    full = [
+        (k, c)
         for c in problem.task.poses
         if len(c.velocity) == problem.nv
         for k in [int(round(c.time / problem.tr.dt))]
         if abs(problem.tr.times[k] - c.time) < 1e-9
-    }
+    ]
+    still = {k for k, _ in full}
+    rest = {k for k, c in full if not any(c.velocity.values())}  # … and every one of them zero
     pts = dict(zip(ph.points, points_sx(problem.character, s.q, ph.points)))
-    vel = ca.vertcat(*[(pts[n][1] @ s.qd)[a] for n, a in rows])
+    vel_rows = [(pts[n][1] @ s.qd)[a] for n, a in rows]
+    vel = ca.vertcat(*vel_rows)
     resting = sorted(still & set(ks))
     # the anchor: the first sample at rest (the phase's first when none is, or when the points
     # are struck there); a later sample at rest stands for the hold at its sample — both would
@@ -184,18 +187,10 @@ def _held(problem, s, ph, cols, ks, posed) -> None:
     # alone left that sample's forces free: luxo-hard-landing's last interval replayed 7.8 % off)
     tail = [k for k in held if k + 1 in posed and k + 1 > anchor]
     held = [k for k in held if k not in set(tail)]
-    # at rest: every velocity prescribed, and zero
-    rest = {
-        k
-        for c in problem.task.poses
-        if len(c.velocity) == problem.nv and not any(c.velocity.values())
-        for k in [int(round(c.time / problem.tr.dt))]
-        if abs(problem.tr.times[k] - c.time) < 1e-9
-    }
     keep = _independent_at_rest(problem, ph, rows, posed[anchor]) if anchor in rest and anchor in posed else None
     if keep is not None:  # the anchor's own rows, the dependent ones left out
         held = [k for k in held if k != anchor]
-        sub = ca.vertcat(*[(pts[n][1] @ s.qd)[a] for n, a in (rows[i] for i in keep)])
+        sub = ca.vertcat(*[vel_rows[i] for i in keep])
         fn = s.function("still_anchor", ca.jtimes(sub, s.z, _flow(problem, s)))
         nlp.add(Block(f"contact_acceleration:{names}", fn, [anchor], sp[:, [anchor]], 0.0, 0.0))
     if tail:
