@@ -124,7 +124,7 @@ def test_a_resolve_reuses_the_solver_and_matches_a_fresh_solve(luxo_motion):
     scene = luxo_scene()
     scene["constraint"][1]["pose"][0] = 0.55
     task = parse_scene(scene)
-    r = Resolver()
+    r = Resolver(warm_newton=False)  # IPOPT's function each time (the Newton method needs none: test_active_set)
     first = r.solve(task, luxo_motion)
     scene["constraint"][1]["pose"][0] = 0.53
     task = parse_scene(scene)
@@ -134,7 +134,11 @@ def test_a_resolve_reuses_the_solver_and_matches_a_fresh_solve(luxo_motion):
     assert again.q[-1, 0] == pytest.approx(0.53, abs=1e-9)
     # the reused function on the new bounds is the solve a new build gives
     fresh = task.solve(
-        refinements=0, guess=first, representation=first.summary["representation"], solver_options=RESOLVE_OPTIONS
+        refinements=0,
+        guess=first,
+        representation=first.summary["representation"],
+        solver_options=RESOLVE_OPTIONS,
+        warm_newton=False,
     )
     np.testing.assert_allclose(again.q, fresh.q, atol=1e-7)
     assert again.summary["objective"] == pytest.approx(fresh.summary["objective"], rel=1e-9)

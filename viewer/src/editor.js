@@ -104,7 +104,7 @@ export function runEditor(boot) {
         const win = msg.window ? ` in [${msg.window[0].toFixed(2)}, ${msg.window[1].toFixed(2)}] s` : "";
         say(
           (ok ? "solved" : msg.status) +
-            ` (edit ${msg.gen}, ${msg.how}${win}, ${msg.iterations} iterations, ${msg.seconds.toFixed(2)} s)` +
+            ` (edit ${msg.gen}, ${msg.how}${win}, ${msg.solver}, ${msg.iterations} iterations, ${msg.seconds.toFixed(2)} s)` +
             (msg.objective != null ? ` · J ${msg.objective.toPrecision(6)}` : "") +
             (ok ? "" : ` · ${msg.reason || ""}`),
           ok ? "ok" : "error",

@@ -1162,13 +1162,14 @@ if __name__ == "__main__":
     main()
 
 
-EDIT_DRAGS = 20  # luxo-jump's landing moved 5 cm and back, this many times
+EDIT_DRAGS = 20  # drags of luxo-jump's landing in each of the two sequences
 
 
 def edit_rows() -> list[dict]:
     """The editor as a user meets it. luxo-jump: `spacetime edit`'s server and page (headless
-    Chromium), EDIT_DRAGS drags of the toe at the landing keyframe, 5 cm forward then back, each
-    timed from its release to the new motion drawn (the page's own clock). humanoid-jump: a
+    Chromium), two sequences of EDIT_DRAGS drags of the toe at the landing keyframe — 5 cm forward
+    and back, then 5 cm forward and 4 cm back —, each timed from its release to the new motion
+    drawn (the page's own clock). humanoid-jump: a
     session, the right wrist dragged at 0.6 s (in flight) 5 cm up, 10 cm up and back, each timed
     from the edit to its motion (re-solved in the flight's window)."""
     import shutil
@@ -1206,42 +1207,59 @@ def edit_rows() -> list[dict]:
             page.click("#play")
             page.evaluate("window.spacetime.frame(window.spacetime.frames - 1)")
             toe = np.array(page.evaluate("window.spacetime.editor.handlePosition('toe')"))
-            drags = []
-            for i in range(EDIT_DRAGS):
-                target = toe + ([0.05, 0, 0] if i % 2 == 0 else [0.0, 0, 0])
-                page.evaluate(f"window.spacetime.editor.drag('toe', {json.dumps([float(v) for v in target])})")
-                end = time.monotonic() + 120
-                while page.evaluate("window.spacetime.editor.latencies.length") < i + 1:
-                    errors = page.evaluate("window.spacetime.editor.errors")
-                    if errors:
-                        raise SystemExit(f"drag {i + 1} was refused: {errors[-1]}")
-                    if time.monotonic() > end:
-                        raise SystemExit(f"drag {i + 1} got no motion in 2 minutes")
-                    time.sleep(0.005)
-                m = page.evaluate(
-                    "(() => { const m = window.spacetime.editor.motion; "
-                    "return {status: m.status, iterations: m.iterations, seconds: m.seconds, how: m.how}; })()"
+            # two sequences of EDIT_DRAGS drags each: 5 cm forward and back to where it was (every
+            # other drag returns to a motion solved before), then 5 cm forward and 4 cm back (no
+            # drag returns to one)
+            cases = [
+                ("landing dragged 5 cm and back", [0.05 if i % 2 == 0 else 0.0 for i in range(EDIT_DRAGS)]),
+                (
+                    "landing dragged 5 cm on, 4 cm back (never to a place solved before)",
+                    [0.05 + 0.01 * (i // 2) if i % 2 == 0 else 0.01 * ((i + 1) // 2) for i in range(EDIT_DRAGS)],
+                ),
+            ]
+            done = 0
+            for label, offsets in cases:
+                drags = []
+                for dx in offsets:
+                    target = toe + [dx, 0, 0]
+                    page.evaluate(f"window.spacetime.editor.drag('toe', {json.dumps([float(v) for v in target])})")
+                    end = time.monotonic() + 120
+                    while page.evaluate("window.spacetime.editor.latencies.length") < done + 1:
+                        errors = page.evaluate("window.spacetime.editor.errors")
+                        if errors:
+                            raise SystemExit(f"drag {done + 1} was refused: {errors[-1]}")
+                        if time.monotonic() > end:
+                            raise SystemExit(f"drag {done + 1} got no motion in 2 minutes")
+                        time.sleep(0.005)
+                    m = page.evaluate(
+                        "(() => { const m = window.spacetime.editor.motion; return {status: m.status, "
+                        "iterations: m.iterations, seconds: m.seconds, how: m.how, solver: m.solver}; })()"
+                    )
+                    m["latency_ms"] = page.evaluate(f"window.spacetime.editor.latencies[{done}]")
+                    done += 1
+                    drags.append(m)
+                    print(m, flush=True)
+                lat = sorted(d["latency_ms"] for d in drags)
+                rows.append(
+                    {
+                        "case": f"luxo-jump: {label} ({len(drags)} drags, page in Chromium)",
+                        "first_solve_s": first_s,
+                        "first_status": first.get("status"),
+                        "p50_ms": statistics.median(lat),
+                        "p95_ms": lat[min(len(lat) - 1, int(round(0.95 * (len(lat) - 1))))],
+                        "max_ms": lat[-1],
+                        "solver_s_median": statistics.median(d["seconds"] for d in drags),
+                        "iterations_median": statistics.median(d["iterations"] for d in drags),
+                        "solved": sum(d["status"] == "solved" for d in drags),
+                        "drags": len(drags),
+                        "how": sorted({d["how"] for d in drags}),
+                        "solvers": {
+                            v: sum(d.get("solver") == v for d in drags)
+                            for v in sorted({str(d.get("solver")) for d in drags})
+                        },
+                    }
                 )
-                m["latency_ms"] = page.evaluate(f"window.spacetime.editor.latencies[{i}]")
-                drags.append(m)
-                print(m, flush=True)
             browser.close()
-        lat = sorted(d["latency_ms"] for d in drags)
-        rows.append(
-            {
-                "case": f"luxo-jump: landing dragged 5 cm ({EDIT_DRAGS} drags, page in Chromium)",
-                "first_solve_s": first_s,
-                "first_status": first.get("status"),
-                "p50_ms": statistics.median(lat),
-                "p95_ms": lat[min(len(lat) - 1, int(round(0.95 * (len(lat) - 1))))],
-                "max_ms": lat[-1],
-                "solver_s_median": statistics.median(d["seconds"] for d in drags),
-                "iterations_median": statistics.median(d["iterations"] for d in drags),
-                "solved": sum(d["status"] == "solved" for d in drags),
-                "drags": len(drags),
-                "how": sorted({d["how"] for d in drags}),
-            }
-        )
     finally:
         server.stop()
         s.close()
@@ -1268,6 +1286,7 @@ def edit_rows() -> list[dict]:
                     "iterations": m["iterations"],
                     "window": m["window"],
                     "how": m["how"],
+                    "solver": m.get("solver"),
                     "error_m": float(np.abs(got - (p + [0, 0, dz])).max()),
                 }
             )
@@ -1287,6 +1306,9 @@ def edit_rows() -> list[dict]:
                 "how": sorted({d["how"] for d in drags}),
                 "window": drags[0]["window"],
                 "max_error_m": max(d["error_m"] for d in drags),
+                "solvers": {
+                    v: sum(d.get("solver") == v for d in drags) for v in sorted({str(d.get("solver")) for d in drags})
+                },
             }
         )
     return rows
@@ -1300,6 +1322,8 @@ def edit_table(rows: list[dict]) -> str:
     ]
     for r in rows:
         how = ", ".join(r["how"]) + (f" [{r['window'][0]:.2f}, {r['window'][1]:.2f}] s" if r.get("window") else "")
+        if r.get("solvers"):
+            how += " (" + ", ".join(f"{k} {v}" for k, v in r["solvers"].items()) + ")"
         out.append(
             f"| {r['case']} | {r['first_solve_s']:.1f} ({r['first_status']}) | {r['p50_ms']:.0f} / "
             f"{r['p95_ms']:.0f} / {r['max_ms']:.0f} | {r['solver_s_median']:.2f} | {r['iterations_median']:.0f} | "

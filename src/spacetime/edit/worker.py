@@ -307,6 +307,7 @@ def motion_message(motion, gen: int, how: str, window, seconds: float) -> dict:
         "status": s.get("status"),
         "reason": s.get("reason"),
         "how": how,
+        "solver": s.get("solver"),
         "iterations": s.get("iterations"),
         "objective": finite_number(s.get("objective")),
         "objective_terms": {k: finite_number(v) for k, v in (s.get("objective_terms") or {}).items()},

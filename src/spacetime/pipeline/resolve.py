@@ -28,7 +28,7 @@ from spacetime.core.errors import TaskError
 from spacetime.formulation import Problem
 from spacetime.nlp.stage_nlp import Block, StageNLP
 from spacetime.pipeline.result import make_motion, mark_interrupted
-from spacetime.pipeline.solve import warm_start
+from spacetime.pipeline.solve import WARM_NEWTON, warm_newton, warm_start
 from spacetime.results import Motion
 from spacetime.solvers import get_solver
 from spacetime.solvers.ipopt import outcome
@@ -61,8 +61,15 @@ RESOLVE_OPTIONS = {"ipopt.acceptable_tol": 1e-10, "ipopt.acceptable_constr_viol_
 class Resolver:
     """Re-solves tasks of one structure warm, reusing the nlpsol function (see the module)."""
 
-    def __init__(self, max_iterations: int = 500, tolerance: float = 1e-9, solver_options: dict | None = None):
+    def __init__(
+        self,
+        max_iterations: int = 500,
+        tolerance: float = 1e-9,
+        solver_options: dict | None = None,
+        warm_newton: bool = True,
+    ):
         self.max_iterations, self.tolerance = max_iterations, tolerance
+        self.warm_newton = warm_newton
         self.solver_options = {**RESOLVE_OPTIONS, **(solver_options or {})}
         self._cache: dict = {}  # (structure key, window stages) → (nlpsol function, callback)
         self.reused = 0  # solves that reused the function, and those that made one
@@ -76,28 +83,41 @@ class Resolver:
         representation = guess.summary.get("representation", "fd")
         t0 = time.perf_counter()
         problem = Problem(task, representation)
+        built = time.perf_counter() - t0
         w0, lam_g, lam_x = _start(problem, guess)
         part = None if window is None else WindowNLP(problem, w0, window)
         nlp_of = problem if part is None else part
-        key = (structure_key(problem), None if part is None else (part.a, part.b))
-        reused = key in self._cache
-        if not reused:
-            opts = get_solver("ipopt").options(nlp_of, self.max_iterations, self.tolerance, self.solver_options)
-            cb = Progress(nlp_of.nlp, None)
-            self._cache = {key: (make_nlpsol(nlp_of, "ipopt", "ipopt", opts, cb), cb)}  # the newest only
-            self.built += 1
+        start = (w0, lam_g, lam_x) if part is None else part.start(lam_g, lam_x)
+        res, newton = None, None
+        if self.warm_newton and start[1] is not None and start[2] is not None:
+            # the active-set Newton method keeps the start's active set (pipeline.solve.warm_newton)
+            res, newton = warm_newton(nlp_of, *start, self.tolerance, progress)
+        reused = None
+        if res is None:
+            key = (structure_key(problem), None if part is None else (part.a, part.b))
+            reused = key in self._cache
+            if not reused:
+                opts = get_solver("ipopt").options(nlp_of, self.max_iterations, self.tolerance, self.solver_options)
+                cb = Progress(nlp_of.nlp, None)
+                self._cache = {key: (make_nlpsol(nlp_of, "ipopt", "ipopt", opts, cb), cb)}  # the newest only
+                self.built += 1
+            else:
+                self.reused += 1
+            S, cb = self._cache[key]
+            cb.printer, cb.rows, cb.last, cb.t0 = progress, [], None, time.perf_counter()
+            cb.lbg, cb.ubg = nlp_of.nlp.lbg, nlp_of.nlp.ubg
+            setup = time.perf_counter() - t0
+            res = call_nlpsol(S, cb, nlp_of, *start, outcome, setup_seconds=setup)
+            solver = "ipopt"
         else:
-            self.reused += 1
-        S, cb = self._cache[key]
-        cb.printer, cb.rows, cb.last, cb.t0 = progress, [], None, time.perf_counter()
-        cb.lbg, cb.ubg = nlp_of.nlp.lbg, nlp_of.nlp.ubg
-        setup = time.perf_counter() - t0
-        if part is None:
-            res = call_nlpsol(S, cb, problem, w0, lam_g, lam_x, outcome, setup_seconds=setup)
-        else:
-            sub = part.start(lam_g, lam_x)
-            res = part.merge(call_nlpsol(S, cb, part, sub[0], sub[1], sub[2], outcome, setup_seconds=setup))
-        motion = make_motion(problem, res, "ipopt", build_seconds=setup)
+            setup, solver = built, WARM_NEWTON
+        if part is not None:
+            res = part.merge(res)
+        motion = make_motion(problem, res, solver, build_seconds=setup)
+        if newton is not None:
+            motion.summary["warm_newton"] = newton
+            if solver != WARM_NEWTON:
+                motion.summary["solve_seconds"] += newton["seconds"]
         motion.summary["resolve"] = {
             "reused_function": reused,
             "window": None if window is None else [int(window[0]), int(window[1])],

@@ -36,6 +36,7 @@ class _Options:
     best: Motion | None = None  # the last stage that converged (what a stop mid-stage keeps instead)
     memory_check: bool = True  # refuse a grid whose solve would not fit in memory (pipeline.size)
     time_limit: float | None = None  # s: the solve's wall-time limit, which is then refinement's budget
+    warm_newton: bool = True  # a start with multipliers: the active-set Newton method first
 
 
 def solve_task(
@@ -54,6 +55,7 @@ def solve_task(
     refinements: int | None = None,
     memory_check: bool = True,
     time_limit: float | None = None,
+    warm_newton: bool = True,
 ) -> Motion:
     """Solve a task; see ``Task.solve``. Never raises for a failed solve: the Motion's status
     says why, and its arrays hold the solver's last iterate. ``announce``: called with the name
@@ -97,6 +99,7 @@ def solve_task(
         {},
         memory_check=memory_check,
         time_limit=time_limit,
+        warm_newton=warm_newton,
     )
     if time_limit is not None and (isinstance(time_limit, bool) or not 0 < time_limit < float("inf")):
         raise TaskError(f"must be a number of seconds above 0, got {time_limit!r}", "time_limit")
@@ -139,6 +142,12 @@ def _solve_task(task, opts: _Options, representation, guess, refine, residuals, 
     solver = opts.solver
     if solver not in solver_choices():
         raise TaskError(f"unknown solver {solver!r}; choose one of " + ", ".join(solver_choices()), "solver")
+    if solver == WARM_NEWTON and guess is None:
+        raise TaskError(
+            f'"{WARM_NEWTON}" re-solves from a nearby optimum: give guess= a motion solved on the same grid '
+            '(or choose another solver, e.g. "ipopt")',
+            "solver",
+        )
     if not task.objectives:
         raise TaskError("the task has no objective; add one, e.g. task.minimize(spacetime.effort())", "objective")
     its = opts.max_iterations
@@ -332,18 +341,28 @@ def _solve_once(task, opts: _Options, guess) -> Motion:
     t0 = time.perf_counter()
     w0, lam_g0, lam_x0, solver_options = _start(problem, solver, task, guess, opts.solver_options)
     t1 = time.perf_counter()
-    res = run_solver(
-        problem,
-        opts.solver,
-        w0=w0,
-        lam_g0=lam_g0,
-        lam_x0=lam_x0,
-        max_iterations=opts.max_iterations,
-        tolerance=opts.tolerance,
-        progress=opts.progress,
-        solver_options=solver_options,
-    )
-    motion = make_motion(problem, res, opts.solver, build_seconds=seconds + t1 - t0 + res.setup_seconds)
+    name, res, newton = opts.solver, None, None
+    if opts.warm_newton and lam_g0 is not None and lam_x0 is not None and opts.solver != WARM_NEWTON:
+        res, newton = warm_newton(problem, w0, lam_g0, lam_x0, opts.tolerance, opts.progress)
+        name = WARM_NEWTON
+    if res is None:
+        name = opts.solver
+        res = run_solver(
+            problem,
+            opts.solver,
+            w0=w0,
+            lam_g0=lam_g0,
+            lam_x0=lam_x0,
+            max_iterations=opts.max_iterations,
+            tolerance=opts.tolerance,
+            progress=opts.progress,
+            solver_options=solver_options,
+        )
+    motion = make_motion(problem, res, name, build_seconds=seconds + t1 - t0 + res.setup_seconds)
+    if newton is not None:
+        motion.summary["warm_newton"] = newton
+        if name != WARM_NEWTON:  # its seconds are the solve's too
+            motion.summary["solve_seconds"] += newton["seconds"]
     if compiler is not None:  # build_seconds includes the compile time
         motion.summary["compiled_kernels"] = {
             "compiled": compiler.compiled,
@@ -360,6 +379,26 @@ def _solve_once(task, opts: _Options, guess) -> Motion:
     if solver.diagnose and needs_diagnosis(motion):
         diagnose(problem, res, motion)
     return motion
+
+
+WARM_NEWTON = "active-set"
+
+
+def warm_newton(problem, w0, lam_g0, lam_x0, tolerance: float, progress):
+    """A re-solve from a motion solved on the same grid (its multipliers too) by the active-set
+    Newton method (``solvers.active_set``), which keeps the start's active set where an
+    interior point pushes every variable off its bounds again: (its result when it solved the
+    problem or was interrupted, else None: the caller's solver runs from the same start; the
+    record of the attempt, the summary's "warm_newton")."""
+    res = run_solver(problem, WARM_NEWTON, w0, lam_g0, lam_x0, tolerance=tolerance, progress=progress)
+    record = {
+        "outcome": res.outcome,
+        "iterations": res.iterations,
+        "seconds": res.solve_seconds,
+        "message": res.message,
+    }
+    # an interrupt stops the whole solve there (the solver after it would not see the signal)
+    return (res if res.success or res.outcome == "interrupted" else None), record
 
 
 def _start(problem, solver, task, guess, solver_options):
