@@ -79,3 +79,27 @@ def test_the_active_set_method_needs_a_solved_start():
     with pytest.raises(st.TaskError) as e:
         task.solve(solver="active-set")
     assert e.value.field == "solver" and "guess" in str(e.value)
+
+
+def test_an_edit_taken_back_starts_from_the_motion_that_solved_it(luxo):
+    data, m0 = luxo
+    r = Resolver()
+    there = r.solve(landing_at(data, 0.55), m0)
+    assert there.summary["resolve"]["start"] == "the motion shown"
+    back = r.solve(landing_at(data, 0.50), there)  # the drag taken back: m0 (IPOPT's) solved this task
+    assert back.summary["resolve"]["start"].startswith("a motion solved before")
+    assert back.summary["solver"] == "active-set" and back.summary["iterations"] <= 3
+    assert back.objective == pytest.approx(m0.objective, rel=1e-9)
+    np.testing.assert_allclose(back.q, m0.q, atol=1e-6)
+
+
+def test_the_humanoid_is_left_to_ipopt():
+    """Its stage blocks (~480 unknowns) make a Newton step dearer than IPOPT's iteration."""
+    from spacetime.formulation import Problem
+    from spacetime.solvers import run_solver
+
+    task = st.load_scene("humanoid-jump").with_steps(10)
+    problem = Problem(task, "hermite-simpson")
+    w0 = problem.initial_guess()
+    res = run_solver(problem, "active-set", w0, np.zeros(problem.nlp.ng), np.zeros(problem.nlp.nw))
+    assert not res.success and res.iterations == 0 and "not tried" in res.message

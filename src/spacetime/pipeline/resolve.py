@@ -56,6 +56,25 @@ def structure_key(problem: Problem) -> str:
 # residuals 6e-7: not solved); without them it restores and goes on (33 iterations, solved;
 # measured over five landings in a row, all solved)
 RESOLVE_OPTIONS = {"ipopt.acceptable_tol": 1e-10, "ipopt.acceptable_constr_viol_tol": 1e-10}
+# solved motions kept to start from: an edit taken back (undo, a drag back to where it was) starts
+# from the motion that solved it before, not from the one on screen
+MEMORY = 16
+
+
+def _bounds(problem: Problem) -> np.ndarray:
+    """What a re-solve of one structure changes: the NLP's bounds (a dragged target, a moved
+    keyframe)."""
+    nlp = problem.nlp
+    return np.concatenate([nlp.lbg, nlp.ubg, nlp.flat(nlp.lbx), nlp.flat(nlp.ubx)])
+
+
+def _apart(a: np.ndarray, b: np.ndarray) -> float:
+    """How far two problems' bounds are apart: the largest change of a finite bound (inf where a
+    bound is finite in one and not in the other)."""
+    fa, fb = np.isfinite(a), np.isfinite(b)
+    if np.any(fa != fb):
+        return np.inf
+    return float(np.abs(a[fa] - b[fa]).max(initial=0.0))
 
 
 class Resolver:
@@ -72,6 +91,7 @@ class Resolver:
         self.warm_newton = warm_newton
         self.solver_options = {**RESOLVE_OPTIONS, **(solver_options or {})}
         self._cache: dict = {}  # (structure key, window stages) → (nlpsol function, callback)
+        self._solved: list = []  # (structure key, bounds, motion) of solved motions, the newest last
         self.reused = 0  # solves that reused the function, and those that made one
         self.built = 0
 
@@ -84,6 +104,10 @@ class Resolver:
         t0 = time.perf_counter()
         problem = Problem(task, representation)
         built = time.perf_counter() - t0
+        key, bounds = structure_key(problem), _bounds(problem)
+        chosen = None
+        if window is None:  # (a window holds the motion on screen outside it)
+            guess, chosen = self._nearest(key, bounds, guess, representation)
         w0, lam_g, lam_x = _start(problem, guess)
         part = None if window is None else WindowNLP(problem, w0, window)
         nlp_of = problem if part is None else part
@@ -94,16 +118,16 @@ class Resolver:
             res, newton = warm_newton(nlp_of, *start, self.tolerance, progress)
         reused = None
         if res is None:
-            key = (structure_key(problem), None if part is None else (part.a, part.b))
-            reused = key in self._cache
+            fn_key = (key, None if part is None else (part.a, part.b))
+            reused = fn_key in self._cache
             if not reused:
                 opts = get_solver("ipopt").options(nlp_of, self.max_iterations, self.tolerance, self.solver_options)
                 cb = Progress(nlp_of.nlp, None)
-                self._cache = {key: (make_nlpsol(nlp_of, "ipopt", "ipopt", opts, cb), cb)}  # the newest only
+                self._cache = {fn_key: (make_nlpsol(nlp_of, "ipopt", "ipopt", opts, cb), cb)}  # the newest only
                 self.built += 1
             else:
                 self.reused += 1
-            S, cb = self._cache[key]
+            S, cb = self._cache[fn_key]
             cb.printer, cb.rows, cb.last, cb.t0 = progress, [], None, time.perf_counter()
             cb.lbg, cb.ubg = nlp_of.nlp.lbg, nlp_of.nlp.ubg
             setup = time.perf_counter() - t0
@@ -123,10 +147,39 @@ class Resolver:
             "window": None if window is None else [int(window[0]), int(window[1])],
             "window_seconds": None if window is None else [float(motion.t[window[0]]), float(motion.t[window[1]])],
             "variables": int(nlp_of.nlp.nw),
+            "start": chosen,
         }
         if interrupt.requested():
             return mark_interrupted(motion, interrupt.requested())
+        if window is None and motion.status == "solved":
+            self._remember(key, bounds, motion)
         return motion
+
+    def _remember(self, key: str, bounds: np.ndarray, motion: Motion) -> None:
+        self._solved = [e for e in self._solved if e[2] is not motion][-(MEMORY - 1) :] + [(key, bounds, motion)]
+
+    def _nearest(self, key: str, bounds: np.ndarray, guess: Motion, representation: str):
+        """The start: the motion on screen, or a motion solved before whose problem's bounds are
+        nearer to this one's (an edit taken back); and what was chosen, for the summary."""
+        mine = next((e for e in self._solved if e[2] is guess), None)
+        if mine is None and guess.task is not None and guess.status in ("solved", "unresolved"):
+            try:  # the motion on screen came from elsewhere (the first solve): its bounds once
+                own = Problem(guess.task, representation)
+                mine = (structure_key(own), _bounds(own), guess)
+                self._remember(*mine)
+            except Exception:  # its task cannot be built on this grid: it is only the start
+                mine = None
+        here = _apart(mine[1], bounds) if mine is not None and mine[0] == key else np.inf
+        best = min(
+            ((d, m) for k, b, m in self._solved if k == key and m is not guess and (d := _apart(b, bounds)) < here),
+            key=lambda e: e[0],
+            default=None,
+        )
+        if best is None:
+            return guess, "the motion shown"
+        return best[
+            1
+        ], f"a motion solved before (its bounds {best[0]:.3g} from this edit's, the shown one's {here:.3g})"
 
 
 def _start(problem: Problem, guess: Motion):

@@ -59,6 +59,10 @@ DELTA_W_FIRST, KAPPA_W, DELTA_W_MAX = 1e-8, 10.0, 1e-2  # δ_w: from, by, up to 
 INERTIA_MAX, INERTIA_DEFICIT = 1e-4, 2
 STEP_MAX = 10.0  # the trust region on a step's free variables (scaled units)
 MAX_ITERATIONS = 15  # a start near the optimum converges in 4–12 (luxo-jump's 5 cm drags)
+# the method is not tried where a stage's block (its variables and rows) is larger than this: the
+# dense block factorizations cost more than IPOPT's sparse ones (the humanoid's window, blocks of
+# ~480: 0.3 s a Newton step against IPOPT's 60 ms an iteration; luxo-jump's are 54, Hermite–Simpson 86)
+MAX_BLOCK = 250
 REFINE_STEPS, REFINE_TOL = 5, 1e-10  # iterative refinement of each step (IPOPT's residual_ratio_max)
 
 
@@ -69,8 +73,14 @@ class ActiveSet(Solver):
     diagnose = False
 
     def solve(self, problem, w0, lam_g0, lam_x0, max_iterations, tolerance, printer, solver_options):
+        nlp = problem.nlp
         if lam_g0 is None or lam_x0 is None:
-            return _refused(w0, problem.nlp, "needs a start's multipliers: a motion solved on the same grid as guess")
+            return _refused(w0, nlp, "needs a start's multipliers: a motion solved on the same grid as guess")
+        block = nlp.nz + nlp.ng / max(nlp.S, 1)
+        if block > MAX_BLOCK:
+            return _refused(
+                w0, nlp, f"not tried: its Newton step's blocks have about {block:.0f} unknowns (at most {MAX_BLOCK})"
+            )
         with one_blas_thread(), interrupt.deferred():
             return Newton(problem.nlp, w0, lam_g0, lam_x0).run(
                 min(int(max_iterations), MAX_ITERATIONS), float(tolerance), printer
