@@ -1158,10 +1158,6 @@ def table(result: dict, old: dict | None = None) -> str:
     return "\n".join(out)
 
 
-if __name__ == "__main__":
-    main()
-
-
 EDIT_DRAGS = 20  # drags of luxo-jump's landing in each of the two sequences
 
 
@@ -1330,3 +1326,7 @@ def edit_table(rows: list[dict]) -> str:
             f"{r['solved']} of {r['drags']} | {how} |"
         )
     return "\n".join(out)
+
+
+if __name__ == "__main__":
+    main()
