@@ -43,7 +43,7 @@ import numpy as np
 
 from spacetime.core import interrupt
 from spacetime.nlp.numeric import upper_times
-from spacetime.solvers.base import Solver, SolverResult, solver
+from spacetime.solvers.base import Solver, SolverResult, solver, unscaled_result
 from spacetime.solvers.blocktri import StageKKT, one_blas_thread
 from spacetime.solvers.progress import show
 
@@ -304,19 +304,4 @@ class Newton:
                 outcome, message = "not_converged", why
                 break
             it += 1
-        lam_g = self.lam * self.dg / self.df
-        lam_x = self.lam_x_closed / self.df
-        full = self.grad + self.J.T @ lam_g  # a fixed variable's multiplier closes its row
-        lam_x[self.fixed] = -full[self.fixed]
-        return SolverResult(
-            w=self.w.copy(),
-            lam_g=lam_g,
-            lam_x=lam_x,
-            success=success,
-            outcome=outcome,
-            message=message,
-            iterations=it,
-            log=log,
-            solve_seconds=time.perf_counter() - self.t0,
-            function_seconds=self.fn_seconds,
-        )
+        return unscaled_result(self, self.w.copy(), self.lam_x_closed, success, outcome, message, it, log)

@@ -6,6 +6,7 @@ registry ``SOLVERS`` is what the command line, the scene schema and ``solver="au
 
 from __future__ import annotations
 
+import time
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from typing import ClassVar
@@ -77,3 +78,25 @@ def solver(cls: type[Solver]) -> type[Solver]:
     """Register a solver class (one instance) under its ``name``."""
     SOLVERS.add(cls.name, cls())
     return cls
+
+
+def unscaled_result(ip, w, lam_x_scaled, success: bool, outcome: str, message: str, iterations: int, log):
+    """The SolverResult of a solve on the scaled problem (``ip``: its ``lam``, ``dg``, ``df``, the
+    last ``grad`` and ``J``, ``fixed``, ``t0``, ``fn_seconds``): the multipliers unscaled, a fixed
+    variable's closing its stationarity row."""
+    lam_g = ip.lam * ip.dg / ip.df
+    lam_x = lam_x_scaled / ip.df
+    full = ip.grad + ip.J.T @ lam_g
+    lam_x[ip.fixed] = -full[ip.fixed]
+    return SolverResult(
+        w=w,
+        lam_g=lam_g,
+        lam_x=lam_x,
+        success=success,
+        outcome=outcome,
+        message=message,
+        iterations=iterations,
+        log=log,
+        solve_seconds=time.perf_counter() - ip.t0,
+        function_seconds=ip.fn_seconds,
+    )

@@ -28,7 +28,7 @@ import numpy as np
 
 from spacetime.core import interrupt
 from spacetime.nlp.numeric import upper_times
-from spacetime.solvers.base import Solver, SolverResult, solver
+from spacetime.solvers.base import Solver, SolverResult, solver, unscaled_result
 from spacetime.solvers.blocktri import StageKKT, one_blas_thread
 from spacetime.solvers.progress import show
 
@@ -641,20 +641,4 @@ class InteriorPoint:
         w[self.free] = np.clip(
             w[self.free], self.nlp.flat(self.nlp.lbx)[self.free], self.nlp.flat(self.nlp.ubx)[self.free]
         )
-        lam_g = self.lam * self.dg / self.df
-        lam_x = (self.z_u - self.z_l) / self.df
-        full = self.grad + self.J.T @ lam_g  # a fixed variable's multiplier closes its row
-        lam_x[self.fixed] = -full[self.fixed]
-        return SolverResult(
-            w=w,
-            lam_g=lam_g,
-            lam_x=lam_x,
-            success=success,
-            outcome=outcome,
-            message=message,
-            iterations=it,
-            log=log,
-            setup_seconds=0.0,
-            solve_seconds=time.perf_counter() - self.t0,
-            function_seconds=self.fn_seconds,
-        )
+        return unscaled_result(self, w, self.z_u - self.z_l, success, outcome, message, it, log)
