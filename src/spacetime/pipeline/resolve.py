@@ -177,9 +177,8 @@ class Resolver:
         )
         if best is None:
             return guess, "the motion shown"
-        return best[
-            1
-        ], f"a motion solved before (its bounds {best[0]:.3g} from this edit's, the shown one's {here:.3g})"
+        apart, motion = best
+        return motion, f"a motion solved before (its bounds {apart:.3g} from this edit's, the shown one's {here:.3g})"
 
 
 def _start(problem: Problem, guess: Motion):

@@ -80,6 +80,11 @@ def solve_task(
     ``memory_check``: refuse (TaskError, field "steps") a task whose solve would not fit in the
     memory available (``pipeline.size``'s estimate), and refine no further than what fits.
 
+    ``warm_newton`` (default on): a start from a motion solved on the same grid (``guess`` with
+    its multipliers) is first re-solved by the active-set Newton method (``solvers.active_set``),
+    then, if that does not converge, by ``solver`` from the same start; the summary's
+    "warm_newton" records the attempt.
+
     ``time_limit`` (s of wall time): the solve stops there as on Ctrl-C, with status "timeout" and
     the best motion it has — the last stage that converged (a coarse grid's, a first phase's),
     else the solver's last iterate.
