@@ -1249,10 +1249,7 @@ def edit_rows() -> list[dict]:
                         "solved": sum(d["status"] == "solved" for d in drags),
                         "drags": len(drags),
                         "how": sorted({d["how"] for d in drags}),
-                        "solvers": {
-                            v: sum(d.get("solver") == v for d in drags)
-                            for v in sorted({str(d.get("solver")) for d in drags})
-                        },
+                        "solvers": _solvers_of(drags),
                     }
                 )
             browser.close()
@@ -1302,12 +1299,17 @@ def edit_rows() -> list[dict]:
                 "how": sorted({d["how"] for d in drags}),
                 "window": drags[0]["window"],
                 "max_error_m": max(d["error_m"] for d in drags),
-                "solvers": {
-                    v: sum(d.get("solver") == v for d in drags) for v in sorted({str(d.get("solver")) for d in drags})
-                },
+                "solvers": _solvers_of(drags),
             }
         )
     return rows
+
+
+def _solvers_of(drags: list[dict]) -> dict:
+    """How many drags each solver answered, by name."""
+    from collections import Counter
+
+    return dict(sorted(Counter(str(d.get("solver")) for d in drags).items()))
 
 
 def edit_table(rows: list[dict]) -> str:

@@ -172,6 +172,12 @@ class NumericNLP:
 
         return sps.coo_matrix((self._jac_values(w), self._jac_triplets()), shape=(self.ng, self.nw))
 
+    def hess_pattern(self) -> tuple[np.ndarray, np.ndarray]:
+        """(rows, cols) of ``hess``'s entries, in its data's order (column by column): the pattern
+        without an evaluation."""
+        _, _, indices, indptr = self._hess_structure()
+        return indices, np.repeat(np.arange(self.nw, dtype=np.int32), np.diff(indptr))
+
     def hess(self, w, sigma: float, lam) -> object:
         """The upper triangle of the Lagrangian's Hessian σ ∇²f + Σ λ_i ∇²g_i, scipy CSC (nw, nw)."""
         W = self._stages(w)

@@ -28,7 +28,7 @@ from spacetime.core.errors import TaskError
 from spacetime.formulation import Problem
 from spacetime.nlp.stage_nlp import Block, StageNLP
 from spacetime.pipeline.result import make_motion, mark_interrupted
-from spacetime.pipeline.solve import WARM_NEWTON, warm_newton, warm_start
+from spacetime.pipeline.solve import WARM_NEWTON, record_warm_newton, warm_newton, warm_start
 from spacetime.results import Motion
 from spacetime.solvers import get_solver
 from spacetime.solvers.ipopt import outcome
@@ -138,10 +138,7 @@ class Resolver:
         if part is not None:
             res = part.merge(res)
         motion = make_motion(problem, res, solver, build_seconds=setup)
-        if newton is not None:
-            motion.summary["warm_newton"] = newton
-            if solver != WARM_NEWTON:
-                motion.summary["solve_seconds"] += newton["seconds"]
+        record_warm_newton(motion, newton)
         motion.summary["resolve"] = {
             "reused_function": reused,
             "window": None if window is None else [int(window[0]), int(window[1])],

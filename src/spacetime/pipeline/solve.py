@@ -346,12 +346,11 @@ def _solve_once(task, opts: _Options, guess) -> Motion:
     t0 = time.perf_counter()
     w0, lam_g0, lam_x0, solver_options = _start(problem, solver, task, guess, opts.solver_options)
     t1 = time.perf_counter()
-    name, res, newton = opts.solver, None, None
+    res, newton = None, None
     if opts.warm_newton and lam_g0 is not None and lam_x0 is not None and opts.solver != WARM_NEWTON:
         res, newton = warm_newton(problem, w0, lam_g0, lam_x0, opts.tolerance, opts.progress)
-        name = WARM_NEWTON
+    name = WARM_NEWTON if res is not None else opts.solver
     if res is None:
-        name = opts.solver
         res = run_solver(
             problem,
             opts.solver,
@@ -364,10 +363,7 @@ def _solve_once(task, opts: _Options, guess) -> Motion:
             solver_options=solver_options,
         )
     motion = make_motion(problem, res, name, build_seconds=seconds + t1 - t0 + res.setup_seconds)
-    if newton is not None:
-        motion.summary["warm_newton"] = newton
-        if name != WARM_NEWTON:  # its seconds are the solve's too
-            motion.summary["solve_seconds"] += newton["seconds"]
+    record_warm_newton(motion, newton)
     if compiler is not None:  # build_seconds includes the compile time
         motion.summary["compiled_kernels"] = {
             "compiled": compiler.compiled,
@@ -404,6 +400,16 @@ def warm_newton(problem, w0, lam_g0, lam_x0, tolerance: float, progress):
     }
     # an interrupt stops the whole solve there (the solver after it would not see the signal)
     return (res if res.success or res.outcome == "interrupted" else None), record
+
+
+def record_warm_newton(motion: Motion, newton: dict | None) -> None:
+    """The summary's "warm_newton": the attempt's record; when another solver then made the
+    motion, the attempt's seconds count in its solve_seconds."""
+    if newton is None:
+        return
+    motion.summary["warm_newton"] = newton
+    if motion.summary["solver"] != WARM_NEWTON:
+        motion.summary["solve_seconds"] += newton["seconds"]
 
 
 def _start(problem, solver, task, guess, solver_options):

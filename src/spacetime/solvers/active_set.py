@@ -43,11 +43,10 @@ import numpy as np
 
 from spacetime.core import interrupt
 from spacetime.nlp.numeric import upper_times
-from spacetime.solvers.base import Solver, SolverResult, solver, unscaled_result
+from spacetime.solvers.base import Solver, SolverResult, constant_rows, gradient_scaling, solver, unscaled_result
 from spacetime.solvers.blocktri import StageKKT, one_blas_thread
 from spacetime.solvers.progress import show
 
-SCALING_MAX_GRADIENT = 100.0  # IPOPT's gradient-based scaling, as stage-ip
 S_MAX = 100.0  # IPOPT's s_max: the dual infeasibility is judged relative to the multipliers' size
 C_ACTIVE = 1.0  # the rule's c, in the scaled problem's units
 DELTA_C = 1e-12  # on the active rows' diagonal: dependent rows (a friction cone's two rows at zero force)
@@ -82,7 +81,7 @@ class ActiveSet(Solver):
                 w0, nlp, f"not tried: its Newton step's blocks have about {block:.0f} unknowns (at most {MAX_BLOCK})"
             )
         with one_blas_thread(), interrupt.deferred():
-            return Newton(problem.nlp, w0, lam_g0, lam_x0).run(
+            return Newton(nlp, w0, lam_g0, lam_x0).run(
                 min(int(max_iterations), MAX_ITERATIONS), float(tolerance), printer
             )
 
@@ -120,17 +119,13 @@ class Newton:
         J = self.J
         # rows no free variable enters are constants (a friction cone where the forces are held
         # at zero): their multiplier is zero, their value checked as it is
-        self.dead = np.bincount(J.row[self.free[J.col]], minlength=nlp.ng) == 0
-        self.df = min(1.0, SCALING_MAX_GRADIENT / max(np.abs(self.grad[self.free]).max(initial=0.0), 1e-300))
-        row_max = np.zeros(nlp.ng)
-        np.maximum.at(row_max, J.row, np.abs(J.data))
-        self.dg = np.minimum(1.0, SCALING_MAX_GRADIENT / np.maximum(row_max, 1e-300))
+        self.dead = constant_rows(J, self.free, nlp.ng)
+        self.df, self.dg = gradient_scaling(self.grad, J, self.free, nlp.ng)  # IPOPT's, as stage-ip
         # the scaled multipliers: the scaled problem's Lagrangian df f + (dg g)ᵀ λ̃ + wᵀ λ̃_x
         self.lam = np.asarray(lam_g0, float) * self.df / self.dg
         self.lam_x = np.asarray(lam_x0, float) * self.df
-        H0 = self.num.hess(self.w, 1.0, np.zeros(nlp.ng)).tocoo()
-        self.h_rows, self.h_cols = H0.row, H0.col
-        self.kkt = StageKKT(nlp, self.free, (H0.row, H0.col), (J.row, J.col))
+        self.h_rows, self.h_cols = self.num.hess_pattern()
+        self.kkt = StageKKT(nlp, self.free, (self.h_rows, self.h_cols), (J.row, J.col))
         self.pin_l = self.pin_u = np.zeros(nlp.nw, dtype=bool)
         self.act_l = self.act_u = np.zeros(nlp.ng, dtype=bool)
         self.delta_w = self.inertia_delta_w = 0.0

@@ -100,3 +100,23 @@ def unscaled_result(ip, w, lam_x_scaled, success: bool, outcome: str, message: s
         solve_seconds=time.perf_counter() - ip.t0,
         function_seconds=ip.fn_seconds,
     )
+
+
+# IPOPT's nlp_scaling_max_gradient: the scaled objective's and rows' largest first derivative at
+# the start
+SCALING_MAX_GRADIENT = 100.0
+
+
+def gradient_scaling(grad, J, free, m: int) -> tuple[float, np.ndarray]:
+    """IPOPT's gradient-based scaling (its nlp_scaling_method) at the start: (df, dg) scaling the
+    objective and each of the m rows so that their largest first derivative on the free
+    variables is at most SCALING_MAX_GRADIENT (J: the rows' Jacobian, COO)."""
+    df = min(1.0, SCALING_MAX_GRADIENT / max(np.abs(grad[free]).max(initial=0.0), 1e-300))
+    row_max = np.zeros(m)
+    np.maximum.at(row_max, J.row, np.abs(J.data))
+    return df, np.minimum(1.0, SCALING_MAX_GRADIENT / np.maximum(row_max, 1e-300))
+
+
+def constant_rows(J, free, m: int) -> np.ndarray:
+    """The rows no free variable enters (a friction cone where the forces are held at zero)."""
+    return np.bincount(J.row[free[J.col]], minlength=m) == 0

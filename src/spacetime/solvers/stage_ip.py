@@ -28,13 +28,12 @@ import numpy as np
 
 from spacetime.core import interrupt
 from spacetime.nlp.numeric import upper_times
-from spacetime.solvers.base import Solver, SolverResult, solver, unscaled_result
+from spacetime.solvers.base import Solver, SolverResult, constant_rows, gradient_scaling, solver, unscaled_result
 from spacetime.solvers.blocktri import StageKKT, one_blas_thread
 from spacetime.solvers.progress import show
 
 # IPOPT's constants (its options of the same names)
 BOUND_PUSH = BOUND_FRAC = 1e-2
-SCALING_MAX_GRADIENT = 100.0
 S_MAX = 100.0
 KAPPA_EPS, KAPPA_MU, THETA_MU = 10.0, 0.2, 1.5
 TAU_MIN = 0.99
@@ -136,7 +135,7 @@ class InteriorPoint:
         # rows that no free variable enters (a friction cone where the forces are fixed to zero) are
         # constants: checked once, then left out (their slack would sit on its bound with nothing
         # to move it: measured, luxo-jump's last digits stalled on them)
-        self.dead = np.bincount(J.row[self.free[J.col]], minlength=self.m) == 0
+        self.dead = constant_rows(J, self.free, self.m)
         self.dead_violation = float(
             np.max(np.maximum(nlp.lbg - self.g, 0) + np.maximum(self.g - nlp.ubg, 0), where=self.dead, initial=0.0)
         )
@@ -144,16 +143,13 @@ class InteriorPoint:
         self.ineq = ~self.eq
         # gradient-based scaling (IPOPT's nlp_scaling_method): the objective and each row so that
         # their largest first derivative at the start is at most 100
-        self.df = min(1.0, SCALING_MAX_GRADIENT / max(np.abs(self.grad[self.free]).max(initial=0.0), 1e-300))
-        row_max = np.zeros(self.m)
-        np.maximum.at(row_max, J.row, np.abs(J.data))
-        self.dg = np.minimum(1.0, SCALING_MAX_GRADIENT / np.maximum(row_max, 1e-300))
+        self.df, self.dg = gradient_scaling(self.grad, J, self.free, self.m)
         self.lbg, self.ubg = nlp.lbg * self.dg, nlp.ubg * self.dg
         self.sl, self.su = self.lbg[self.ineq].copy(), self.ubg[self.ineq].copy()
         self.s_has_l, self.s_has_u = np.isfinite(self.sl), np.isfinite(self.su)
-        H0 = self._hessian(np.zeros(self.m)).tocoo()
-        self.kkt = StageKKT(nlp, self.free, (H0.row, H0.col), (J.row, J.col))
-        self.h_zero = np.zeros(H0.nnz)
+        h_pattern = self.num.hess_pattern()
+        self.kkt = StageKKT(nlp, self.free, h_pattern, (J.row, J.col))
+        self.h_zero = np.zeros(h_pattern[0].size)
         self.s = _push((self.g * self.dg)[self.ineq], self.sl, self.su, self.s_has_l, self.s_has_u)
         self.z_l, self.z_u = self.has_l.astype(float), self.has_u.astype(float)
         self.v_l, self.v_u = self.s_has_l.astype(float), self.s_has_u.astype(float)
