@@ -398,8 +398,11 @@ def warm_newton(problem, w0, lam_g0, lam_x0, tolerance: float, progress):
         "seconds": res.solve_seconds,
         "message": res.message,
     }
-    # an interrupt stops the whole solve there (the solver after it would not see the signal)
-    return (res if res.success or res.outcome == "interrupted" else None), record
+    # a signal during the attempt stops the whole solve there, whatever the attempt's outcome (the
+    # signal arrived while the method failed its last step: the solver after it, IPOPT, would not
+    # see it, and ran to its end — measured 11–14 s after Ctrl-C on a busy machine)
+    stop = res.success or res.outcome == "interrupted" or interrupt.requested()
+    return (res if stop else None), record
 
 
 def record_warm_newton(motion: Motion, newton: dict | None) -> None:
