@@ -104,9 +104,9 @@ class Resolver:
         t0 = time.perf_counter()
         problem = Problem(task, representation)
         built = time.perf_counter() - t0
-        key, bounds = structure_key(problem), _bounds(problem)
-        chosen = None
-        if window is None:  # (a window holds the motion on screen outside it)
+        key, bounds, chosen = structure_key(problem), None, None
+        if window is None:  # (a window holds the motion on screen outside it: no other start)
+            bounds = _bounds(problem)
             guess, chosen = self._nearest(key, bounds, guess, representation)
         w0, lam_g, lam_x = _start(problem, guess)
         part = None if window is None else WindowNLP(problem, w0, window)
