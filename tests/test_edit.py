@@ -166,6 +166,47 @@ def test_a_window_holds_the_motion_outside_it_and_the_dynamics_inside(luxo_motio
     assert c["residuals_ok"], c["rows"]
 
 
+def _head_in_flight(luxo_motion, dz: float):
+    scene = luxo_scene()
+    ch = parse_scene(scene).character
+    target = site(ch, luxo_motion.q[50], "head_tip") + [0.0, 0.0, dz]
+    scene["constraint"].append({"at": 0.5, "point": "head_tip", "position": {"x": target[0], "z": target[2]}})
+    return parse_scene(scene), ch, target
+
+
+def test_where_blocks_are_too_large_for_the_active_set_method_ipopt_takes_whole_steps_first(luxo_motion, monkeypatch):
+    """The humanoid's path (its blocks too large for the active-set method), on luxo's flight
+    with that limit lowered: IPOPT without its line search first, to the optimum IPOPT with it
+    finds from the same start; and where that attempt does not solve it (here its iterations
+    cut to 2), IPOPT as configured from the same start, both attempts counted."""
+    from spacetime.pipeline import resolve
+    from spacetime.solvers import active_set
+
+    task, ch, target = _head_in_flight(luxo_motion, 0.01)
+    plain = Resolver(warm_newton=False).solve(task, luxo_motion, window=(35, 65))
+    assert plain.status == "solved" and "quick_ipopt" not in plain.summary["resolve"]
+    monkeypatch.setattr(active_set, "MAX_BLOCK", 10)
+    m = Resolver().solve(task, luxo_motion, window=(35, 65))
+    q = m.summary["resolve"]["quick_ipopt"]
+    assert m.status == "solved" and q["outcome"] == "solved", q
+    assert m.summary["solver"] == "ipopt" and "warm_newton" not in m.summary
+    assert m.summary["iterations"] == q["iterations"] <= resolve.QUICK_ITERATIONS
+    # (whole steps reach it in fewer iterations: measured 35 against the line search's 156)
+    assert q["iterations"] < plain.summary["iterations"]
+    assert m.objective == pytest.approx(plain.objective, rel=1e-7)
+    np.testing.assert_allclose(m.q, plain.q, atol=1e-5)
+    np.testing.assert_allclose(site(ch, m.q[50], "head_tip"), target, atol=1e-6)
+
+    monkeypatch.setattr(resolve, "QUICK_ITERATIONS", 2)
+    again = Resolver().solve(task, luxo_motion, window=(35, 65))
+    q = again.summary["resolve"]["quick_ipopt"]
+    assert q["outcome"] == "iteration_limit" and q["iterations"] == 2, q
+    assert again.status == "solved"
+    assert again.summary["iterations"] == 2 + plain.summary["iterations"]
+    assert again.summary["solve_seconds"] >= q["seconds"]
+    np.testing.assert_allclose(again.q, plain.q, atol=1e-7)
+
+
 # ------------------------------------------------------------------ the session
 
 

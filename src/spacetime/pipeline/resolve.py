@@ -18,6 +18,7 @@ the cost).
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import time
 
@@ -30,7 +31,7 @@ from spacetime.nlp.stage_nlp import Block, StageNLP
 from spacetime.pipeline.result import make_motion, mark_interrupted
 from spacetime.pipeline.solve import WARM_NEWTON, record_warm_newton, warm_newton, warm_start
 from spacetime.results import Motion
-from spacetime.solvers import get_solver
+from spacetime.solvers import active_set, get_solver
 from spacetime.solvers.ipopt import outcome
 from spacetime.solvers.nlpsol import call_nlpsol, make_nlpsol
 from spacetime.solvers.progress import Progress
@@ -56,6 +57,16 @@ def structure_key(problem: Problem) -> str:
 # residuals 6e-7: not solved); without them it restores and goes on (33 iterations, solved;
 # measured over five landings in a row, all solved)
 RESOLVE_OPTIONS = {"ipopt.acceptable_tol": 1e-10, "ipopt.acceptable_constr_viol_tol": 1e-10}
+# IPOPT's first attempt where the active-set method is not tried (its blocks too large: the
+# humanoid): every trial step taken whole (no line search) and the adaptive barrier, at most
+# QUICK_ITERATIONS, then IPOPT as configured from the same start. Measured on the humanoid's jump,
+# hands, head and a toe dragged in its three phases (19 drags): iterations 18–40 against the line
+# search's 24–209 on all but three (68 against 137; 89 against 32; and a head dragged 6 cm, where
+# it found an optimum twice as costly and the line search none in 500); on luxo-jump's whole
+# motion it was worse (a 5 cm landing 488 iterations against 58), but there the active-set
+# method answers first
+QUICK_OPTIONS = {"ipopt.accept_every_trial_step": "yes", "ipopt.mu_strategy": "adaptive"}
+QUICK_ITERATIONS = 40
 # solved motions kept to start from: an edit taken back (undo, a drag back to where it was) starts
 # from the motion that solved it before, not from the one on screen
 MEMORY = 16
@@ -78,7 +89,10 @@ def _apart(a: np.ndarray, b: np.ndarray) -> float:
 
 
 class Resolver:
-    """Re-solves tasks of one structure warm, reusing the nlpsol function (see the module)."""
+    """Re-solves tasks of one structure warm, reusing the nlpsol function (see the module).
+    ``warm_newton`` (default on): Newton's steps taken whole first — the active-set method where
+    its blocks are small, else IPOPT without its line search (QUICK_OPTIONS) —, then IPOPT as
+    configured where they do not solve it; off: IPOPT as configured alone."""
 
     def __init__(
         self,
@@ -90,7 +104,7 @@ class Resolver:
         self.max_iterations, self.tolerance = max_iterations, tolerance
         self.warm_newton = warm_newton
         self.solver_options = {**RESOLVE_OPTIONS, **(solver_options or {})}
-        self._cache: dict = {}  # (structure key, window stages) → (nlpsol function, callback)
+        self._cache: dict = {}  # ((structure key, window stages), quick) → (nlpsol function, callback)
         self._solved: list = []  # (structure key, bounds, motion) of solved motions, the newest last
         self.reused = 0  # solves that reused the function, and those that made one
         self.built = 0
@@ -112,29 +126,36 @@ class Resolver:
         part = None if window is None else WindowNLP(problem, w0, window)
         nlp_of = problem if part is None else part
         start = (w0, lam_g, lam_x) if part is None else part.start(lam_g, lam_x)
-        res, newton = None, None
-        if self.warm_newton and start[1] is not None and start[2] is not None:
+        res, newton, quick, reused = None, None, None, None
+        solver, setup = WARM_NEWTON, built
+        small = active_set.fits(nlp_of.nlp)
+        if self.warm_newton and small and start[1] is not None and start[2] is not None:
             # the active-set Newton method keeps the start's active set (pipeline.solve.warm_newton)
             res, newton = warm_newton(nlp_of, *start, self.tolerance, progress)
-        reused = None
-        if res is None:
-            fn_key = (key, None if part is None else (part.a, part.b))
-            reused = fn_key in self._cache
-            if not reused:
-                opts = get_solver("ipopt").options(nlp_of, self.max_iterations, self.tolerance, self.solver_options)
-                cb = Progress(nlp_of.nlp, None)
-                self._cache = {fn_key: (make_nlpsol(nlp_of, "ipopt", "ipopt", opts, cb), cb)}  # the newest only
-                self.built += 1
-            else:
-                self.reused += 1
-            S, cb = self._cache[fn_key]
-            cb.printer, cb.rows, cb.last, cb.t0 = progress, [], None, time.perf_counter()
-            cb.lbg, cb.ubg = nlp_of.nlp.lbg, nlp_of.nlp.ubg
-            setup = time.perf_counter() - t0
-            res = call_nlpsol(S, cb, nlp_of, *start, outcome, setup_seconds=setup)
+        fn_key = (key, None if part is None else (part.a, part.b))
+        if res is None and self.warm_newton and not small:
+            # blocks too large for the active-set method (the humanoid): IPOPT taking whole steps
+            # first (QUICK_OPTIONS), as configured where that does not solve it
+            res, reused, setup = self._ipopt(fn_key, True, nlp_of, start, progress, t0)
             solver = "ipopt"
-        else:
-            setup, solver = built, WARM_NEWTON
+            quick = {
+                "outcome": res.outcome,
+                "iterations": res.iterations,
+                "seconds": res.solve_seconds,
+                "message": res.message,
+            }
+            if not (res.success or res.outcome == "interrupted" or interrupt.requested()):
+                res = None
+        if res is None:
+            res, again, at = self._ipopt(fn_key, False, nlp_of, start, progress, t0)
+            if quick is None:
+                reused, setup, solver = again, at, "ipopt"
+            else:  # the attempt before it counts in the solve
+                res = dataclasses.replace(
+                    res,
+                    iterations=res.iterations + quick["iterations"],
+                    solve_seconds=res.solve_seconds + quick["seconds"],
+                )
         if part is not None:
             res = part.merge(res)
         motion = make_motion(problem, res, solver, build_seconds=setup)
@@ -146,11 +167,36 @@ class Resolver:
             "variables": int(nlp_of.nlp.nw),
             "start": chosen,
         }
+        if quick is not None:
+            motion.summary["resolve"]["quick_ipopt"] = quick
         if interrupt.requested():
             return mark_interrupted(motion, interrupt.requested())
         if window is None and motion.status == "solved":
             self._remember(key, bounds, motion)
         return motion
+
+    def _ipopt(self, fn_key, quick: bool, nlp_of, start, progress, t0):
+        """IPOPT from ``start``, by the nlpsol function kept for the structure (made once; ``quick``:
+        with QUICK_OPTIONS, at most QUICK_ITERATIONS): (its result, whether the function was
+        reused, the seconds from ``t0`` to its start)."""
+        key = (fn_key, quick)
+        reused = key in self._cache
+        if not reused:
+            options = {**QUICK_OPTIONS, **self.solver_options} if quick else self.solver_options
+            iterations = min(self.max_iterations, QUICK_ITERATIONS) if quick else self.max_iterations
+            opts = get_solver("ipopt").options(nlp_of, iterations, self.tolerance, options)
+            cb = Progress(nlp_of.nlp, None)
+            # the newest structure's functions only
+            self._cache = {k: v for k, v in self._cache.items() if k[0] == fn_key}
+            self._cache[key] = (make_nlpsol(nlp_of, "ipopt", "ipopt", opts, cb), cb)
+            self.built += 1
+        else:
+            self.reused += 1
+        S, cb = self._cache[key]
+        cb.printer, cb.rows, cb.last, cb.t0 = progress, [], None, time.perf_counter()
+        cb.lbg, cb.ubg = nlp_of.nlp.lbg, nlp_of.nlp.ubg
+        setup = time.perf_counter() - t0
+        return call_nlpsol(S, cb, nlp_of, *start, outcome, setup_seconds=setup), reused, setup
 
     def _remember(self, key: str, bounds: np.ndarray, motion: Motion) -> None:
         self._solved = [e for e in self._solved if e[2] is not motion][-(MEMORY - 1) :] + [(key, bounds, motion)]
@@ -261,8 +307,6 @@ class WindowNLP:
 
     def merge(self, res):
         """The window's SolverResult as the whole problem's (the motion outside unchanged)."""
-        import dataclasses
-
         sub, full = self.nlp, self.full
         Z = full.unflat(self.w0)
         Z[:, self.a : self.b + 1] = sub.unflat(res.w)

@@ -75,15 +75,26 @@ class ActiveSet(Solver):
         nlp = problem.nlp
         if lam_g0 is None or lam_x0 is None:
             return _refused(w0, nlp, "needs a start's multipliers: a motion solved on the same grid as guess")
-        block = nlp.nz + nlp.ng / max(nlp.S, 1)
-        if block > MAX_BLOCK:
+        if not fits(nlp):
             return _refused(
-                w0, nlp, f"not tried: its Newton step's blocks have about {block:.0f} unknowns (at most {MAX_BLOCK})"
+                w0,
+                nlp,
+                f"not tried: its Newton step's blocks have about {block_size(nlp):.0f} unknowns (at most {MAX_BLOCK})",
             )
         with one_blas_thread(), interrupt.deferred():
             return Newton(nlp, w0, lam_g0, lam_x0).run(
                 min(int(max_iterations), MAX_ITERATIONS), float(tolerance), printer
             )
+
+
+def block_size(nlp) -> float:
+    """The unknowns of one stage's block of the Newton step: its variables and its rows."""
+    return nlp.nz + nlp.ng / max(nlp.S, 1)
+
+
+def fits(nlp) -> bool:
+    """Whether the method is tried on the NLP: its blocks at most MAX_BLOCK unknowns."""
+    return block_size(nlp) <= MAX_BLOCK
 
 
 def _refused(w0, nlp, why: str) -> SolverResult:
