@@ -59,12 +59,12 @@ def structure_key(problem: Problem) -> str:
 RESOLVE_OPTIONS = {"ipopt.acceptable_tol": 1e-10, "ipopt.acceptable_constr_viol_tol": 1e-10}
 # IPOPT's first attempt where the active-set method is not tried (its blocks too large: the
 # humanoid): every trial step taken whole (no line search) and the adaptive barrier, at most
-# QUICK_ITERATIONS, then IPOPT as configured from the same start. Measured on the humanoid's jump,
-# hands, head and a toe dragged in its three phases (19 drags): iterations 18–40 against the line
-# search's 24–209 on all but three (68 against 137; 89 against 32; and a head dragged 6 cm, where
-# it found an optimum twice as costly and the line search none in 500); on luxo-jump's whole
-# motion it was worse (a 5 cm landing 488 iterations against 58), but there the active-set
-# method answers first
+# QUICK_ITERATIONS, then IPOPT as configured from the same start. Measured on 16 drags of the
+# humanoid's wrists, head and a toe in its three phases' windows: fewer iterations on 14 (18–40
+# against the line search's 24–209 and two of its 500-iteration failures), 40 against 38 on one
+# and 89 against 32 on one; one answer (the head 6 cm up in flight) an optimum twice as costly
+# where the line search found none. On luxo-jump's whole motion it was worse (a 5 cm landing:
+# 488 iterations against 58), but there the active-set method answers first
 QUICK_OPTIONS = {"ipopt.accept_every_trial_step": "yes", "ipopt.mu_strategy": "adaptive"}
 QUICK_ITERATIONS = 40
 # solved motions kept to start from: an edit taken back (undo, a drag back to where it was) starts
