@@ -418,6 +418,14 @@ def record_warm_newton(motion: Motion, newton: dict | None) -> None:
 def _start(problem, solver, task, guess, solver_options):
     """(w0, λ_g0, λ_x0, solver options) of a solve: the solver's own start, a guess motion of the
     same grid (with its multipliers), or one resampled from another grid."""
+    if tracks(task) and solver.refinement_options():
+        # a motion-capture task (a "track" term): every solve on the adaptive barrier. Measured on
+        # examples/mocap, cold, fd, monotone → adaptive: the walk (2.27 s, 68 steps) 1 124 → 501
+        # iterations, 738 → 179 s (its root-residual stage 1 000, the iteration limit, → 216), the
+        # step 720 → 192 (43 → 12 s), stand 197 → 138 (22 → 17 s), the 20 %-longer step 208 →
+        # 367 (25 → 33 s); on the humanoid's jump, which tracks nothing, it lost (510 → 613
+        # iterations, 59 → 116 s)
+        solver_options = {**solver.refinement_options(), **(solver_options or {})}
     if guess is None:
         return solver.start(problem), None, None, solver_options
     w = (guess.solution or {}).get("w")
@@ -435,6 +443,11 @@ def _start(problem, solver, task, guess, solver_options):
         # is kept to 3D characters
         solver_options = {**solver.refinement_options(), **(solver_options or {})}
     return problem.guess_from_motion(guess), None, None, solver_options
+
+
+def tracks(task) -> bool:
+    """Whether the task follows a clip (a "track" term: spacetime.mocap's scenes)."""
+    return any(o.term.kind == "track" for o in task.objectives)
 
 
 def warm_start(problem, guess: Motion):

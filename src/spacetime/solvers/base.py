@@ -64,7 +64,8 @@ class Solver(ABC):
         return problem.initial_guess()
 
     def refinement_options(self) -> dict:
-        """Options for refining a free-floating 3D character's motion from a coarse grid."""
+        """The options of the solves measured faster with another barrier strategy: refining a free-floating
+        3D character's motion from a coarse grid, and every solve of a motion-capture task (``pipeline.solve._start``)."""
         return {}
 
     @abstractmethod
