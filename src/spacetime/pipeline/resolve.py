@@ -29,7 +29,7 @@ from spacetime.core.errors import TaskError
 from spacetime.formulation import Problem
 from spacetime.nlp.stage_nlp import Block, StageNLP
 from spacetime.pipeline.result import make_motion, mark_interrupted
-from spacetime.pipeline.solve import WARM_NEWTON, record_warm_newton, warm_newton, warm_start
+from spacetime.pipeline.solve import WARM_NEWTON, attempt_record, record_warm_newton, warm_newton, warm_start
 from spacetime.results import Motion
 from spacetime.solvers import active_set, get_solver
 from spacetime.solvers.ipopt import outcome
@@ -65,7 +65,7 @@ RESOLVE_OPTIONS = {"ipopt.acceptable_tol": 1e-10, "ipopt.acceptable_constr_viol_
 # and 89 against 32 on one; one answer (the head 6 cm up in flight) an optimum twice as costly
 # where the line search found none. On luxo-jump's whole motion it was worse (a 5 cm landing:
 # 488 iterations against 58), but there the active-set method answers first
-QUICK_OPTIONS = {"ipopt.accept_every_trial_step": "yes", "ipopt.mu_strategy": "adaptive"}
+QUICK_OPTIONS = {"ipopt.accept_every_trial_step": "yes", **get_solver("ipopt").adaptive_barrier_options()}
 QUICK_ITERATIONS = 40
 # solved motions kept to start from: an edit taken back (undo, a drag back to where it was) starts
 # from the motion that solved it before, not from the one on screen
@@ -136,20 +136,14 @@ class Resolver:
         if res is None and self.warm_newton and not small:
             # blocks too large for the active-set method (the humanoid): IPOPT taking whole steps
             # first (QUICK_OPTIONS), as configured where that does not solve it
-            res, reused, setup = self._ipopt(fn_key, True, nlp_of, start, progress, t0)
-            solver = "ipopt"
-            quick = {
-                "outcome": res.outcome,
-                "iterations": res.iterations,
-                "seconds": res.solve_seconds,
-                "message": res.message,
-            }
+            res, reused = self._ipopt(fn_key, True, nlp_of, start, progress, t0)
+            solver, setup, quick = "ipopt", res.setup_seconds, attempt_record(res)
             if not (res.success or res.outcome == "interrupted" or interrupt.requested()):
                 res = None
         if res is None:
-            res, again, at = self._ipopt(fn_key, False, nlp_of, start, progress, t0)
+            res, again = self._ipopt(fn_key, False, nlp_of, start, progress, t0)
             if quick is None:
-                reused, setup, solver = again, at, "ipopt"
+                reused, setup, solver = again, res.setup_seconds, "ipopt"
             else:  # the attempt before it counts in the solve
                 res = dataclasses.replace(
                     res,
@@ -177,8 +171,8 @@ class Resolver:
 
     def _ipopt(self, fn_key, quick: bool, nlp_of, start, progress, t0):
         """IPOPT from ``start``, by the nlpsol function kept for the structure (made once; ``quick``:
-        with QUICK_OPTIONS, at most QUICK_ITERATIONS): (its result, whether the function was
-        reused, the seconds from ``t0`` to its start)."""
+        with QUICK_OPTIONS, at most QUICK_ITERATIONS): (its result — its setup_seconds from ``t0`` to
+        its start —, whether the function was reused)."""
         key = (fn_key, quick)
         reused = key in self._cache
         if not reused:
@@ -195,8 +189,7 @@ class Resolver:
         S, cb = self._cache[key]
         cb.printer, cb.rows, cb.last, cb.t0 = progress, [], None, time.perf_counter()
         cb.lbg, cb.ubg = nlp_of.nlp.lbg, nlp_of.nlp.ubg
-        setup = time.perf_counter() - t0
-        return call_nlpsol(S, cb, nlp_of, *start, outcome, setup_seconds=setup), reused, setup
+        return call_nlpsol(S, cb, nlp_of, *start, outcome, setup_seconds=time.perf_counter() - t0), reused
 
     def _remember(self, key: str, bounds: np.ndarray, motion: Motion) -> None:
         self._solved = [e for e in self._solved if e[2] is not motion][-(MEMORY - 1) :] + [(key, bounds, motion)]

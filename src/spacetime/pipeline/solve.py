@@ -392,17 +392,18 @@ def warm_newton(problem, w0, lam_g0, lam_x0, tolerance: float, progress):
     problem or was interrupted, else None: the caller's solver runs from the same start; the
     record of the attempt, the summary's "warm_newton")."""
     res = run_solver(problem, WARM_NEWTON, w0, lam_g0, lam_x0, tolerance=tolerance, progress=progress)
-    record = {
-        "outcome": res.outcome,
-        "iterations": res.iterations,
-        "seconds": res.solve_seconds,
-        "message": res.message,
-    }
+    record = attempt_record(res)
     # a signal during the attempt stops the whole solve there, whatever the attempt's outcome (the
     # signal arrived while the method failed its last step: the solver after it, IPOPT, would not
     # see it, and ran to its end — measured 11–14 s after Ctrl-C on a busy machine)
     stop = res.success or res.outcome == "interrupted" or interrupt.requested()
     return (res if stop else None), record
+
+
+def attempt_record(res) -> dict:
+    """What the summary keeps of a first attempt before the solver asked for: its outcome,
+    iterations, seconds and message."""
+    return {"outcome": res.outcome, "iterations": res.iterations, "seconds": res.solve_seconds, "message": res.message}
 
 
 def record_warm_newton(motion: Motion, newton: dict | None) -> None:
@@ -418,20 +419,20 @@ def record_warm_newton(motion: Motion, newton: dict | None) -> None:
 def _start(problem, solver, task, guess, solver_options):
     """(w0, λ_g0, λ_x0, solver options) of a solve: the solver's own start, a guess motion of the
     same grid (with its multipliers), or one resampled from another grid."""
-    if tracks(task) and solver.refinement_options():
+    if tracks(task) and solver.adaptive_barrier_options():
         # a motion-capture task (a "track" term): every solve on the adaptive barrier. Measured on
         # examples/mocap, cold, fd, monotone → adaptive: the walk (2.27 s, 68 steps) 1 124 → 501
         # iterations, 738 → 179 s (its root-residual stage 1 000, the iteration limit, → 216), the
         # step 720 → 192 (43 → 12 s), stand 197 → 138 (22 → 17 s), the 20 %-longer step 208 →
         # 367 (25 → 33 s); on the humanoid's jump, which tracks nothing, it lost (510 → 613
         # iterations, 59 → 116 s)
-        solver_options = {**solver.refinement_options(), **(solver_options or {})}
+        solver_options = {**solver.adaptive_barrier_options(), **(solver_options or {})}
     if guess is None:
         return solver.start(problem), None, None, solver_options
     w = (guess.solution or {}).get("w")
     if guess.q.shape[0] == problem.K and w is not None and w.size == problem.nlp.nw:
         return (*warm_start(problem, guess), solver_options)
-    if cont.floating_on_contacts(task) and solver.refinement_options():
+    if cont.floating_on_contacts(task) and solver.adaptive_barrier_options():
         # a refinement of a 3D character: the resampled start is off its dynamics where contact
         # begins and ends (the humanoid's jump: 1 700 N at take-off and landing). The monotone
         # barrier regains feasibility at 7× the objective and then descends at μ = 0.01 for
@@ -441,7 +442,7 @@ def _start(problem, solver, task, guess, solver_options):
         # On luxo's refinements it gained nothing (luxo-jump, N = 400: 42 fine iterations
         # against 29) or found poorer optima (luxo-hurdle, N = 400: J = 70 against 42), so it
         # is kept to 3D characters
-        solver_options = {**solver.refinement_options(), **(solver_options or {})}
+        solver_options = {**solver.adaptive_barrier_options(), **(solver_options or {})}
     return problem.guess_from_motion(guess), None, None, solver_options
 
 

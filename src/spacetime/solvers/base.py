@@ -63,9 +63,10 @@ class Solver(ABC):
         """The start of a solve without a guess motion."""
         return problem.initial_guess()
 
-    def refinement_options(self) -> dict:
-        """The options of the solves measured faster with another barrier strategy: refining a free-floating
-        3D character's motion from a coarse grid, and every solve of a motion-capture task (``pipeline.solve._start``)."""
+    def adaptive_barrier_options(self) -> dict:
+        """The solver's options for an adaptive barrier, where that was measured faster: refining a
+        free-floating 3D character's motion from a coarse grid, every solve of a motion-capture task
+        (``pipeline.solve._start``), the editor's first attempt on large blocks (``pipeline.resolve``)."""
         return {}
 
     @abstractmethod

@@ -43,7 +43,7 @@ class Ipopt(Solver):
             "(luxo-jump, N = 100: 0.8 s, J = 22.77 against 2.9 s, J = 23.30)"
         )
 
-    def refinement_options(self) -> dict:
+    def adaptive_barrier_options(self) -> dict:
         return {"ipopt.mu_strategy": "adaptive"}
 
     def solve(self, problem, w0, lam_g0, lam_x0, max_iterations, tolerance, printer, solver_options):
