@@ -57,8 +57,9 @@ def test_a_newton_method_that_does_not_converge_hands_over_to_the_solver(luxo):
     tried = m.summary["warm_newton"]
     assert tried["outcome"] != "solved" and tried["message"]
     assert m.summary["solver"] == "ipopt" and "warm_newton" not in plain.summary
-    # IPOPT from the same start as without the attempt: the same path and optimum
-    assert m.summary["iterations"] == plain.summary["iterations"]
+    # IPOPT from the same start as without the attempt: the same path and optimum; the attempt's
+    # steps and seconds count in the solve's
+    assert m.summary["iterations"] == plain.summary["iterations"] + tried["iterations"]
     assert m.objective == pytest.approx(plain.objective, rel=1e-12)
     assert m.summary["solve_seconds"] >= tried["seconds"]
 

@@ -408,11 +408,13 @@ def attempt_record(res) -> dict:
 
 def record_warm_newton(motion: Motion, newton: dict | None) -> None:
     """The summary's "warm_newton": the attempt's record; when another solver then made the
-    motion, the attempt's seconds count in its solve_seconds."""
+    motion, the attempt's steps and seconds count in its iterations and solve_seconds (as the
+    editor's quick IPOPT attempt's do: the summary's figures are the whole solve's)."""
     if newton is None:
         return
     motion.summary["warm_newton"] = newton
     if motion.summary["solver"] != WARM_NEWTON:
+        motion.summary["iterations"] += newton["iterations"]
         motion.summary["solve_seconds"] += newton["seconds"]
 
 
