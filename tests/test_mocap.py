@@ -43,6 +43,36 @@ def walk_fit(clips, humanoid):
     return fit_clip(humanoid, read_bvh(clips / "test_freebvh.bvh"))
 
 
+def in_our_axes(q) -> np.ndarray:
+    """A bvhio (glm) quaternion's rotation matrix in spacetime's axes: (x, y, z)_file → (x, −z, y)."""
+    from scipy.spatial.transform import Rotation
+
+    R = Rotation.from_quat([q.w, q.x, q.y, q.z], scalar_first=True).as_matrix()
+    A = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+    return A @ R @ A.T
+
+
+def root_up_within(fit, clip, humanoid, path, degrees: float) -> None:
+    """The fitted pelvis's up axis within ``degrees`` of the clip root's, frame by frame: the
+    root's rotation from its rest pose read by bvhio (its world rotation at each frame of the
+    window, its rest pose's taken off), turned as the fit turned the clip."""
+    import bvhio
+
+    h = bvhio.readAsHierarchy(str(path))
+    root = h.layout()[0][0]
+    h.loadRestPose()
+    rest = in_our_axes(root.RotationWorld)
+    first = int(round(clip.start / clip.frame_time))
+    c, s = np.cos(fit.turn), np.sin(fit.turn)
+    Rz = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+    pelvis = forward_kinematics(humanoid, fit.q)["body_rotation"]["pelvis"]
+    for k in range(clip.frames):
+        h.loadPose(first + k)
+        up = Rz @ (in_our_axes(root.RotationWorld) @ rest.T)[:, 2]
+        angle = np.degrees(np.arccos(np.clip(pelvis[k, :, 2] @ up, -1.0, 1.0)))
+        assert angle < degrees, (k, angle)
+
+
 def test_bvh_reader_agrees_with_bvhio_hierarchy_and_stays_rigid(clips):
     import bvhio
 
@@ -56,11 +86,22 @@ def test_bvh_reader_agrees_with_bvhio_hierarchy_and_stays_rigid(clips):
         assert clip.unit == 0.01  # centimetres: a person 1.6–1.8 m tall
         h = bvhio.readAsHierarchy(str(clips / name))
         by_name = {j.Name: j for j, _, _ in h.layout()}
+        root = h.layout()[0][0]
+        h.loadRestPose()
+        rest = in_our_axes(root.RotationWorld)  # bvhio's hierarchy keeps a rest rotation of its own
         for k in (0, frames // 2, frames - 1):
             h.loadPose(k)
             for n, j in by_name.items():
                 x, y, z = j.PositionWorld
                 np.testing.assert_allclose(clip.positions[k, clip.index(n)], [x, -z, y], atol=1e-3)
+            # the root's rotation from its rest pose, in our axes (z up): bvhio's world rotation
+            np.testing.assert_allclose(clip.root_rotation[k], in_our_axes(root.RotationWorld) @ rest.T, atol=1e-6)
+        # the rest pose (zero channels) from the root: bvhio's own
+        h.loadRestPose()
+        x0, y0, z0 = root.PositionWorld
+        for n, j in by_name.items():
+            x, y, z = j.PositionWorld
+            np.testing.assert_allclose(clip.rest[clip.index(n)], [x - x0, -(z - z0), y - y0], atol=1e-3)
         # bones keep their lengths in every frame
         P = clip.positions
         for i, par in enumerate(clip.parents):
@@ -102,7 +143,12 @@ def test_real_clips_of_both_conventions_fit_the_humanoid(clips, humanoid, walk_f
     kneel = read_bvh(clips / "test_mocapbank.bvh").window(3.0, 6.0)
     assert kneel.frames == 91 and kneel.start == pytest.approx(3.0, abs=0.02)
     fit = fit_clip(humanoid, kneel)
-    assert fit.convention == "cmu" and fit.rms_error < 0.06
+    # the pelvis follows the clip's root: markers alone laid it down on this CMU-style clip
+    # (pitched −84°, its root level with its hips), at 3.9 cm RMS; following the root costs the
+    # markers 6.2 cm (the humanoid's trunk is not the clip's)
+    assert fit.convention == "cmu" and fit.rms_error < 0.07 and fit.info["root_rotation"]
+    root_up_within(fit, kneel, humanoid, clips / "test_mocapbank.bvh", 6.0)
+    root_up_within(walk_fit, walk_fit.clip, humanoid, clips / "test_freebvh.bvh", 2.0)
     # the fitted knees are where the clip's are, frame by frame (the clip read on its own)
     i = fit.markers.index("shank_right")
     placed = forward_kinematics(humanoid, fit.q)["body_position"]["shank_right"]

@@ -36,7 +36,9 @@ class Clip:
     """A motion capture clip: joints (end sites included, named ``<joint>/end``), their parents
     (−1 for the root), and every joint's world position in every frame, (F, J, 3) in the file's
     unit, z up. ``unit`` is metres per file unit; ``start`` the time of the first frame in the
-    file (a window keeps it)."""
+    file (a window keeps it). ``root_rotation`` (F, 3, 3): the root joint's world rotation from
+    the skeleton's rest pose (BVH's zero channels); ``rest`` (J, 3): every joint's place in that
+    rest pose, root at the origin, in the file's unit; both z up, None when not known."""
 
     source: str
     names: tuple[str, ...]
@@ -45,6 +47,8 @@ class Clip:
     positions: np.ndarray
     unit: float
     start: float = 0.0
+    root_rotation: np.ndarray | None = None
+    rest: np.ndarray | None = None
 
     @property
     def frames(self) -> int:
@@ -90,6 +94,8 @@ class Clip:
             self.positions[keep].copy(),
             self.unit,
             float(self.start + keep[0] * self.frame_time),
+            None if self.root_rotation is None else self.root_rotation[keep].copy(),
+            self.rest,
         )
 
 
@@ -149,20 +155,36 @@ def read_bvh(path: str | Path, unit: float | None = None) -> Clip:
         else:
             world_p[:, i] = world_p[:, par] + np.einsum("fij,fj->fi", world_R[:, par], P[:, i])
             world_R[:, i] = world_R[:, par] @ R[:, i]
+    # the rest pose: every rotation zero, the offsets (the first frame's, where a joint has
+    # position channels of its own) from a root at the origin
+    rest = np.zeros((len(joints), 3))
+    for i, par in enumerate(parents):
+        if par >= 0:
+            rest[i] = rest[par] + P[0, i]
     # end sites: a leaf's tip, fixed in its frame
-    ends = []
+    ends, rest_ends = [], []
     for i, j in enumerate(joints):
         if not j.Children:
             tip = np.array([j.EndSite.x, j.EndSite.y, j.EndSite.z], float)
             names.append(j.Name + END)
             parents.append(i)
             ends.append(world_p[:, i] + world_R[:, i] @ tip)
+            rest_ends.append(rest[i] + tip)
     if ends:
         world_p = np.concatenate([world_p, np.stack(ends, axis=1)], axis=1)
+        rest = np.concatenate([rest, np.asarray(rest_ends)], axis=0)
     pos = world_p @ TO_WORLD.T
+    root_rotation = TO_WORLD @ world_R[:, 0] @ TO_WORLD.T
     if len(set(names)) != len(names):
         dup = sorted({n for n in names if names.count(n) > 1})
         raise ClipError(f"{p}: joint names repeat ({', '.join(dup)}); a clip's joints need distinct names")
     return Clip(
-        str(p), tuple(names), tuple(parents), float(bvh.FrameTime), pos, guess_unit(pos) if unit is None else unit
+        str(p),
+        tuple(names),
+        tuple(parents),
+        float(bvh.FrameTime),
+        pos,
+        guess_unit(pos) if unit is None else unit,
+        root_rotation=root_rotation,
+        rest=rest @ TO_WORLD.T,
     )

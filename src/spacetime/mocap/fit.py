@@ -10,7 +10,14 @@ kinematics frame by frame.
    character's ankle stands above its sole. The markers beyond each ankle (the ball, the toe)
    are put in the foot's frame where the clip has them when the foot is flat
    (``_calibrated_feet``): feet differ most between skeletons.
-4. **Fit**: each frame's q minimizes Σ w_m |p_m(q) − target_m|² within the joints' ranges, plus a
+   Where the clip's root joint is the pelvis marker, the pelvis follows the root's own rotation
+   too (``_root_rotations``), and the pelvis marker is put where the clip has its root from its
+   hips in that frame (``_calibrated_pelvis``): the markers alone leave the pelvis's pitch free
+   when the clip's root is level with its hips (a CMU-style clip's is; the humanoid's pelvis
+   origin is 7 cm above), and the fit lay the pelvis down (measured: pitched −84° on
+   test_mocapbank.bvh, the lumbar and the hips bent 77–88° the other way).
+4. **Fit**: each frame's q minimizes Σ w_m |p_m(q) − target_m|² (plus, with the root's
+   rotation, ROOT_ROTATION |R_pelvis(q) − R_target|²) within the joints' ranges, plus a
    small pull toward the previous frame's q (which starts it there, keeps quaternions on one side
    and picks the nearer of two equal fits), by IPOPT on the exact derivatives.
 """
@@ -32,6 +39,9 @@ from spacetime.mocap.skeletons import HUMANOID_WEIGHTS, marker_map
 from spacetime.model.tree import coordinate_names
 
 PULL = 1e-4  # weight of |q − q_previous|² against the markers' m²: a tie-breaker, not a filter
+# weight of the pelvis's rotation, |R − R_target|² (Frobenius: about 2 θ² for a small angle θ),
+# against the markers' m²: 0.1 rad off costs as much as a marker 6 cm off
+ROOT_ROTATION = 0.2
 
 
 @dataclass(frozen=True, eq=False)
@@ -81,24 +91,26 @@ def marker_frames(character, names) -> list[tuple[int, np.ndarray]]:
     return out
 
 
-def markers_sx(character, q, frames) -> list:
-    """World positions (3,) SX of markers given as (body, offset) at q."""
-    states, _ = forward_kinematics_sx(character, q)
-    return [states[b].p + states[b].R @ ca.DM(off) for b, off in frames]
-
-
 @lru_cache(maxsize=16)
-def _solver(character, frames: tuple) -> tuple:
+def _solver(character, frames: tuple, rotated: int = -1) -> tuple:
+    """IPOPT on one frame's fit: parameters (targets (3M), weights (M), q_prev, the rotated
+    body's target rotation (9, column by column) and its weight); ``rotated`` the body whose
+    rotation is followed (−1: none, the last two parameters unused)."""
     fr = [(b, np.asarray(off)) for b, off in frames]
     M = len(fr)
     q = ca.SX.sym("q", character.nq)
     tgt = ca.SX.sym("targets", 3 * M)
     w = ca.SX.sym("w", M)
     q_prev = ca.SX.sym("q_prev", character.nq)
-    pts = markers_sx(character, q, fr)
+    R_t = ca.SX.sym("R_target", 9)
+    w_R = ca.SX.sym("w_R")
+    states, _ = forward_kinematics_sx(character, q)
+    pts = [states[b].p + states[b].R @ ca.DM(off) for b, off in fr]
     f = sum(w[m] * ca.sumsqr(pts[m] - tgt[3 * m : 3 * m + 3]) for m in range(M)) + PULL * ca.sumsqr(q - q_prev)
+    if rotated >= 0:
+        f += w_R * ca.sumsqr(ca.reshape(states[rotated].R, 9, 1) - R_t)
     opts = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-10, "ipopt.max_iter": 200}
-    solver = ca.nlpsol("mocap_ik", "ipopt", {"x": q, "p": ca.vertcat(tgt, w, q_prev), "f": f}, opts)
+    solver = ca.nlpsol("mocap_ik", "ipopt", {"x": q, "p": ca.vertcat(tgt, w, q_prev, R_t, w_R), "f": f}, opts)
     where = ca.Function("markers", [q], [ca.horzcat(*pts).T])
     return solver, where
 
@@ -158,6 +170,56 @@ def _calibrated_feet(character, markers, frames, T) -> list:
     return frames
 
 
+def _root_rotations(character, clip: Clip, m: dict, markers, frames, Rz) -> tuple[int, np.ndarray] | None:
+    """(the pelvis's body, (F, 3, 3) its target rotations): the clip's root rotation, turned as
+    the clip is, from the character's rest pelvis, the rest poses' headings matched by the hips
+    (the clip's left hip from its right in its rest pose onto the character's); None where the
+    pelvis marker is not the clip's root or the clip has no rotations."""
+    if clip.root_rotation is None or clip.rest is None or m.get("pelvis") != clip.names[0]:
+        return None
+    if not all(n in markers for n in ("thigh_left", "thigh_right")):
+        return None
+    b = frames[markers.index("pelvis")][0]
+    if b != 0:  # the pelvis marker is on the root body (a free joint's): its rotation is the root's
+        return None
+    fk = forward_kinematics(character, character.rest)
+    bodies = [x.name for x in character.bodies]
+
+    def placed(n):
+        bi, off = frames[markers.index(n)]
+        return fk["body_position"][bodies[bi]] + fk["body_rotation"][bodies[bi]] @ np.asarray(off)
+
+    theirs = clip.rest[clip.index(m["thigh_left"])] - clip.rest[clip.index(m["thigh_right"])]
+    ours = placed("thigh_left") - placed("thigh_right")
+    a = np.arctan2(theirs[1], theirs[0]) - np.arctan2(ours[1], ours[0])
+    Y = np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0], [0.0, 0.0, 1.0]])
+    R0 = fk["body_rotation"][bodies[b]]
+    return b, np.einsum("ij,fjk,kl->fil", Rz, clip.root_rotation, Y @ R0)
+
+
+def _calibrated_pelvis(character, markers, frames, T, R) -> list:
+    """The pelvis marker put where the clip has its root from its hips' midpoint, in the pelvis's
+    frame (R: its target rotations), the median over the frames: skeletons put the root at
+    different heights above the hips, and a root marker the hips' markers cannot meet with the
+    rotation followed would pull the pelvis off both. A clip of the character's own skeleton
+    keeps it where it is."""
+    frames = list(frames)
+    bodies = [b.name for b in character.bodies]
+    fk = forward_kinematics(character, character.rest)
+    i, l, r = (markers.index(n) for n in ("pelvis", "thigh_left", "thigh_right"))
+    b = frames[i][0]
+    P0, R0 = fk["body_position"][bodies[b]], fk["body_rotation"][bodies[b]]
+
+    def placed(j):
+        bj, off = frames[j]
+        return fk["body_position"][bodies[bj]] + fk["body_rotation"][bodies[bj]] @ np.asarray(off)
+
+    mid = R0.T @ ((placed(l) + placed(r)) / 2 - P0)  # the hips' midpoint in the pelvis's frame
+    v = np.einsum("fji,fj->fi", R, T[:, i] - (T[:, l] + T[:, r]) / 2)  # the clip's root from its hips, in it
+    frames[i] = (b, mid + np.median(v, axis=0))
+    return frames
+
+
 def fit_clip(character, clip: Clip, convention: str = "auto", map: dict | None = None, weights=None) -> Fit:
     """Fit ``clip`` to ``character`` (the built-in humanoid, or any character whose bodies a
     user's map names): see the module's steps. ``weights`` {marker: weight} replace the default
@@ -186,8 +248,13 @@ def fit_clip(character, clip: Clip, convention: str = "auto", map: dict | None =
     ankles = [markers.index("foot_left"), markers.index("foot_right")]
     T[..., 2] += _heights_above_sole(character, ["foot_left", "foot_right"]) - T[:, ankles, 2].min()
     frames = _calibrated_feet(character, markers, frames, T)
+    rotation = _root_rotations(character, clip, m, markers, frames, Rz)
+    if rotation is not None:
+        frames = _calibrated_pelvis(character, markers, frames, T, rotation[1])
+    rotated, w_R = (-1, 0.0) if rotation is None else (rotation[0], float(w.get("root_rotation", ROOT_ROTATION)))
+    R_t = np.zeros((T.shape[0], 9)) if rotation is None else rotation[1].transpose(0, 2, 1).reshape(-1, 9)
     # frame by frame, each from the last
-    solver, where = _solver(character, tuple((b, tuple(off)) for b, off in frames))
+    solver, where = _solver(character, tuple((b, tuple(off)) for b, off in frames), rotated)
     lbx, ubx = _limits(character)
     man = manifold_of(character)
     F = T.shape[0]
@@ -198,12 +265,14 @@ def fit_clip(character, clip: Clip, convention: str = "auto", map: dict | None =
     for k in range(F):
         x0 = np.clip(qk, lbx, ubx)
         for _ in range(2):  # the first solve from the last frame, polished from its own answer
-            x0 = np.asarray(solver(x0=x0, p=np.concatenate([T[k].ravel(), wv, x0]), lbx=lbx, ubx=ubx)["x"]).ravel()
+            p = np.concatenate([T[k].ravel(), wv, x0, R_t[k], [w_R]])
+            x0 = np.asarray(solver(x0=x0, p=p, lbx=lbx, ubx=ubx)["x"]).ravel()
         qk = character.normalized(x0) if man.quats else x0
         q[k] = qk
     q = man.aligned_np(q) if man.quats else q
     placed = np.stack([np.asarray(where(q[k])) for k in range(F)])
     errors = np.linalg.norm(placed - T, axis=-1)
     info = {"offsets": {n: [float(x) for x in off] for n, (_, off) in zip(markers, frames)}}
+    info["root_rotation"] = rotation is not None
     seconds = time.perf_counter() - t0
     return Fit(clip, conv, dict(m), markers, wv, float(scale), turn, clip.times, q, T, errors, seconds, info)
