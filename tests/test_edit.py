@@ -329,6 +329,8 @@ def test_the_page_drags_a_handle_resolves_and_saves(tmp_path):
             h = page.evaluate("window.spacetime.editor.handleScreen('head_tip')")
             page.mouse.move(h["x"], h["y"])
             page.mouse.down()
+            # the page says which time the drag pins the point at
+            assert page.inner_text("#status") == "moving head_tip at t = 0.500 s: release to solve"
             page.mouse.move(h["x"] + 6, h["y"] - 4, steps=4)
             page.mouse.move(h["x"] + 12, h["y"] - 8, steps=4)
             page.mouse.up()

@@ -231,6 +231,9 @@ export function runEditor(boot) {
       plane.setFromNormalAndCoplanarPoint(normal, m.position);
       drag = { m, name: m.name, k: v.frame(), start: m.position.clone(), grounded };
       m.material.color.setHex(colors.drag);
+      // the edit pins the point at the time on screen: say which (a drag while the motion plays
+      // takes whatever time it is at)
+      say(`moving ${m.name} at t = ${timeOf(drag.k).toFixed(3)} s: release to solve`);
       canvas.setPointerCapture(e.pointerId);
       e.stopImmediatePropagation(); // the orbit controls do not turn the view under a drag
     }, true);
