@@ -125,6 +125,13 @@ def _limits(character) -> tuple[np.ndarray, np.ndarray]:
     return lbx, ubx
 
 
+def _rest_place(fk, bodies, frame) -> np.ndarray:
+    """World place of a marker given as (body, offset) in the character's rest pose (fk: its
+    forward kinematics there)."""
+    b, off = frame
+    return fk["body_position"][bodies[b]] + fk["body_rotation"][bodies[b]] @ np.asarray(off)
+
+
 def _leg_length(P: dict) -> float:
     """Hip to knee to ankle, both sides' mean, the median over frames (m)."""
     out = []
@@ -184,13 +191,10 @@ def _root_rotations(character, clip: Clip, m: dict, markers, frames, Rz) -> tupl
         return None
     fk = forward_kinematics(character, character.rest)
     bodies = [x.name for x in character.bodies]
-
-    def placed(n):
-        bi, off = frames[markers.index(n)]
-        return fk["body_position"][bodies[bi]] + fk["body_rotation"][bodies[bi]] @ np.asarray(off)
-
     theirs = clip.rest[clip.index(m["thigh_left"])] - clip.rest[clip.index(m["thigh_right"])]
-    ours = placed("thigh_left") - placed("thigh_right")
+    ours = _rest_place(fk, bodies, frames[markers.index("thigh_left")]) - _rest_place(
+        fk, bodies, frames[markers.index("thigh_right")]
+    )
     a = np.arctan2(theirs[1], theirs[0]) - np.arctan2(ours[1], ours[0])
     Y = np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0], [0.0, 0.0, 1.0]])
     R0 = fk["body_rotation"][bodies[b]]
@@ -209,12 +213,8 @@ def _calibrated_pelvis(character, markers, frames, T, R) -> list:
     i, l, r = (markers.index(n) for n in ("pelvis", "thigh_left", "thigh_right"))
     b = frames[i][0]
     P0, R0 = fk["body_position"][bodies[b]], fk["body_rotation"][bodies[b]]
-
-    def placed(j):
-        bj, off = frames[j]
-        return fk["body_position"][bodies[bj]] + fk["body_rotation"][bodies[bj]] @ np.asarray(off)
-
-    mid = R0.T @ ((placed(l) + placed(r)) / 2 - P0)  # the hips' midpoint in the pelvis's frame
+    hips = (_rest_place(fk, bodies, frames[l]) + _rest_place(fk, bodies, frames[r])) / 2
+    mid = R0.T @ (hips - P0)  # the hips' midpoint in the pelvis's frame
     v = np.einsum("fji,fj->fi", R, T[:, i] - (T[:, l] + T[:, r]) / 2)  # the clip's root from its hips, in it
     frames[i] = (b, mid + np.median(v, axis=0))
     return frames
@@ -223,7 +223,8 @@ def _calibrated_pelvis(character, markers, frames, T, R) -> list:
 def fit_clip(character, clip: Clip, convention: str = "auto", map: dict | None = None, weights=None) -> Fit:
     """Fit ``clip`` to ``character`` (the built-in humanoid, or any character whose bodies a
     user's map names): see the module's steps. ``weights`` {marker: weight} replace the default
-    ones (2 on the pelvis and the ankles, 0.5 on the toes and the head's top, 1 elsewhere)."""
+    ones (2 on the pelvis and the ankles, 0.5 on the toes and the head's top, 1 elsewhere), and
+    ``root_rotation`` the pelvis rotation's (ROOT_ROTATION; 0 fits the markers alone)."""
     t0 = time.perf_counter()
     conv, m = marker_map(clip, convention, map)
     markers = tuple(m)
