@@ -278,7 +278,11 @@ def test_example_scenes_load_and_the_longer_steps_are_longer(clips, tmp_path):
     for f in sorted(src.glob("*.toml")):
         (tmp_path / f.name).write_text(f.read_text())
         tasks[f.stem] = load_scene(tmp_path / f.name)
-    assert set(tasks) == {"stand", "step", "step-longer", "walk"}
+    assert set(tasks) == {"stand", "step", "step-heavy-arm", "step-longer", "walk"}
+    # the heavier arm: its bodies twice the humanoid's, the rest of it and the clip's targets as the step's
+    plain, heavy = tasks["step"].character, tasks["step-heavy-arm"].character
+    for b0, b1 in zip(plain.bodies, heavy.bodies):
+        assert b1.mass == pytest.approx(b0.mass * (2.0 if b0.name in ("upper_arm_left", "forearm_left") else 1.0))
     ref = {n: next(o.term.reference for o in t.objectives if isinstance(o.term, Track)) for n, t in tasks.items()}
     assert ref["stand"].info["convention"] == "cmu with a user's map"
     a, b = ref["step"], ref["step-longer"]
@@ -292,6 +296,7 @@ def test_example_scenes_load_and_the_longer_steps_are_longer(clips, tmp_path):
         np.testing.assert_allclose(pb - pb[0], 1.2 * (pa - pa[0]), atol=1e-12)
     np.testing.assert_allclose(b.targets[..., 2], a.targets[..., 2])  # heights untouched
     np.testing.assert_allclose(b.q[:, 7:], a.q[:, 7:])
+    np.testing.assert_allclose(ref["step-heavy-arm"].targets, a.targets)
 
 
 def test_a_reference_made_in_python_names_its_clip_in_task_toml(walk_fit, humanoid, tmp_path):

@@ -70,6 +70,7 @@ MALFORMED = [
     ("[[objective]]", '[[bound]]\nforce = "x"\nlower = 2\nupper = 1\n[[objective]]', "bound[0].force", "above upper"),
     ("[[objective]]", "[[force_limit]]\nmaximum = 0\n[[objective]]", "force_limit[0].maximum", "greater than 0"),
     ("at = 0.0", "when = 0.0", "constraint[0].at", "missing"),
+    ('builtin = "particle"', 'builtin = "particle"\nmass_scale = { point = 2.0 }', "character.mass_scale", "mass"),
 ]
 
 
@@ -209,6 +210,89 @@ def test_luxo_head_mass_round_trips(tmp_path):
     p = tmp_path / "h.toml"
     p.write_text(task_to_toml(task))
     assert load_scene(p).character == task.character
+
+
+def test_a_body_made_heavier_by_a_scene(tmp_path):
+    """[character] mass_scale: on a built-in, against hand-worked statics (luxo's head is a leaf:
+    its joint carries only the head's weight, so held still its torque doubles with the head's
+    mass); on a file's own model (the humanoid), against MuJoCo's compile of the same file with
+    the bodies edited by MjSpec (masses, inertias, inverse dynamics); round trips; bad entries."""
+    import tomllib
+    from pathlib import Path
+
+    import casadi as ca
+    import mujoco
+    import numpy as np
+
+    from spacetime.dynamics.tree import inverse_dynamics_tree
+    from spacetime.io.scene import SceneError, scene_path
+    from spacetime.model.mjcf import to_mjcf
+
+    data = tomllib.loads(scene_path("luxo-jump").read_text())
+    data["character"]["mass_scale"] = {"head": 2.0}
+    heavy = parse_scene(data).character
+    plain = st.characters.luxo()
+    i = plain.coord_names.index("theta3")
+    pose = np.array(plain.rest)
+    pose[i] += 1.0  # the head tipped: its weight's lever about its joint ~7 cm
+    tau = [st.inverse_dynamics(c, pose, np.zeros(c.nv), np.zeros(c.nv)) for c in (plain, heavy)]
+    assert tau[1].ravel()[i] == pytest.approx(2.0 * tau[0].ravel()[i], rel=1e-12) and abs(tau[0].ravel()[i]) > 0.1
+    m = mujoco.MjModel.from_xml_string(to_mjcf(heavy))
+    assert m.body_mass[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "head")] == pytest.approx(1.0, abs=1e-12)
+    task = parse_scene(data)
+    p = tmp_path / "heavy.toml"
+    p.write_text(task_to_toml(task))
+    again = load_scene(p).character
+    assert again == heavy and tomllib.loads(p.read_text())["character"]["mass_scale"] == {"head": 2.0}
+
+    # the humanoid, a file's own model: model.xml against MuJoCo's compile of the file, edited
+    scales = {"forearm_left": 2.0, "upper_arm_left": 1.5}
+    scene = {
+        "name": "h",
+        "character": {"builtin": "humanoid", "mass_scale": scales},
+        "time": {"duration": 1.0, "steps": 10},
+    }
+    scene["objective"] = [{"term": "effort"}]
+    robot = parse_scene(scene).character
+    spec = mujoco.MjSpec.from_file(str(Path(st.characters.__file__).parent / "assets" / "humanoid.xml"))
+    for name, f in scales.items():
+        b = spec.body(name)
+        b.mass *= f
+        b.inertia = [x * f for x in b.inertia]
+    ref = spec.compile()
+    ours = mujoco.MjModel.from_xml_string(to_mjcf(robot))
+    for name in ("forearm_left", "upper_arm_left", "forearm_right", "pelvis"):
+        j, k = (mujoco.mj_name2id(x, mujoco.mjtObj.mjOBJ_BODY, name) for x in (ours, ref))
+        assert ours.body_mass[j] == pytest.approx(ref.body_mass[k], rel=1e-12)
+        np.testing.assert_allclose(ours.body_inertia[j], ref.body_inertia[k], rtol=1e-12)
+    ref.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
+    d = mujoco.MjData(ref)
+    q, qd, qdd = ca.SX.sym("q", robot.nq), ca.SX.sym("qd", robot.nv), ca.SX.sym("qdd", robot.nv)
+    f = ca.Function("id", [q, qd, qdd], [inverse_dynamics_tree(robot, q, qd, qdd)])
+    rng = np.random.default_rng(4)
+    for _ in range(5):
+        x = robot.normalized(np.array(robot.rest) + rng.uniform(-0.3, 0.3, robot.nq))
+        v, a = rng.uniform(-1, 1, robot.nv), rng.uniform(-1, 1, robot.nv)
+        d.qpos[:], d.qvel[:], d.qacc[:] = x, v, a
+        mujoco.mj_inverse(ref, d)
+        np.testing.assert_allclose(np.asarray(f(x, v, a)).ravel(), d.qfrc_inverse, atol=1e-8, rtol=0)
+    assert task_to_scene_character(robot) == {"builtin": "humanoid", "mass_scale": scales}
+
+    # bad entries name themselves and their fix
+    for bad, field, words in (
+        ({"forearm_lft": 2.0}, "character.mass_scale.forearm_lft", "did you mean 'forearm_left'"),
+        ({"forearm_left": -1.0}, "character.mass_scale.forearm_left", "positive number"),
+    ):
+        scene["character"]["mass_scale"] = bad
+        with pytest.raises(SceneError) as e:
+            parse_scene(scene)
+        assert e.value.field == field and words in str(e.value)
+
+
+def task_to_scene_character(ch) -> dict:
+    from spacetime.io.scene import _character_entry
+
+    return _character_entry(ch)
 
 
 def test_above_constraints_round_trip_and_reject_both(tmp_path):

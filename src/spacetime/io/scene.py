@@ -87,6 +87,9 @@ class CharacterSpec(_Strict):
     dim: Literal[2, 3] = 2
     length: float = Field(0.5, gt=0, description="m (arm3: each link)")
     head_mass: float = Field(0.5, gt=0, description="kg (luxo: the shade)")
+    mass_scale: dict[str, float] = Field(
+        {}, description="{body = factor}: those bodies' mass and inertia times the factor (a limb made heavier)"
+    )
 
 
 class TimeSpec(_Strict):
@@ -359,6 +362,8 @@ def _character(spec: CharacterSpec, source: str):
         for k in sorted(given - takes):
             raise SceneError(f"{spec.builtin} has no parameter {k!r}; remove it", f"character.{k}")
         ch = builtin_characters.by_name(spec.builtin, **{k: getattr(spec, k) for k in sorted(given & takes)})
+    if spec.mass_scale:
+        ch = _mass_scaled(ch, spec.mass_scale)
     if spec.muscles is not None:
         if not hasattr(ch, "with_muscles"):
             raise SceneError(f"{spec.builtin or ch.name} has no parameter 'muscles'; remove it", "character.muscles")
@@ -652,25 +657,51 @@ def _axes_table(v) -> dict:
     return {a: x for a, x in zip("xyz", v) if x is not None}
 
 
+def _mass_scaled(ch, scales: dict):
+    """The character with ``[character] mass_scale``'s bodies made heavier or lighter; an error
+    naming the entry for a body it does not have or a factor that is not positive."""
+    import difflib
+
+    if not hasattr(ch, "with_mass_scale"):
+        raise SceneError(f"{ch.name} has no bodies to scale (give its mass); remove mass_scale", "character.mass_scale")
+    names = [b.name for b in ch.bodies]
+    for name, f in scales.items():
+        if name not in names:
+            near = difflib.get_close_matches(name, names, n=1)
+            hint = f"; did you mean {near[0]!r}?" if near else "; its bodies: " + ", ".join(names)
+            raise SceneError(f"{ch.name} has no body {name!r}{hint}", f"character.mass_scale.{name}")
+        if not (math.isfinite(f) and f > 0):
+            raise SceneError(
+                f"a mass factor must be a positive number (2 makes the body twice as heavy), got {f!r}",
+                f"character.mass_scale.{name}",
+            )
+    return ch.with_mass_scale(scales)
+
+
 def _character_entry(ch) -> dict:
     """The [character] table: a built-in's name and parameters, or the file it was loaded from."""
     if isinstance(ch, Particle):
         return {"builtin": "particle", "mass": ch.mass, "dim": ch.nq}
     if ch.name in builtin_characters.BUILTINS:
         char = {"builtin": ch.name}
+        # the maker's own parameters, before any mass_scale (written beside them)
         if ch.name == "arm3":
-            char |= {"mass": ch.bodies[0].mass, "length": -ch.bodies[1].pos[2]}
+            char |= {"mass": ch.bodies[0].mass / ch.mass_scale_of(ch.bodies[0].name), "length": -ch.bodies[1].pos[2]}
         if ch.name == "luxo":
-            char["head_mass"] = ch.bodies[-1].mass
+            char["head_mass"] = ch.bodies[-1].mass / ch.mass_scale_of(ch.bodies[-1].name)
         if ch.muscle_dofs:
             ks, kd = next(m for m in ch.muscles if m is not None)
             char["muscles"] = {"stiffness": ks, "damping": kd, "joints": list(ch.muscle_dofs)}
-        return char
+        return char | _mass_scale_entry(ch)
     if getattr(ch, "source", None):
         options = dict(getattr(ch, "load_options", ()))
         entry = {"menagerie": options.pop("menagerie")} if "menagerie" in options else {"file": ch.source}
-        return entry | options
+        return entry | options | _mass_scale_entry(ch)
     raise SceneError(f"cannot write a scene for the character {ch.name!r}", "character")
+
+
+def _mass_scale_entry(ch) -> dict:
+    return {"mass_scale": dict(ch.mass_scales)} if getattr(ch, "mass_scales", ()) else {}
 
 
 def _constraint_entries(task) -> list[dict]:

@@ -42,19 +42,21 @@ def own_mjcf(tree: Tree) -> str:
     # the named points the file has no site for (those on its geoms) become sites, at the
     # point (a rolling point's centre), so that MuJoCo's check and replay find them by name
     points = tuple((b.name, n, tuple(local)) for b in tree.bodies for n, local in b.points)
-    return _own_mjcf(str(p), stamp, points)
+    return _own_mjcf(str(p), stamp, points, tuple(tree.mass_scales))
 
 
 @lru_cache(maxsize=8)
-def _own_mjcf(path: str, stamp: int, points: tuple) -> str:
+def _own_mjcf(path: str, stamp: int, points: tuple, mass_scales: tuple = ()) -> str:
     import warnings
 
     with warnings.catch_warnings():  # the file's own deprecations were told when it was loaded
         warnings.simplefilter("ignore")
-        return _write_own(path, points)
+        return _write_own(path, points, mass_scales)
 
 
-def _write_own(path: str, points: tuple) -> str:
+def _write_own(path: str, points: tuple, mass_scales: tuple = ()) -> str:
+    """``own_mjcf``'s text; ``mass_scales`` ((body, factor), …): those bodies' mass and inertia
+    times the factors (``Tree.with_mass_scale``), written with the other inertials."""
     import mujoco
 
     file = Path(path).name
@@ -81,6 +83,10 @@ def _write_own(path: str, points: tuple) -> str:
                 raise ModelError(f"{file}: has no body {body!r} for the point {name!r}")
             target.add_site(name=name, pos=list(local), size=[0.005, 0.005, 0.005], group=5)
     m = spec.compile()  # with those names and sites
+    for body, f in mass_scales:  # the compiled inertials, which _exact writes out, scaled
+        i = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, body)
+        m.body_mass[i] *= f
+        m.body_inertia[i] *= f
     for k, mesh in enumerate(spec.meshes):  # the compiled (centred) vertices, as MuJoCo uses them
         v0, nv = int(m.mesh_vertadr[k]), int(m.mesh_vertnum[k])
         f0, nf = int(m.mesh_faceadr[k]), int(m.mesh_facenum[k])

@@ -128,6 +128,9 @@ class Tree(Character):
     point_radii: tuple[tuple[str, float], ...] = ()
     # the points made on a file's collision geoms, with their bodies: ((point, body name), …)
     geom_points: tuple[tuple[str, str], ...] = ()
+    # bodies made heavier or lighter than built or loaded: ((body name, factor), …), which
+    # model.xml applies to a file's own model too (``with_mass_scale``)
+    mass_scales: tuple[tuple[str, float], ...] = ()
 
     @classmethod
     def make(cls, name: str, bodies, planar: bool = False, rest=None) -> Tree:
@@ -218,6 +221,37 @@ class Tree(Character):
             for b in self.bodies
         )
         return replace(self, bodies=bodies, actuator="muscle")
+
+    def with_mass_scale(self, scales: dict) -> Tree:
+        """The same character with the named bodies' mass and inertia times their factors (their
+        centres of mass where they were): a limb made heavier, a payload. Factors compose with
+        any given before."""
+        from dataclasses import replace
+
+        names = [b.name for b in self.bodies]
+        for name, f in scales.items():
+            if name not in names:
+                raise ModelError(f"no body {name!r}; its bodies: " + ", ".join(names))
+            if isinstance(f, bool) or not isinstance(f, (int, float)) or not (np.isfinite(f) and f > 0):
+                raise ModelError(f"body {name!r}: a mass factor must be a positive number, got {f!r}")
+        bodies = tuple(
+            replace(
+                b,
+                mass=b.mass * float(scales[b.name]),
+                inertia=tuple(tuple(float(x) * float(scales[b.name]) for x in row) for row in b.inertia),
+            )
+            if b.name in scales
+            else b
+            for b in self.bodies
+        )
+        total = dict(self.mass_scales)
+        for name, f in scales.items():
+            total[name] = total.get(name, 1.0) * float(f)
+        return replace(self, bodies=bodies, mass_scales=tuple((n, total[n]) for n in names if n in total))
+
+    def mass_scale_of(self, name: str) -> float:
+        """The factor ``with_mass_scale`` gave the body (1 where none)."""
+        return dict(self.mass_scales).get(name, 1.0)
 
     def with_all_actuated(self) -> Tree:
         """The same character with every joint actuated, the root's included: "residual" forces
