@@ -322,3 +322,21 @@ def test_a_solve_stopped_in_its_root_residual_stage_saves_a_task_that_reads_back
     again = load_scene(out / "task.toml")
     assert again.character.nu == task.character.nu and again.steps == task.steps
     assert [o.name for o in again.objectives] == [o.name for o in task.objectives]
+
+
+def test_spacetime_import_tells_how_far_the_clip_is_from_physical(clips, tmp_path):
+    """The command as a user runs it, on the CMU-style clip's first second: standing on flat feet,
+    the centre of mass above them, it needs no root force (the hand-worked case above), and the
+    line says 0, not the least-squares fit's 1e-13; the scene it writes reads back."""
+    import subprocess
+    import sys
+
+    out = tmp_path / "stand.toml"
+    cmd = [sys.executable, "-m", "spacetime.cli.main", "import", str(clips / "test_mocapbank.bvh")]
+    r = subprocess.run([*cmd, "--end", "1", "--map", "head_top=", "-o", str(out)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "skeleton: cmu with a user's map" in r.stdout
+    assert (
+        "root force of 0 N at most (0 % of its weight), 0 N RMS, and 0 N·m: the clip is close to physical" in r.stdout
+    )
+    assert load_scene(out).duration == pytest.approx(1.0, abs=1e-4)

@@ -632,9 +632,11 @@ def import_(
     )
     print(f"  {len(imp.phases)} contact phases read off the feet (edit them in the scene)")
     verdict = "no muscle makes it" if raw["force_peak"] > 0.01 * w else "the clip is close to physical"
+    # what the least-squares fit leaves of an exact answer (1e-13 N) is no force
+    peak, rms, torque = (v if v > 1e-9 * w else 0.0 for v in (raw["force_peak"], raw["force_rms"], raw["torque_peak"]))
     print(
-        f"  the clip needs a root force of {raw['force_peak']:.3g} N at most ({100 * raw['force_peak'] / w:.2g} % of "
-        f"its weight), {raw['force_rms']:.3g} N RMS, and {raw['torque_peak']:.3g} N·m: {verdict}"
+        f"  the clip needs a root force of {peak:.3g} N at most ({100 * peak / w:.2g} % of "
+        f"its weight), {rms:.3g} N RMS, and {torque:.3g} N·m: {verdict}"
     )
     print(f"wrote {target}; solve it: spacetime solve {shlex.quote(str(target))}")
 
