@@ -278,7 +278,7 @@ def test_example_scenes_load_and_the_longer_steps_are_longer(clips, tmp_path):
     for f in sorted(src.glob("*.toml")):
         (tmp_path / f.name).write_text(f.read_text())
         tasks[f.stem] = load_scene(tmp_path / f.name)
-    assert set(tasks) == {"stand", "step", "step-heavy-arm", "step-longer", "walk"}
+    assert set(tasks) == {"stand", "step", "step-heavy-arm", "step-longer", "step-wider", "walk"}
     # the heavier arm: its bodies twice the humanoid's, the rest of it and the clip's targets as the step's
     plain, heavy = tasks["step"].character, tasks["step-heavy-arm"].character
     for b0, b1 in zip(plain.bodies, heavy.bodies):
@@ -340,3 +340,51 @@ def test_spacetime_import_tells_how_far_the_clip_is_from_physical(clips, tmp_pat
         "root force of 0 N at most (0 % of its weight), 0 N RMS, and 0 N·m: the clip is close to physical" in r.stdout
     )
     assert load_scene(out).duration == pytest.approx(1.0, abs=1e-4)
+
+
+def test_a_footprint_moved_moves_that_stance_and_its_swing_only(clips, tmp_path):
+    """[clip] footprints: the left foot's stance that holds t = 0.4 s of the step (frames 8–15)
+    moved 5 cm forward and 10 cm to the left; its markers move by exactly that there, by the
+    linear share in its swing before (from the clip's start: the left foot has no stance before),
+    its knee by half; the right foot, the pelvis and every height stay. Bad entries name the entry;
+    the table round-trips."""
+    import tomllib
+
+    (tmp_path / "clips").symlink_to(clips)
+    src = Path(__file__).resolve().parents[1] / "examples" / "mocap" / "step.toml"
+    data = tomllib.loads(src.read_text())
+    plain = parse_scene(data, source=str(tmp_path / "step.toml"))
+    data["clip"]["footprints"] = [{"foot": "left", "at": 0.4, "move": [0.05, 0.1]}]
+    moved = parse_scene(data, source=str(tmp_path / "step.toml"))
+    a, b = (next(o.term.reference for o in t.objectives if isinstance(o.term, Track)) for t in (plain, moved))
+    d = b.targets - a.targets
+    share = np.ones(a.times.size)
+    share[:8] = np.arange(8) / 8.0
+    for m, body in enumerate(a.bodies):
+        want = {"foot_left": 1.0, "shank_left": 0.5}.get(body, 0.0)
+        np.testing.assert_allclose(d[:, m, :2], want * share[:, None] * np.array([0.05, 0.1]), atol=1e-12)
+    np.testing.assert_allclose(d[..., 2], 0.0, atol=0)
+    again = load_scene_text(task_to_toml_of(moved), tmp_path)
+    c = next(o.term.reference for o in again.objectives if isinstance(o.term, Track))
+    np.testing.assert_allclose(c.targets, b.targets, atol=1e-12)
+    for bad, field, words in (
+        ({"foot": "left", "at": 0.1, "move": [0.05, 0.1]}, "clip.footprints[0].at", "not on the ground at t = 0.1 s"),
+        ({"foot": "middle", "at": 0.4, "move": [0.05, 0.1]}, "clip.footprints[0].foot", '"left" or "right"'),
+        ({"foot": "left", "at": 0.4, "move": [0.05]}, "clip.footprints[0].move", "[dx, dy]"),
+    ):
+        data["clip"]["footprints"] = [bad]
+        with pytest.raises(SceneError) as e:
+            parse_scene(data, source=str(tmp_path / "step.toml"))
+        assert e.value.field == field and words in str(e.value), (e.value.field, str(e.value))
+
+
+def task_to_toml_of(task) -> str:
+    from spacetime.io.scene import task_to_toml
+
+    return task_to_toml(task)
+
+
+def load_scene_text(text: str, folder: Path):
+    p = folder / "again.toml"
+    p.write_text(text)
+    return load_scene(p)

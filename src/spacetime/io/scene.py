@@ -210,6 +210,9 @@ class ClipSpec(_Strict):
     unit: float | None = Field(None, gt=0, description="m per file unit (default: from the skeleton's height)")
     weights: dict[str, float] = Field({}, description="{marker = weight} in the fit")
     stride: float = Field(1.0, gt=0, description="steps this many times as long, in the same time")
+    footprints: list[dict] = Field(
+        [], description='[{foot = "left", at = 0.4, move = [dx, dy]}]: one stance\'s footprint moved (m)'
+    )
     speed: float = Field(1.0, gt=0, description="the clip played this many times as fast")
 
 
@@ -309,7 +312,7 @@ def parse_scene(data: dict, source: str = "<scene>"):
 def _clip(ch, spec: ClipSpec, source: str):
     """The Reference of the scene's [clip]: its clip read and fitted to the character."""
     defaults = {"convention": "auto", "stride": 1.0, "speed": 1.0}
-    d = {k: v for k, v in spec.model_dump().items() if v not in (None, {}) and defaults.get(k, object()) != v}
+    d = {k: v for k, v in spec.model_dump().items() if v not in (None, {}, []) and defaults.get(k, object()) != v}
     try:
         return reference_of(ch, d, Path(source).resolve().parent if source != "<scene>" else Path.cwd())
     except TaskError as e:

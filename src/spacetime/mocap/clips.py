@@ -17,7 +17,7 @@ from spacetime.dynamics import root_residual, tangent_derivatives
 from spacetime.mocap.bvh import ClipError, read_bvh
 from spacetime.mocap.contacts import Phase, detect
 from spacetime.mocap.fit import Fit, fit_clip, marker_frames
-from spacetime.mocap.transform import retime, stretch_steps
+from spacetime.mocap.transform import move_footprints, retime, stretch_steps
 from spacetime.task.objectives import Reference
 
 # the objective a scene of a clip starts with: follow its markers and angles, at little effort
@@ -27,7 +27,7 @@ TRACK_ANGLES = 1e2  # 1/rad²
 TRACK_VELOCITIES = 1.0  # s²/rad², s²/m²
 EFFORT = 1e-3
 FRICTION = 1.0
-SPEC_KEYS = ("file", "start", "end", "convention", "map", "unit", "weights", "stride", "speed")
+SPEC_KEYS = ("file", "start", "end", "convention", "map", "unit", "weights", "stride", "footprints", "speed")
 
 
 @dataclass(frozen=True, eq=False)
@@ -70,6 +70,8 @@ def fit_spec(character, spec: dict, base: Path | None = None) -> Imported:
     if spec.get("stride", 1.0) != 1.0:
         free = bool(character.joints) and character.joints[0].type == "free"
         ref = stretch_steps(ref, spec["stride"], free_root=free)
+    if spec.get("footprints"):
+        ref = move_footprints(ref, spec["footprints"], phases)
     if spec.get("speed", 1.0) != 1.0:
         ref = retime(ref, spec["speed"])
     return Imported(fit, phases, ref, spec)

@@ -10,6 +10,12 @@ then finds the physically valid motion nearest to the changed clip, with the cli
   marker moves with the pelvis.
 * ``speed = 1.25``: the clip played 25 % faster (its times divided by the factor; the scene's
   duration and contact times with them).
+* ``footprints = [{ foot = "left", at = 0.4, move = [0.05, 0.1] }]``: one footprint moved (m, in
+  the scene's x and y): the foot's markers during the stance that holds ``at`` (s on the clip's
+  time) move by ``move``, and during the swings on either side of it by a share that runs
+  linearly from the foot's last stance before (or the clip's start) and back to its next stance
+  (none: the rest of the clip follows the moved foot); its knee moves by half as much, every
+  other marker stays. Several may be given.
 """
 
 from __future__ import annotations
@@ -68,3 +74,76 @@ def retime(ref: Reference, speed: float) -> Reference:
     speed = _factor(speed, "speed")
     qd = None if ref.qd is None else ref.qd * speed
     return replace(ref, times=ref.times / speed, qd=qd, info={**ref.info, "speed": speed})
+
+
+def move_footprints(ref: Reference, moves, phases) -> Reference:
+    """Footprints moved (see the module); ``phases`` the clip's contact phases (``mocap.contacts``),
+    which tell each foot's stances."""
+    if not isinstance(moves, (list, tuple)):
+        raise ClipError(
+            f'expected a list of {{foot = "left", at = 0.4, move = [0.05, 0.1]}}, got {moves!r}', "footprints"
+        )
+    T = ref.targets.copy()
+    F = T.shape[0]
+    for i, mv in enumerate(moves):
+        side, at, d = _footprint(mv, i, ref.times)
+        down = np.zeros(F, dtype=bool)
+        for ph in phases:
+            if any(p.endswith("_" + side) for p in ph.points):
+                down[ph.first : ph.last + 1] = True
+        runs = _runs(down)
+        k = int(np.argmin(np.abs(ref.times - at)))
+        which = [j for j, (a, b) in enumerate(runs) if a <= k <= b]
+        if not which:
+            said = ", ".join(f"{ref.times[a]:.3g}–{ref.times[b]:.3g} s" for a, b in runs) or "none"
+            raise ClipError(
+                f"the {side} foot is not on the ground at t = {at:g} s; its stances: {said}", f"footprints[{i}].at"
+            )
+        j = which[0]
+        first, last = runs[j]
+        share = np.zeros(F)
+        share[first : last + 1] = 1.0
+        start = runs[j - 1][1] if j > 0 else 0  # the swing into it: from the last stance (or the start)
+        if first > start:
+            share[start : first + 1] = np.maximum(share[start : first + 1], np.linspace(0.0, 1.0, first - start + 1))
+        if j + 1 < len(runs):  # the swing out of it, back to the next stance
+            end = runs[j + 1][0]
+            share[last : end + 1] = np.maximum(share[last : end + 1], np.linspace(1.0, 0.0, end - last + 1))
+        else:
+            share[last:] = 1.0
+        for m, b in enumerate(ref.bodies):
+            if b == f"foot_{side}":
+                T[:, m, :2] += share[:, None] * d
+            elif b == f"shank_{side}":
+                T[:, m, :2] += 0.5 * share[:, None] * d
+    return replace(ref, targets=T, info={**ref.info, "footprints": [dict(m) for m in moves]})
+
+
+def _footprint(mv, i: int, times) -> tuple[str, float, np.ndarray]:
+    where = f"footprints[{i}]"
+    if not isinstance(mv, dict) or set(mv) - {"foot", "at", "move"} or not {"foot", "at", "move"} <= set(mv):
+        raise ClipError(f'expected {{foot = "left", at = 0.4, move = [0.05, 0.1]}}, got {mv!r}', where)
+    if mv["foot"] not in ("left", "right"):
+        raise ClipError(f'foot is "left" or "right", got {mv["foot"]!r}', f"{where}.foot")
+    at = mv["at"]
+    if isinstance(at, bool) or not isinstance(at, (int, float)) or not times[0] <= at <= times[-1]:
+        raise ClipError(f"expected a time within the clip (0 to {times[-1]:g} s), got {at!r}", f"{where}.at")
+    d = mv["move"]
+    ok = isinstance(d, (list, tuple)) and len(d) == 2
+    if not ok or not all(not isinstance(x, bool) and isinstance(x, (int, float)) and np.isfinite(x) for x in d):
+        raise ClipError(f"expected [dx, dy] in m, got {d!r}", f"{where}.move")
+    return mv["foot"], float(at), np.asarray(d, float)
+
+
+def _runs(down: np.ndarray) -> list[tuple[int, int]]:
+    """(first, last) of each run of True."""
+    out, start = [], None
+    for k, v in enumerate(down):
+        if v and start is None:
+            start = k
+        if not v and start is not None:
+            out.append((start, k - 1))
+            start = None
+    if start is not None:
+        out.append((start, down.size - 1))
+    return out
