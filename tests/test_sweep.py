@@ -17,7 +17,7 @@ import pytest
 
 import spacetime as st
 from spacetime.results import Motion
-from spacetime.sweeps.axes import Axis, SweepError, make_axes, parse_vary, points
+from spacetime.sweeps.axes import Axis, SweepError, make_axes, parse_vary, point_scene, points
 from spacetime.sweeps.plan import plan
 
 G = 9.81
@@ -72,6 +72,11 @@ def test_keys_resolve_on_the_scene():
     assert b.path == ("character", "head_mass")
     (c,) = make_axes(data, [("time.steps", (50.0, 100.0))], names)
     assert c.values == (50, 100) and all(isinstance(v, int) for v in c.values)
+    # a body's mass factor, where the scene has no mass_scale table yet: the point's scene gets one
+    (m,) = make_axes(data, [("character.mass_scale.head", (1.0, 2.0))], names)
+    assert m.path == ("character", "mass_scale", "head")
+    assert point_scene(data, [m], (2.0,))["character"]["mass_scale"] == {"head": 2.0}
+    assert "mass_scale" not in data["character"]  # the base scene untouched
     for key, values, said in [
         ("constraint[2].at", (1.0,), "has 2 entries"),
         ("constraint[1].pose.w", (1.0,), "no coordinate 'w'"),
@@ -79,6 +84,7 @@ def test_keys_resolve_on_the_scene():
         ("time.steps", (50.5,), "whole number"),
         ("timing.duration", (1.0,), "no timing"),
         ("time.duration[0]", (1.0,), "not an array"),
+        ("character.mass_scal.head", (1.0,), "no character.mass_scal"),
     ]:
         with pytest.raises(SweepError, match=said):
             make_axes(data, [(key, values)], names)

@@ -216,6 +216,11 @@ class ClipSpec(_Strict):
     speed: float = Field(1.0, gt=0, description="the clip played this many times as fast")
 
 
+# the tables of a scene whose keys are the user's (a body's, a marker's name): a sweep may vary
+# one of their entries where the scene has not written the table (sweeps.axes)
+FREE_TABLES = ("character.mass_scale", "clip.weights")
+
+
 class Scene(_Strict):
     name: str | None = None
     description: str = ""

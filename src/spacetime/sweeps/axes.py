@@ -152,6 +152,11 @@ def resolve(data: dict, key: str, coord_names=None) -> tuple:
             path[i] = part = names.index(part)
         if last and isinstance(part, str) and isinstance(node, dict) and part not in node:
             return tuple(path)  # a field at its default: the scene's validation says whether it exists
+        if i == len(path) - 2 and isinstance(node, dict) and part not in node and isinstance(path[-1], str):
+            from spacetime.io.scene import FREE_TABLES
+
+            if _join(done, part) in FREE_TABLES:  # a table of the user's names, not written yet
+                return tuple(path)
         node = _step(node, part, key, done)
         done = _join(done, part)
     if isinstance(node, (dict, list)):
@@ -173,6 +178,8 @@ def current(data: dict, path: tuple):
 def assign(data: dict, path: tuple, value) -> None:
     node = data
     for part in path[:-1]:
+        if isinstance(node, dict) and part not in node:  # a table the scene has not written (FREE_TABLES)
+            node[part] = {}
         node = node[part]
     node[path[-1]] = value
 
