@@ -13,7 +13,7 @@ import spacetime as st
 from conftest import pose_motion
 from spacetime.dynamics import forward_kinematics, root_residual
 from spacetime.formulation import build_problem
-from spacetime.io.scene import SceneError, load_scene, parse_scene, task_to_scene
+from spacetime.io.scene import SceneError, load_scene, parse_scene, task_to_scene, task_to_toml
 from spacetime.mocap import ClipError, detect, fit_clip, import_clip, read_bvh, reference_from_fit
 from spacetime.mocap.skeletons import marker_map
 from spacetime.task import Track
@@ -364,7 +364,7 @@ def test_a_footprint_moved_moves_that_stance_and_its_swing_only(clips, tmp_path)
         want = {"foot_left": 1.0, "shank_left": 0.5}.get(body, 0.0)
         np.testing.assert_allclose(d[:, m, :2], want * share[:, None] * np.array([0.05, 0.1]), atol=1e-12)
     np.testing.assert_allclose(d[..., 2], 0.0, atol=0)
-    again = load_scene_text(task_to_toml_of(moved), tmp_path)
+    again = load_scene_text(task_to_toml(moved), tmp_path)
     c = next(o.term.reference for o in again.objectives if isinstance(o.term, Track))
     np.testing.assert_allclose(c.targets, b.targets, atol=1e-12)
     for bad, field, words in (
@@ -376,12 +376,6 @@ def test_a_footprint_moved_moves_that_stance_and_its_swing_only(clips, tmp_path)
         with pytest.raises(SceneError) as e:
             parse_scene(data, source=str(tmp_path / "step.toml"))
         assert e.value.field == field and words in str(e.value), (e.value.field, str(e.value))
-
-
-def task_to_toml_of(task) -> str:
-    from spacetime.io.scene import task_to_toml
-
-    return task_to_toml(task)
 
 
 def load_scene_text(text: str, folder: Path):

@@ -6,7 +6,7 @@ import pytest
 
 import spacetime as st
 from conftest import converged
-from spacetime.io.scene import examples, load_scene, parse_scene, task_to_toml
+from spacetime.io.scene import examples, load_scene, parse_scene, task_to_scene, task_to_toml
 
 BASE = textwrap.dedent(
     """
@@ -276,7 +276,7 @@ def test_a_body_made_heavier_by_a_scene(tmp_path):
         d.qpos[:], d.qvel[:], d.qacc[:] = x, v, a
         mujoco.mj_inverse(ref, d)
         np.testing.assert_allclose(np.asarray(f(x, v, a)).ravel(), d.qfrc_inverse, atol=1e-8, rtol=0)
-    assert task_to_scene_character(robot) == {"builtin": "humanoid", "mass_scale": scales}
+    assert task_to_scene(parse_scene(scene))["character"] == {"builtin": "humanoid", "mass_scale": scales}
 
     # bad entries name themselves and their fix
     for bad, field, words in (
@@ -287,12 +287,6 @@ def test_a_body_made_heavier_by_a_scene(tmp_path):
         with pytest.raises(SceneError) as e:
             parse_scene(scene)
         assert e.value.field == field and words in str(e.value)
-
-
-def task_to_scene_character(ch) -> dict:
-    from spacetime.io.scene import _character_entry
-
-    return _character_entry(ch)
 
 
 def test_above_constraints_round_trip_and_reject_both(tmp_path):

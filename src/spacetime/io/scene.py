@@ -666,24 +666,16 @@ def _axes_table(v) -> dict:
 
 
 def _mass_scaled(ch, scales: dict):
-    """The character with ``[character] mass_scale``'s bodies made heavier or lighter; an error
-    naming the entry for a body it does not have or a factor that is not positive."""
-    import difflib
-
+    """The character with ``[character] mass_scale``'s bodies made heavier or lighter
+    (``Tree.with_mass_scale``, entry by entry, so that an error names its entry)."""
     if not hasattr(ch, "with_mass_scale"):
         raise SceneError(f"{ch.name} has no bodies to scale (give its mass); remove mass_scale", "character.mass_scale")
-    names = [b.name for b in ch.bodies]
     for name, f in scales.items():
-        if name not in names:
-            near = difflib.get_close_matches(name, names, n=1)
-            hint = f"; did you mean {near[0]!r}?" if near else "; its bodies: " + ", ".join(names)
-            raise SceneError(f"{ch.name} has no body {name!r}{hint}", f"character.mass_scale.{name}")
-        if not (math.isfinite(f) and f > 0):
-            raise SceneError(
-                f"a mass factor must be a positive number (2 makes the body twice as heavy), got {f!r}",
-                f"character.mass_scale.{name}",
-            )
-    return ch.with_mass_scale(scales)
+        try:
+            ch = ch.with_mass_scale({name: f})
+        except ModelError as e:
+            raise SceneError(str(e), f"character.mass_scale.{name}") from None
+    return ch
 
 
 def _character_entry(ch) -> dict:

@@ -75,7 +75,7 @@ def detect(
             else:
                 state = rel[k] <= height and v[k] <= speed
             down[k] = state
-        for a, b in _runs(down, min_gap):
+        for a, b in runs(down, min_gap):
             if b - a + 1 < min_frames:
                 continue
             if np.ptp(yaw[a : b + 1]) > pivot and part in names:  # the foot turns on it: one point
@@ -85,19 +85,19 @@ def detect(
     return sorted(out, key=lambda ph: (ph.first, ph.points))
 
 
-def _runs(down: np.ndarray, min_gap: int) -> list[tuple[int, int]]:
+def runs(down: np.ndarray, min_gap: int = 0) -> list[tuple[int, int]]:
     """(first, last) of each run of True, gaps shorter than min_gap closed."""
-    runs = []
+    out = []
     k = 0
     while k < len(down):
         if down[k]:
             a = k
             while k < len(down) and down[k]:
                 k += 1
-            if runs and a - runs[-1][1] - 1 < min_gap:
-                runs[-1] = (runs[-1][0], k - 1)
+            if out and a - out[-1][1] - 1 < min_gap:
+                out[-1] = (out[-1][0], k - 1)
             else:
-                runs.append((a, k - 1))
+                out.append((a, k - 1))
         else:
             k += 1
-    return runs
+    return out

@@ -177,11 +177,12 @@ def _calibrated_feet(character, markers, frames, T) -> list:
     return frames
 
 
-def _root_rotations(character, clip: Clip, m: dict, markers, frames, Rz) -> tuple[int, np.ndarray] | None:
+def _root_rotations(character, fk, clip: Clip, m: dict, markers, frames, Rz) -> tuple[int, np.ndarray] | None:
     """(the pelvis's body, (F, 3, 3) its target rotations): the clip's root rotation, turned as
     the clip is, from the character's rest pelvis, the rest poses' headings matched by the hips
     (the clip's left hip from its right in its rest pose onto the character's); None where the
-    pelvis marker is not the clip's root or the clip has no rotations."""
+    pelvis marker is not the clip's root or the clip has no rotations. ``fk``: the character's
+    forward kinematics in its rest pose."""
     if clip.root_rotation is None or clip.rest is None or m.get("pelvis") != clip.names[0]:
         return None
     if not all(n in markers for n in ("thigh_left", "thigh_right")):
@@ -189,7 +190,6 @@ def _root_rotations(character, clip: Clip, m: dict, markers, frames, Rz) -> tupl
     b = frames[markers.index("pelvis")][0]
     if b != 0:  # the pelvis marker is on the root body (a free joint's): its rotation is the root's
         return None
-    fk = forward_kinematics(character, character.rest)
     bodies = [x.name for x in character.bodies]
     theirs = clip.rest[clip.index(m["thigh_left"])] - clip.rest[clip.index(m["thigh_right"])]
     ours = _rest_place(fk, bodies, frames[markers.index("thigh_left")]) - _rest_place(
@@ -201,7 +201,7 @@ def _root_rotations(character, clip: Clip, m: dict, markers, frames, Rz) -> tupl
     return b, np.einsum("ij,fjk,kl->fil", Rz, clip.root_rotation, Y @ R0)
 
 
-def _calibrated_pelvis(character, markers, frames, T, R) -> list:
+def _calibrated_pelvis(character, fk, markers, frames, T, R) -> list:
     """The pelvis marker put where the clip has its root from its hips' midpoint, in the pelvis's
     frame (R: its target rotations), the median over the frames: skeletons put the root at
     different heights above the hips, and a root marker the hips' markers cannot meet with the
@@ -209,7 +209,6 @@ def _calibrated_pelvis(character, markers, frames, T, R) -> list:
     keeps it where it is."""
     frames = list(frames)
     bodies = [b.name for b in character.bodies]
-    fk = forward_kinematics(character, character.rest)
     i, l, r = (markers.index(n) for n in ("pelvis", "thigh_left", "thigh_right"))
     b = frames[i][0]
     P0, R0 = fk["body_position"][bodies[b]], fk["body_rotation"][bodies[b]]
@@ -234,9 +233,7 @@ def fit_clip(character, clip: Clip, convention: str = "auto", map: dict | None =
     P = {n: clip.position(m[n]) for n in markers}  # (F, 3) m, z up
     fk = forward_kinematics(character, character.rest)
     bodies = [b.name for b in character.bodies]
-    ours = {}
-    for n, (b, off) in zip(markers, frames):
-        ours[n] = fk["body_position"][bodies[b]] + fk["body_rotation"][bodies[b]] @ off
+    ours = {n: _rest_place(fk, bodies, frame) for n, frame in zip(markers, frames)}
     scale = _leg_length({k: ours[k][None] for k in ours}) / _leg_length(P)
     if not (0.05 < scale < 20.0) or not np.isfinite(scale):
         raise ClipError(f"{clip.source}: the clip's legs are {1 / scale:g} times the character's; check the map")
@@ -249,9 +246,9 @@ def fit_clip(character, clip: Clip, convention: str = "auto", map: dict | None =
     ankles = [markers.index("foot_left"), markers.index("foot_right")]
     T[..., 2] += _heights_above_sole(character, ["foot_left", "foot_right"]) - T[:, ankles, 2].min()
     frames = _calibrated_feet(character, markers, frames, T)
-    rotation = _root_rotations(character, clip, m, markers, frames, Rz)
+    rotation = _root_rotations(character, fk, clip, m, markers, frames, Rz)
     if rotation is not None:
-        frames = _calibrated_pelvis(character, markers, frames, T, rotation[1])
+        frames = _calibrated_pelvis(character, fk, markers, frames, T, rotation[1])
     rotated, w_R = (-1, 0.0) if rotation is None else (rotation[0], float(w.get("root_rotation", ROOT_ROTATION)))
     R_t = np.zeros((T.shape[0], 9)) if rotation is None else rotation[1].transpose(0, 2, 1).reshape(-1, 9)
     # frame by frame, each from the last

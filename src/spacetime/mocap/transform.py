@@ -25,6 +25,7 @@ from dataclasses import replace
 import numpy as np
 
 from spacetime.mocap.bvh import ClipError
+from spacetime.mocap.contacts import runs
 from spacetime.task.objectives import Reference
 
 
@@ -91,23 +92,23 @@ def move_footprints(ref: Reference, moves, phases) -> Reference:
         for ph in phases:
             if any(p.endswith("_" + side) for p in ph.points):
                 down[ph.first : ph.last + 1] = True
-        runs = _runs(down)
+        stances = runs(down)
         k = int(np.argmin(np.abs(ref.times - at)))
-        which = [j for j, (a, b) in enumerate(runs) if a <= k <= b]
+        which = [j for j, (a, b) in enumerate(stances) if a <= k <= b]
         if not which:
-            said = ", ".join(f"{ref.times[a]:.3g}–{ref.times[b]:.3g} s" for a, b in runs) or "none"
+            said = ", ".join(f"{ref.times[a]:.3g}–{ref.times[b]:.3g} s" for a, b in stances) or "none"
             raise ClipError(
                 f"the {side} foot is not on the ground at t = {at:g} s; its stances: {said}", f"footprints[{i}].at"
             )
         j = which[0]
-        first, last = runs[j]
+        first, last = stances[j]
         share = np.zeros(F)
         share[first : last + 1] = 1.0
-        start = runs[j - 1][1] if j > 0 else 0  # the swing into it: from the last stance (or the start)
+        start = stances[j - 1][1] if j > 0 else 0  # the swing into it: from the last stance (or the start)
         if first > start:
             share[start : first + 1] = np.maximum(share[start : first + 1], np.linspace(0.0, 1.0, first - start + 1))
-        if j + 1 < len(runs):  # the swing out of it, back to the next stance
-            end = runs[j + 1][0]
+        if j + 1 < len(stances):  # the swing out of it, back to the next stance
+            end = stances[j + 1][0]
             share[last : end + 1] = np.maximum(share[last : end + 1], np.linspace(1.0, 0.0, end - last + 1))
         else:
             share[last:] = 1.0
@@ -121,7 +122,7 @@ def move_footprints(ref: Reference, moves, phases) -> Reference:
 
 def _footprint(mv, i: int, times) -> tuple[str, float, np.ndarray]:
     where = f"footprints[{i}]"
-    if not isinstance(mv, dict) or set(mv) - {"foot", "at", "move"} or not {"foot", "at", "move"} <= set(mv):
+    if not isinstance(mv, dict) or set(mv) != {"foot", "at", "move"}:
         raise ClipError(f'expected {{foot = "left", at = 0.4, move = [0.05, 0.1]}}, got {mv!r}', where)
     if mv["foot"] not in ("left", "right"):
         raise ClipError(f'foot is "left" or "right", got {mv["foot"]!r}', f"{where}.foot")
@@ -133,17 +134,3 @@ def _footprint(mv, i: int, times) -> tuple[str, float, np.ndarray]:
     if not ok or not all(not isinstance(x, bool) and isinstance(x, (int, float)) and np.isfinite(x) for x in d):
         raise ClipError(f"expected [dx, dy] in m, got {d!r}", f"{where}.move")
     return mv["foot"], float(at), np.asarray(d, float)
-
-
-def _runs(down: np.ndarray) -> list[tuple[int, int]]:
-    """(first, last) of each run of True."""
-    out, start = [], None
-    for k, v in enumerate(down):
-        if v and start is None:
-            start = k
-        if not v and start is not None:
-            out.append((start, k - 1))
-            start = None
-    if start is not None:
-        out.append((start, down.size - 1))
-    return out

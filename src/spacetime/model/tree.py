@@ -226,14 +226,19 @@ class Tree(Character):
         """The same character with the named bodies' mass and inertia times their factors (their
         centres of mass where they were): a limb made heavier, a payload. Factors compose with
         any given before."""
+        import difflib
         from dataclasses import replace
 
         names = [b.name for b in self.bodies]
         for name, f in scales.items():
             if name not in names:
-                raise ModelError(f"no body {name!r}; its bodies: " + ", ".join(names))
+                near = difflib.get_close_matches(name, names, n=1)
+                hint = f"; did you mean {near[0]!r}?" if near else "; its bodies: " + ", ".join(names)
+                raise ModelError(f"{self.name} has no body {name!r}{hint}")
             if isinstance(f, bool) or not isinstance(f, (int, float)) or not (np.isfinite(f) and f > 0):
-                raise ModelError(f"body {name!r}: a mass factor must be a positive number, got {f!r}")
+                raise ModelError(
+                    f"body {name!r}: a mass factor must be a positive number (2 makes the body twice as heavy), got {f!r}"
+                )
         bodies = tuple(
             replace(
                 b,
