@@ -45,9 +45,10 @@ class Registry:
         return iter(self._items)
 
 
-def import_modules(package: str, path) -> None:
+def import_modules(package: str, path, helpers: tuple[str, ...] = ()) -> None:
     """Import every module of a package (its ``__path__``), so that each registers what it
-    defines: a new representation or solver is one new file, found by this."""
+    defines: a new representation or solver is one new file, found by this. ``helpers``: modules
+    that register nothing, left to be imported where they are used."""
     for info in sorted(pkgutil.iter_modules(path), key=lambda i: i.name):
-        if not info.name.startswith("_"):
+        if not info.name.startswith("_") and info.name not in helpers:
             importlib.import_module(f"{package}.{info.name}")

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import casadi as ca
 import numpy as np
-import scipy.linalg
 
 from spacetime.core.errors import TaskError
 from spacetime.dynamics import forward_kinematics
@@ -228,6 +227,8 @@ def _independent_at_rest(problem, ph, rows, pose) -> list[int] | None:
     A = np.asarray(A(np.array([pose.coords[j] for j in range(nq)], float)))
     if A.size == 0:
         return None
+    import scipy.linalg  # here: ~0.15 s of a process's start, for the few tasks that get this far
+
     _, r, piv = scipy.linalg.qr(A.T, pivoting=True, mode="economic")
     d = np.abs(np.diag(r))
     rank = int(np.sum(d > 1e-9 * max(d.max(initial=0.0), 1.0)))

@@ -20,7 +20,6 @@ from pydantic import BaseModel, ConfigDict, Field, StrictBool, ValidationError, 
 from pydantic_core import PydanticCustomError
 
 from spacetime.core.errors import ModelError, SceneError, SpacetimeError, TaskError
-from spacetime.mocap import reference_of
 from spacetime.model import Particle, load_character
 from spacetime.model import characters as builtin_characters
 from spacetime.pipeline import solver_choices
@@ -319,6 +318,8 @@ def _clip(ch, spec: ClipSpec, source: str):
     defaults = {"convention": "auto", "stride": 1.0, "speed": 1.0}
     d = {k: v for k, v in spec.model_dump().items() if v not in (None, {}, []) and defaults.get(k, object()) != v}
     try:
+        from spacetime.mocap import reference_of  # SciPy's spatial module, ~0.2 s, only for a clip's scene
+
         return reference_of(ch, d, Path(source).resolve().parent if source != "<scene>" else Path.cwd())
     except TaskError as e:
         raise SceneError(e.message, "clip" + (f".{e.field}" if e.field else "")) from None

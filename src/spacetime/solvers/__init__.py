@@ -9,7 +9,9 @@ from spacetime.solvers.base import SOLVERS, Solver, SolverResult, solver
 from spacetime.solvers.phase1 import least_violation
 from spacetime.solvers.progress import stderr_printer
 
-import_modules(__name__, __path__)
+# blocktri (the block-tridiagonal factorization: numba and its LAPACK bindings, ~0.6 s a process)
+# registers no solver: stage-ip and active-set import it when they run
+import_modules(__name__, __path__, helpers=("blocktri",))
 
 
 def get_solver(name: str) -> Solver:

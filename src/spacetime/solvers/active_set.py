@@ -44,7 +44,6 @@ import numpy as np
 from spacetime.core import interrupt
 from spacetime.nlp.numeric import upper_times
 from spacetime.solvers.base import Solver, SolverResult, constant_rows, gradient_scaling, solver, unscaled_result
-from spacetime.solvers.blocktri import StageKKT, one_blas_thread
 from spacetime.solvers.progress import show
 
 S_MAX = 100.0  # IPOPT's s_max: the dual infeasibility is judged relative to the multipliers' size
@@ -81,6 +80,10 @@ class ActiveSet(Solver):
                 nlp,
                 f"not tried: its Newton step's blocks have about {block_size(nlp):.0f} unknowns (at most {MAX_BLOCK})",
             )
+        from spacetime.solvers.blocktri import (
+            one_blas_thread,
+        )  # numba and its LAPACK bindings (~0.6 s a process) only where this solver runs
+
         with one_blas_thread(), interrupt.deferred():
             return Newton(nlp, w0, lam_g0, lam_x0).run(
                 min(int(max_iterations), MAX_ITERATIONS), float(tolerance), printer
@@ -136,6 +139,8 @@ class Newton:
         self.lam = np.asarray(lam_g0, float) * self.df / self.dg
         self.lam_x = np.asarray(lam_x0, float) * self.df
         self.h_rows, self.h_cols = self.num.hess_pattern()
+        from spacetime.solvers.blocktri import StageKKT
+
         self.kkt = StageKKT(nlp, self.free, (self.h_rows, self.h_cols), (J.row, J.col))
         self.pin_l = self.pin_u = np.zeros(nlp.nw, dtype=bool)
         self.act_l = self.act_u = np.zeros(nlp.ng, dtype=bool)

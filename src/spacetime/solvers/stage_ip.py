@@ -29,7 +29,6 @@ import numpy as np
 from spacetime.core import interrupt
 from spacetime.nlp.numeric import upper_times
 from spacetime.solvers.base import Solver, SolverResult, constant_rows, gradient_scaling, solver, unscaled_result
-from spacetime.solvers.blocktri import StageKKT, one_blas_thread
 from spacetime.solvers.progress import show
 
 # IPOPT's constants (its options of the same names)
@@ -86,6 +85,10 @@ class StageIP(Solver):
         return None
 
     def solve(self, problem, w0, lam_g0, lam_x0, max_iterations, tolerance, printer, solver_options):
+        from spacetime.solvers.blocktri import (
+            one_blas_thread,
+        )  # numba and its LAPACK bindings (~0.6 s a process) only where this solver runs
+
         with one_blas_thread():
             ip = InteriorPoint(problem.nlp, w0, lam_g0, dict(solver_options or {}))
             with interrupt.deferred():  # a signal stops the loop between iterations (it polls)
@@ -148,6 +151,8 @@ class InteriorPoint:
         self.sl, self.su = self.lbg[self.ineq].copy(), self.ubg[self.ineq].copy()
         self.s_has_l, self.s_has_u = np.isfinite(self.sl), np.isfinite(self.su)
         h_pattern = self.num.hess_pattern()
+        from spacetime.solvers.blocktri import StageKKT
+
         self.kkt = StageKKT(nlp, self.free, h_pattern, (J.row, J.col))
         self.h_zero = np.zeros(h_pattern[0].size)
         self.s = _push((self.g * self.dg)[self.ineq], self.sl, self.su, self.s_has_l, self.s_has_u)
