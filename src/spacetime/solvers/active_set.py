@@ -80,9 +80,8 @@ class ActiveSet(Solver):
                 nlp,
                 f"not tried: its Newton step's blocks have about {block_size(nlp):.0f} unknowns (at most {MAX_BLOCK})",
             )
-        from spacetime.solvers.blocktri import (
-            one_blas_thread,
-        )  # numba and its LAPACK bindings (~0.6 s a process) only where this solver runs
+        # numba and its LAPACK bindings (~0.6 s a process) only where this solver runs
+        from spacetime.solvers.blocktri import one_blas_thread
 
         with one_blas_thread(), interrupt.deferred():
             return Newton(nlp, w0, lam_g0, lam_x0).run(

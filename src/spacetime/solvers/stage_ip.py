@@ -85,9 +85,8 @@ class StageIP(Solver):
         return None
 
     def solve(self, problem, w0, lam_g0, lam_x0, max_iterations, tolerance, printer, solver_options):
-        from spacetime.solvers.blocktri import (
-            one_blas_thread,
-        )  # numba and its LAPACK bindings (~0.6 s a process) only where this solver runs
+        # numba and its LAPACK bindings (~0.6 s a process) only where this solver runs
+        from spacetime.solvers.blocktri import one_blas_thread
 
         with one_blas_thread():
             ip = InteriorPoint(problem.nlp, w0, lam_g0, dict(solver_options or {}))
