@@ -351,6 +351,24 @@ def test_an_infeasible_solve_names_the_constraint_and_the_time(tmp_path):
     assert "largest at the pose@" in reason and "constraint near t = " in reason, reason
 
 
+def test_only_the_motion_returned_is_diagnosed(monkeypatch):
+    """A failed stage that is only the next stage's start (the coarse grid's, the attempt without
+    root residuals and the one with them, each cut off at 4 iterations) is not run through phase
+    1; the motion returned is, once."""
+    import spacetime as st
+    from spacetime.pipeline import result
+
+    calls = []
+    real = result.least_violation
+    monkeypatch.setattr(result, "least_violation", lambda *a, **k: calls.append(a[0].K) or real(*a, **k))
+    m = st.load_scene("luxo-jump").with_steps(200).solve(representation="fd", max_iterations=4, refinements=0)
+    stages = m.summary["continuation"]
+    assert stages[0]["stage"].startswith("coarse grid") and len(stages) == 3, stages
+    assert all(c["status"] == "iteration_limit" for c in stages), stages
+    assert m.status == "iteration_limit" and "diagnosis_seconds" in m.summary
+    assert calls == [m.summary["steps"] + 1], calls  # one phase 1, on the 200-step problem's samples
+
+
 def test_a_frictionless_floor(tmp_path):
     """μ = 0: the held points get no tangential force (exactly zero in motion.npz), and MuJoCo's
     inverse dynamics agree that the lamp's hop in place needs none: its x row (the horizontal

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numbers
 import signal
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from spacetime.core import interrupt
 from spacetime.core.errors import SolverError, TaskError
@@ -37,6 +37,9 @@ class _Options:
     memory_check: bool = True  # refuse a grid whose solve would not fit in memory (pipeline.size)
     time_limit: float | None = None  # s: the solve's wall-time limit, which is then refinement's budget
     warm_newton: bool = True  # a start with multipliers: the active-set Newton method first
+    # {id(motion): (problem, solver result)}: failed solves whose diagnosis waits until it is
+    # known whether their motion is the one returned (``_solve``)
+    undiagnosed: dict = field(default_factory=dict)
 
 
 def solve_task(
@@ -298,14 +301,18 @@ def _solve_auto(task, opts: _Options, guess, refine, residuals, announce) -> Mot
     return fallback
 
 
-def _solve(task, opts: _Options, guess, refine, residuals) -> Motion:
-    """The continuation around the solve proper: a coarse grid first, root residuals first."""
+def _solve(task, opts: _Options, guess, refine, residuals, final: bool = True) -> Motion:
+    """The continuation around the solve proper: a coarse grid first, root residuals first. Only
+    the motion returned is diagnosed when it failed (``final``: not even that one, for a coarse
+    grid's, which is only a start): a stage's failure is the next stage's start, and phase 1 on
+    it took up to the stage's own time (measured: the mocap walk's root-residual stage, 40
+    iterations in 22 s, then 15 s of diagnosis that nothing read)."""
     stages = []
     floating = cont.floating_on_contacts(task)
     if guess is None and cont.wants_coarse_start(task, refine):
         n = cont.coarse_steps(task, cont.coarse_target(task))
         if n is not None:  # solve on a coarse grid first; its motion is the start here
-            coarse = _solve(task.with_steps(n), opts, None, None if floating else False, residuals)
+            coarse = _solve(task.with_steps(n), opts, None, None if floating else False, residuals, final=False)
             if coarse.status == "interrupted":
                 return coarse
             stages.append((f"coarse grid, {n} steps", coarse))
@@ -324,6 +331,10 @@ def _solve(task, opts: _Options, guess, refine, residuals) -> Motion:
         start = _solve_once(helped, opts, guess)
         stages.append(("root residuals", start))
         motion = start if start.status == "interrupted" else _solve_once(task, opts, start)
+    failed = opts.undiagnosed.pop(id(motion), None)
+    opts.undiagnosed.clear()
+    if final and failed is not None:
+        diagnose(*failed, motion)
     cont.record(motion, stages)
     return motion
 
@@ -378,7 +389,7 @@ def _solve_once(task, opts: _Options, guess) -> Motion:
     if motion.status == "solved":
         opts.best = motion
     if solver.diagnose and needs_diagnosis(motion):
-        diagnose(problem, res, motion)
+        opts.undiagnosed[id(motion)] = (problem, res)  # diagnosed if it is the stage's last (``_solve``)
     return motion
 
 
