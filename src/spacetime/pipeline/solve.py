@@ -5,7 +5,7 @@ from __future__ import annotations
 import numbers
 import signal
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from spacetime.core import interrupt
 from spacetime.core.errors import SolverError, TaskError
@@ -37,9 +37,9 @@ class _Options:
     memory_check: bool = True  # refuse a grid whose solve would not fit in memory (pipeline.size)
     time_limit: float | None = None  # s: the solve's wall-time limit, which is then refinement's budget
     warm_newton: bool = True  # a start with multipliers: the active-set Newton method first
-    # {id(motion): (problem, solver result)}: failed solves whose diagnosis waits until it is
-    # known whether their motion is the one returned (``_solve``)
-    undiagnosed: dict = field(default_factory=dict)
+    # (motion, problem, solver result) of the last failed solve, whose diagnosis waits until it is
+    # known whether its motion is the one returned (``_solve``)
+    undiagnosed: tuple | None = None
 
 
 def solve_task(
@@ -331,10 +331,9 @@ def _solve(task, opts: _Options, guess, refine, residuals, final: bool = True) -
         start = _solve_once(helped, opts, guess)
         stages.append(("root residuals", start))
         motion = start if start.status == "interrupted" else _solve_once(task, opts, start)
-    failed = opts.undiagnosed.pop(id(motion), None)
-    opts.undiagnosed.clear()
-    if final and failed is not None:
-        diagnose(*failed, motion)
+    failed, opts.undiagnosed = opts.undiagnosed, None
+    if final and failed is not None and failed[0] is motion:
+        diagnose(failed[1], failed[2], motion)
     cont.record(motion, stages)
     return motion
 
@@ -389,7 +388,9 @@ def _solve_once(task, opts: _Options, guess) -> Motion:
     if motion.status == "solved":
         opts.best = motion
     if solver.diagnose and needs_diagnosis(motion):
-        opts.undiagnosed[id(motion)] = (problem, res)  # diagnosed if it is the stage's last (``_solve``)
+        opts.undiagnosed = (motion, problem, res)  # diagnosed if it is the motion returned (``_solve``)
+    else:
+        opts.undiagnosed = None
     return motion
 
 
