@@ -52,7 +52,7 @@ def test_humanoid_jump_obeys_newton_and_the_ground(jump):
     assert f[~stance].max() == 0.0 and f[~stance].min() == 0.0
     assert f[stance, :, 2].min() >= -1e-9 and f[stance, :, 2].max() <= 1373.4 + 1e-6
     horizontal = np.linalg.norm(f[..., :2], axis=-1)
-    assert (horizontal <= np.sqrt(2) * f[..., 2] + 1e-6).all()  # inside the friction pyramid, μ = 1
+    assert (horizontal <= f[..., 2] + 1e-6).all()  # inside Coulomb's cone, μ = 1 (not only a pyramid around it)
     np.testing.assert_allclose(p[stance, :, 2], 0.0, atol=1e-6)  # the contract's tolerance
     np.testing.assert_allclose(p[:first, :, :2] - p[0, :, :2], 0.0, atol=1e-6)  # no sliding at take-off
     np.testing.assert_allclose(p[last + 1 :, :, :2] - p[-1, :, :2], 0.0, atol=1e-6)  # nor after landing
@@ -103,4 +103,4 @@ def test_the_arms_do_not_whip(jump):
             a = model.jnt_dofadr[j]
             arms += range(a, a + (3 if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_BALL else 1))
     assert len(arms) == 8
-    assert np.abs(v[:, arms]).max() < 25.0  # rad/s (measured: 20.5; on effort alone 54.7)
+    assert np.abs(v[:, arms]).max() < 25.0  # rad/s (measured: 23.7; on effort alone 54.7)

@@ -261,8 +261,11 @@ def test_a_tracked_step_is_physical_at_its_samples(clips, tmp_path):
     tr = motion.summary["tracking"]
     weight = tr["clip_root_force"]["body_weight"]
     assert tr["clip_root_force"]["force_peak"] > 0.1 * weight
-    # the same measure on the result: what is left is the gap of the measure's inscribed cone
-    assert tr["root_force"]["force_peak"] < 0.02 * weight
+    # the same measure on the result: none (its forces lie in the measure's 16-sided cone, and so
+    # inside Coulomb's: the square pyramid used before reached √2 μ f_z and left 0.85 N here)
+    assert tr["root_force"]["force_peak"] < 1e-6 * weight, tr["root_force"]
+    f = motion.contact_force
+    assert (np.linalg.norm(f[..., :2], axis=-1) <= f[..., 2] + 1e-6).all()  # Coulomb's cone, μ = 1
     assert tr["rms_marker_error"] < 0.04 and tr["rms_angle_error"] < 0.12
     phys = mujoco_residuals(motion.model_xml, motion)  # the root rows included: no hand of God
     assert phys["max_dynamics_residual"] < 1e-6 and phys["samples_checked"] == 10, phys

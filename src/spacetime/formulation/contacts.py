@@ -297,12 +297,20 @@ def _friction_cone(problem, s, name: str, i: int, ks, mu: float) -> None:
 
 
 def cone_rows(f, mu: float, planar: bool):
-    """SX rows ≤ 0 that keep the world 3-vector f (a force or an impulse) inside the friction
-    pyramid |f_x|, |f_y| ≤ μ f_z (planar characters: x only)."""
-    rows = [f[0] - mu * f[2], -f[0] - mu * f[2]]
-    if not planar:
-        rows += [f[1] - mu * f[2], -f[1] - mu * f[2]]
-    return ca.vertcat(*rows)
+    """SX rows ≤ 0 that keep the world 3-vector f (a force or an impulse) inside Coulomb's cone
+    |f_t| ≤ μ f_z: for a planar character |f_x| ≤ μ f_z, the law itself; for a 3D one the square
+    pyramid inscribed in the cone with its corners on the axes, |f_x| + |f_y| ≤ μ f_z (the law
+    itself along x and along y, 1/√2 of it on the diagonals), so that every force it admits
+    Coulomb's law admits. The square |f_x|, |f_y| ≤ μ f_z, which stood here before, reaches √2 μ f_z
+    at its corners, and solves went there: the forces of a foot's four corners are free in the
+    directions that cancel (they push against each other), and the humanoid's jump had 107 of its
+    997 loaded samples beyond Coulomb's cone, by up to 55 N. Measured against the alternatives
+    (docs/theory.md, Contacts): the inscribed octagon (8 rows) did not solve the humanoid's jump in
+    its 30 minutes; the inscribed square with its sides on the axes solved it in 10 minutes to a
+    2 % higher optimum; one smooth row |f_t|² ≤ μ² f_z² met the law only to 4.5e-4 N."""
+    if planar:
+        return ca.vertcat(f[0] - mu * f[2], -f[0] - mu * f[2])
+    return ca.vertcat(*[sx * f[0] + sy * f[1] - mu * f[2] for sx in (1, -1) for sy in (1, -1)])
 
 
 def _zero_at_edges(in_contact, hi, struck) -> None:

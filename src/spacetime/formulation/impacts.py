@@ -10,7 +10,7 @@ acceleration do not. With q̇⁻, q̈⁻, τ⁻ the left limits and q̇_k, q̈_k
     J q̇_k = 0                                   the points stop (the phase's anchor, contacts.py)
     ID(q_k, q̇⁻, q̈⁻) = B τ⁻                       the dynamics just before, in flight (the knot's
                                                 own forces λ_k are the ones after the impact)
-    Λ_i,z ≥ 0, |Λ_i,x|, |Λ_i,y| ≤ μ Λ_i,z          unilateral, in the friction cone
+    Λ_i,z ≥ 0, |Λ_i,t| ≤ μ Λ_i,z                    unilateral, in the friction cone (cone_rows)
 
 (M x = ID(q, 0, x) − ID(q, 0, 0)). A contact that holds through an impact's knot, or ends there
 (a stance foot while the other strikes), is refused: its points would need the impact's velocity
@@ -86,6 +86,6 @@ def _refuse_held_through(problem) -> None:
 
 
 def _cone(problem, s, name: str, i: int, k: int, mu: float) -> None:
-    """|Λ_x|, |Λ_y| ≤ μ Λ_z for the impulse at z[i : i + 3] of stage k."""
+    """The impulse at z[i : i + 3] of stage k inside the friction cone (contacts.cone_rows)."""
     fn = s.function("impulse_cone", cone_rows(s.z[i : i + 3], mu, problem.character.planar))
     problem.nlp.add(Block(f"impulse_cone:{name}", fn, [k], problem.sample_params[:, [k]], -np.inf, 0.0))

@@ -10,7 +10,7 @@ import numpy as np
 
 from spacetime.dynamics import inverse_dynamics_expr
 from spacetime.dynamics.tree import points_sx
-from spacetime.formulation.contacts import pinning_rows
+from spacetime.formulation.contacts import cone_rows, pinning_rows
 from spacetime.model import Tree
 from spacetime.model.tree import Joint
 from spacetime.nlp.stage_nlp import Block
@@ -45,8 +45,8 @@ def add_periodic(problem, per, s) -> None:
         MiJt = ca.solve(M, J.T)
         Lam = -ca.solve(J @ MiJt, J @ qde)
         qd_plus = (qde + MiJt @ Lam)[nf:]
-        mu, n = per.friction, Lam[-1]
-        cone = ca.vertcat(*[s_ * Lam[t] - mu * n for t in range(len(axes) - 1) for s_ in (1, -1)])
+        world = Lam if len(axes) == 3 else ca.vertcat(Lam[0], 0, Lam[1])
+        cone = cone_rows(world, per.friction, ch.planar)
         rows.append(cone)
         lo.append(np.full(cone.shape[0], -np.inf))
         hi.append(np.zeros(cone.shape[0]))

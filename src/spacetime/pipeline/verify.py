@@ -4,7 +4,7 @@ own residuals re-evaluated on the motion's arrays, and MuJoCo's replay of every 
 from __future__ import annotations
 
 from spacetime.formulation import constraint_residuals
-from spacetime.results.check import mujoco_residuals
+from spacetime.results.check import coulomb_residuals, mujoco_residuals
 from spacetime.results.replay import impact_holds, replay, replays
 
 TOLERANCE = 1e-6  # the largest residual accepted (N, N·m, m, rad)
@@ -20,6 +20,11 @@ def check_motion(task, motion, tolerance: float = TOLERANCE) -> dict:
     where = f"sample {physics['at_sample']}, {physics['dof']}" if physics["dof"] else ""
     rows = [("dynamics (MuJoCo mj_inverse)", physics["max_dynamics_residual"], where)]
     rows.append(("dynamics (spacetime)", own["max_dynamics_residual"], ""))
+    law = coulomb_residuals(motion, [(p.start, p.end, p.points, p.friction, p.impact) for p in task.contacts])
+    where = f"sample {law['at_sample']}, {law['point']}'s {law['kind']}" if law["point"] else ""
+    rows.append(("friction cone (Coulomb's law)", law["max_cone_excess"], where))
+    rows.append(("ground pulls (f_n < 0)", law["max_pull"], ""))
+    rows.append(("ground force off its phases", law["max_force_off_ground"], ""))
     for kind, v in sorted(own["constraint_violation_by_kind"].items()):
         rows.append((kind, v, ""))
     r = replay(motion.model_xml, motion)
@@ -29,6 +34,7 @@ def check_motion(task, motion, tolerance: float = TOLERANCE) -> dict:
         "rows": rows,
         "residuals_ok": residuals_ok,
         "physics": physics,
+        "coulomb": law,
         "replay": r,
         "replays": replays(r),
         "impacts_ok": impacts_ok,

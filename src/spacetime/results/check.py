@@ -85,3 +85,52 @@ def mujoco_residuals(model_xml: str, motion) -> dict:
         "samples_checked": int(samples.size),
         "per_dof": {str(n): float(v) for n, v in zip(motion.dof_names, per_dof)},
     }
+
+
+def coulomb_residuals(motion, phases) -> dict:
+    """Coulomb's law on the motion's ground forces, as the law reads and not as any solver's rows
+    write it: in each phase, each of its points' forces is unilateral and inside the circular
+    cone, f_n ≥ 0 and |f_t| ≤ μ f_n (the ground's normal is the world's z), and so is an impact's
+    impulse at the phase's first sample; outside its phases a point gets no force at all.
+    ``phases`` is a sequence of (start s, end s, points, μ, impact); a sample is in a phase when its
+    time is, to 1e-6 of the smallest step. Returns the largest excess |f_t| − μ f_n (N, or N·s for
+    an impulse) and where it occurs, the largest pull −f_n, the largest force on a point off the
+    ground's phases, and the largest |f_t| / (μ f_n) over the samples that carry a force."""
+    t = np.asarray(motion.t, float)
+    f = np.asarray(motion.contact_force, float)
+    imp = np.asarray(motion.contact_impulse, float)
+    names = [str(n) for n in motion.contact_name]
+    eps = 1e-6 * (float(np.min(np.diff(t))) if t.size > 1 else 1.0)
+    floor = 1e-6 * max(1.0, float(np.max(f[..., 2], initial=0.0)))  # a normal force that carries friction
+    held = np.zeros(f.shape[:2], dtype=bool)
+    worst, where, pull, ratio = 0.0, None, 0.0, 0.0
+    for start, end, points, mu, impact in phases:
+        ks = np.flatnonzero((t >= start - eps) & (t <= end + eps))
+        for name in points:
+            if name not in names or not ks.size:
+                continue
+            c = names.index(name)
+            held[ks, c] = True
+            checks = [(f[ks, c], ks, "force")]
+            if impact:
+                checks.append((imp[ks[:1], c], ks[:1], "impulse"))
+            for v, at, what in checks:
+                tangential, normal = np.linalg.norm(v[:, :2], axis=1), v[:, 2]
+                excess = tangential - mu * normal
+                pull = max(pull, float(np.max(-normal, initial=0.0)))
+                i = int(np.argmax(excess))
+                if excess[i] > worst:
+                    worst, where = float(excess[i]), (int(at[i]), name, what)
+                loaded = normal > floor
+                if mu > 0 and loaded.any():
+                    ratio = max(ratio, float(np.max(tangential[loaded] / (mu * normal[loaded]))))
+    off = np.linalg.norm(f, axis=2)[~held]
+    return {
+        "max_cone_excess": worst,
+        "at_sample": where[0] if where else None,
+        "point": where[1] if where else None,
+        "kind": where[2] if where else None,
+        "max_pull": pull,
+        "max_force_off_ground": float(np.max(off, initial=0.0)),
+        "max_cone_ratio": ratio,
+    }
