@@ -33,6 +33,18 @@ def _refinement_where_asked(request, monkeypatch):
         monkeypatch.setattr(refinement, "REFINEMENTS", 3)
 
 
+_SHIPPED = {}
+
+
+def shipped(name: str):
+    """A built-in scene solved as it ships, on its own grid (refinement off, as in every test not
+    marked ``refinement``): solved once a session and shared by the tests that read it, so the
+    humanoid's jump (~1.5 min) and luxo-soup (~1.5 min) are not solved twice. Read it; don't edit it."""
+    if name not in _SHIPPED:
+        _SHIPPED[name] = st.load_scene(name).solve()
+    return _SHIPPED[name]
+
+
 J_STAR = 12 + G**2  # P1's optimal objective for T = 1 (docs/problems.md)
 
 

@@ -5,13 +5,13 @@ import numpy as np
 import pytest
 
 import spacetime as st
-from conftest import converged, mujoco_at
+from conftest import converged, mujoco_at, shipped
 from spacetime.results.check import mujoco_residuals
 
 
 @pytest.fixture(scope="module")
 def walk():
-    m = st.load_scene("biped5-walk").solve()
+    m = shipped("biped5-walk")
     assert converged(m), m.summary.get("reason")
     return m
 
@@ -81,7 +81,7 @@ def test_walk_scene_round_trips(walk, tmp_path):
 
 @pytest.fixture(scope="module")
 def ankle_walk():
-    m = st.load_scene("biped5-walk-ankle").solve()
+    m = shipped("biped5-walk-ankle")
     assert converged(m), m.summary.get("reason")
     return m
 

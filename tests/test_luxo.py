@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import spacetime as st
-from conftest import converged
+from conftest import converged, shipped
 from spacetime.results.check import mujoco_residuals
 
 pytest.importorskip("mujoco")
@@ -12,7 +12,7 @@ pytest.importorskip("mujoco")
 
 @pytest.fixture(scope="module")
 def jump():
-    m = st.load_scene("luxo-jump").solve()
+    m = shipped("luxo-jump")
     assert converged(m), m.summary.get("reason")
     return m
 
@@ -61,7 +61,7 @@ def test_luxo_jump_has_the_classic_features(jump):
 
 
 def test_luxo_jump_with_muscles(jump):
-    m = st.load_scene("luxo-jump-muscles").solve()  # the built-in muscle scene
+    m = shipped("luxo-jump-muscles")  # the built-in muscle scene
     assert converged(m), m.summary.get("reason")
     assert m.muscle_rest.shape == (101, 3) and list(m.muscle_name) == ["theta1", "theta2", "theta3"]
     assert mujoco_residuals(m.model_xml, m)["max_dynamics_residual"] < 1e-6
@@ -116,7 +116,7 @@ def test_luxo_variants_meet_their_tasks(name, jump):
 
 
 def test_luxo_hurdle_clears_it(jump):
-    m = st.load_scene("luxo-hurdle").solve()
+    m = shipped("luxo-hurdle")
     assert converged(m), m.summary.get("reason")
     assert m.contact_point[50, :, 2].min() >= 0.3 - 1e-7  # it clears the hurdle
     assert jump.contact_point[50, :, 2].min() < 0.3 - 1e-3  # which the plain jump would not
@@ -139,7 +139,7 @@ def _head_motion(m):
 
 
 def test_luxo_soup_keeps_the_head_level(jump):
-    m = st.load_scene("luxo-soup").solve()
+    m = shipped("luxo-soup")
     assert converged(m), m.summary.get("reason")
     assert mujoco_residuals(m.model_xml, m)["max_dynamics_residual"] < 1e-6
     angle, sloshing = _head_motion(m)

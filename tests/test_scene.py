@@ -5,7 +5,7 @@ import textwrap
 import pytest
 
 import spacetime as st
-from conftest import converged
+from conftest import converged, shipped
 from spacetime.io.scene import examples, load_scene, parse_scene, task_to_scene, task_to_toml
 
 BASE = textwrap.dedent(
@@ -114,7 +114,7 @@ def test_examples_listed_and_solvable():
     assert {"particle", "particle-waypoint"} <= set(names)
     for name in names:
         assert names[name], f"{name} has no description"
-        assert converged(load_scene(name).solve())
+        assert converged(shipped(name)), name
 
 
 def test_every_example_states_its_goal_on_line_one():

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import spacetime as st
-from conftest import converged
+from conftest import converged, shipped
 from spacetime.core.errors import SolverError, TaskError
 from spacetime.formulation.problem import constraint_residuals
 from spacetime.results.check import mujoco_residuals
@@ -12,7 +12,7 @@ from spacetime.results.check import mujoco_residuals
 
 @pytest.fixture(scope="module")
 def plain():
-    m = st.load_scene("biped5-walk").solve()
+    m = shipped("biped5-walk")
     assert converged(m), m.summary.get("reason")
     return m
 
