@@ -1,5 +1,6 @@
 """`spacetime check` judges ground forces by Coulomb's law itself (the circular cone), not by the
-rows a solver enforced: forces built by hand with known excesses, then a solved 3D motion."""
+rows a solver enforced: forces built by hand with known excesses (solved 3D motions are held to the
+circle in test_humanoid and test_mocap, and by `spacetime check` in test_robot_examples)."""
 
 from types import SimpleNamespace
 
