@@ -19,7 +19,7 @@ def plain():
 
 def _solved(name):
     task = st.load_scene(name)
-    m = task.solve()
+    m = shipped(name)
     assert converged(m), m.summary.get("reason")
     assert mujoco_residuals(m.model_xml, m)["max_dynamics_residual"] < 1e-6
     # the task's own constraints, re-evaluated from the written arrays (what `spacetime check` does)
@@ -71,6 +71,23 @@ def test_hot_coals_spends_less_time_on_the_ground(plain):
     np.testing.assert_allclose(steps[:60], steps[0], rtol=1e-9)  # uniform inside each phase
     np.testing.assert_allclose(steps[60:], steps[-1], rtol=1e-9)
     assert m.summary["objective_terms"]["contact_time"] == pytest.approx(100.0 * stance, rel=1e-9)
+
+
+def test_spacetime_check_reads_free_phases_on_the_solvers_samples():
+    """Under free timing a phase is written on the nominal grid (hot coals: stance on samples
+    0 … 60 of 0–0.6 s) while its real end moves (0.75 s). `spacetime check` must judge each ground
+    force on the samples the phase holds, not by the phase's nominal times: read by time, the
+    stance's last 15 samples looked like force off the ground (337 N)."""
+    from spacetime.pipeline.verify import check_motion
+
+    task, m = _solved("biped5-hot-coals")
+    assert m.t[60] > 0.6 + 0.05  # the stance's real end is well past its nominal one
+    assert np.any(m.contact_force[50:61, 0, 2] > 100.0)  # and those late stance samples carry weight
+    report = check_motion(task, m)
+    rows = dict((name, v) for name, v, _ in report["rows"])
+    assert rows["ground force off its phases"] == 0.0
+    assert rows["friction cone (Coulomb's law)"] <= 1e-6 and rows["ground pulls (f_n < 0)"] <= 1e-6
+    assert report["residuals_ok"], report["rows"]  # (its replay is refinement's job: not on in tests)
 
 
 def test_free_final_time_matches_the_analytic_optimum():

@@ -225,8 +225,9 @@ def build_problem(task: Task, representation: str = "fd") -> Problem:
     return Problem(task, representation)
 
 
-def constraint_residuals(task: Task, motion, representation: str) -> dict:
+def constraint_residuals(task: Task, motion, representation: str, problem: Problem | None = None) -> dict:
     """The task's own residuals (poses, bounds, limits, dynamics) re-evaluated on a motion's arrays,
-    rebuilt into the representation's stage variables; see ``Problem.residuals``."""
-    problem = Problem(task, representation)
+    rebuilt into the representation's stage variables; see ``Problem.residuals``. ``problem``, when
+    given, is ``Problem(task, representation)`` already built."""
+    problem = Problem(task, representation) if problem is None else problem
     return problem.residuals(problem.nlp.flat(stages_of_motion(problem, motion)))

@@ -3,7 +3,7 @@ own residuals re-evaluated on the motion's arrays, and MuJoCo's replay of every 
 
 from __future__ import annotations
 
-from spacetime.formulation import constraint_residuals
+from spacetime.formulation import Problem, constraint_residuals
 from spacetime.results.check import coulomb_residuals, mujoco_residuals
 from spacetime.results.replay import impact_holds, replay, replays
 
@@ -16,11 +16,14 @@ def check_motion(task, motion, tolerance: float = TOLERANCE) -> dict:
     residual is within ``tolerance`` and every interval and impact replays."""
     physics = mujoco_residuals(motion.model_xml, motion)
     rep = motion.summary.get("representation", task.solver_defaults.get("representation", "fd"))
-    own = constraint_residuals(task, motion, rep)
+    problem = Problem(task, rep)
+    own = constraint_residuals(task, motion, rep, problem)
     where = f"sample {physics['at_sample']}, {physics['dof']}" if physics["dof"] else ""
     rows = [("dynamics (MuJoCo mj_inverse)", physics["max_dynamics_residual"], where)]
     rows.append(("dynamics (spacetime)", own["max_dynamics_residual"], ""))
-    law = coulomb_residuals(motion, [(p.start, p.end, p.points, p.friction, p.impact) for p in task.contacts])
+    # a phase holds the samples the transcription gave it (nominal times: free timing moves them)
+    phases = [(problem.tr.samples_in(p.start, p.end), p.points, p.friction, p.impact) for p in task.contacts]
+    law = coulomb_residuals(motion, phases)
     where = f"sample {law['at_sample']}, {law['point']}'s {law['kind']}" if law["point"] else ""
     rows.append(("friction cone (Coulomb's law)", law["max_cone_excess"], where))
     rows.append(("ground pulls (f_n < 0)", law["max_pull"], ""))

@@ -92,20 +92,20 @@ def coulomb_residuals(motion, phases) -> dict:
     write it: in each phase, each of its points' forces is unilateral and inside the circular
     cone, f_n ≥ 0 and |f_t| ≤ μ f_n (the ground's normal is the world's z), and so is an impact's
     impulse at the phase's first sample; outside its phases a point gets no force at all.
-    ``phases`` is a sequence of (start s, end s, points, μ, impact); a sample is in a phase when its
-    time is, to 1e-6 of the smallest step. Returns the largest excess |f_t| − μ f_n (N, or N·s for
-    an impulse) and where it occurs, the largest pull −f_n, the largest force on a point off the
-    ground's phases, and the largest |f_t| / (μ f_n) over the samples that carry a force."""
-    t = np.asarray(motion.t, float)
+    ``phases`` is a sequence of (samples, points, μ, impact), samples being the indices of the
+    motion's samples the phase holds. They are the transcription's (a phase is written on the
+    nominal grid: under free timing its samples' real times differ from the phase's start and end).
+    Returns the largest excess |f_t| − μ f_n (N, or N·s for an impulse) and where it occurs, the
+    largest pull −f_n, the largest force on a point off the ground's phases, and the largest
+    |f_t| / (μ f_n) over the samples that carry a force."""
     f = np.asarray(motion.contact_force, float)
     imp = np.asarray(motion.contact_impulse, float)
     names = [str(n) for n in motion.contact_name]
-    eps = 1e-6 * (float(np.min(np.diff(t))) if t.size > 1 else 1.0)
     floor = 1e-6 * max(1.0, float(np.max(f[..., 2], initial=0.0)))  # a normal force that carries friction
     held = np.zeros(f.shape[:2], dtype=bool)
     worst, where, pull, ratio = 0.0, None, 0.0, 0.0
-    for start, end, points, mu, impact in phases:
-        ks = np.flatnonzero((t >= start - eps) & (t <= end + eps))
+    for samples, points, mu, impact in phases:
+        ks = np.array([k for k in samples if 0 <= k < f.shape[0]], dtype=int)
         for name in points:
             if name not in names or not ks.size:
                 continue
