@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import time
+
 from spacetime.solvers.base import Solver, solver
-from spacetime.solvers.nlpsol import run_nlpsol
+from spacetime.solvers.nlpsol import call_nlpsol, make_nlpsol, run_nlpsol
 
 _OUTCOMES = {
     "Solve_Succeeded": "solved",
@@ -13,6 +15,20 @@ _OUTCOMES = {
     "Maximum_WallTime_Exceeded": "iteration_limit",
     "Diverging_Iterates": "diverged",
 }
+
+
+# MUMPS's fill-reducing ordering, chosen by a short trial where it matters. Measured (IPOPT's
+# search direction per iteration, one BLAS thread, METIS against AMF): luxo-jump Hermite–Simpson
+# 200 / 400 / 600 steps 109 / 462 / 645 ms against 80 / 117 / 139, luxo-soup HS 200 181 / 70,
+# luxo-long HS 240 141 / 84, fd 500 77 / 54 — but fd 800 and 1 000 102 / 149 and 98 / 174, a
+# periodic biped5-walk fd 640 64 / 197 and HS 320 154 / 778, the humanoid (stages of 100+
+# variables) fd 30 97 / 269. No rule of size or representation separates them, so the two are
+# tried for a few iterations from the solve's own start and the faster one solves
+METIS, AMF, AMD = 5, 2, 0
+TRIAL_ORDERS = (METIS, AMF)
+TRIAL_ITERATIONS = 1
+TRIAL_FROM = 5000  # variables: below, an iteration is a few ms and the trial would cost more than it saves
+_ORDER_OF: dict = {}  # a problem's structure → the ordering its trial chose (a sweep's points, a re-solve)
 
 
 def problem_kind(nlp) -> str:
@@ -47,13 +63,17 @@ class Ipopt(Solver):
         return {"ipopt.mu_strategy": "adaptive"}
 
     def solve(self, problem, w0, lam_g0, lam_x0, max_iterations, tolerance, printer, solver_options):
+        opts = self.options(problem, max_iterations, tolerance, solver_options)
+        trial = self._order_trial(problem, opts, w0, lam_g0, lam_x0, max_iterations, solver_options)
+        if trial is not None and (trial.success or trial.outcome == "interrupted"):
+            return trial  # solved within the trial's iterations, or stopped there
         # IPOPT records its own iterations, so it gets the callback only when something displays
         # them (measured: a Python callback per iteration is 10–15 % of luxo-jump's solve at N = 100)
-        return run_nlpsol(
+        result = run_nlpsol(
             problem,
             self.name,
             "ipopt",
-            self.options(problem, max_iterations, tolerance, solver_options),
+            opts,
             w0,
             lam_g0,
             lam_x0,
@@ -61,6 +81,57 @@ class Ipopt(Solver):
             callback=printer is not None,
             outcome=outcome,
         )
+        if trial is not None:
+            result.setup_seconds += trial.setup_seconds  # (the trials' time is the solve's)
+        return result
+
+    def _order_trial(self, problem, opts, w0, lam_g0, lam_x0, max_iterations, solver_options):
+        """Where MUMPS's ordering matters (a nonlinear problem of small stages and TRIAL_FROM
+        variables or more, the user naming none) and the start is a solved motion (a refinement's
+        coarser optimum, a sweep's neighbour, a re-solve), each of TRIAL_ORDERS runs
+        TRIAL_ITERATIONS iterations from it and the faster one is set in ``opts``; remembered for
+        the problem's structure. A cold start keeps METIS: its long path is where the ordering's
+        pivots also change the optimum (luxo-soup's coarse Hermite–Simpson 100 under AMF: 646
+        iterations to a start from which HS 200 ends unresolved at J = 1 576, against 518). Returns the chosen ordering's trial (its result: a solve that ended
+        within it is the answer), or None when nothing was tried."""
+        nlp = problem.nlp
+        small = nlp.is_qp or nlp.nz >= 100 or nlp.nw < TRIAL_FROM or max_iterations < 5 * TRIAL_ITERATIONS
+        cold = not getattr(problem, "starts_from_optimum", False)
+        # a periodic task ties its last sample to its first: a ring, where METIS always won
+        ring = getattr(getattr(problem, "task", None), "periodic_map", None) is not None
+        if small or cold or ring or "ipopt.mumps_pivot_order" in (solver_options or {}):
+            return None
+        key = (
+            nlp.nw,
+            nlp.ng,
+            nlp.nz,
+            nlp.S,
+            nlp.jac_g_fn.sparsity_out(0).nnz(),
+            nlp.hess_triu_fn.sparsity_out(0).nnz(),
+        )
+        if key in _ORDER_OF:
+            opts["ipopt.mumps_pivot_order"] = _ORDER_OF[key]
+            return None
+        trials, spent = {}, 0.0
+        for order in TRIAL_ORDERS:
+            t0 = time.perf_counter()
+            S = make_nlpsol(
+                problem,
+                self.name,
+                "ipopt",
+                {**opts, "ipopt.mumps_pivot_order": order, "ipopt.max_iter": TRIAL_ITERATIONS},
+            )
+            res = call_nlpsol(S, None, problem, w0, lam_g0, lam_x0, outcome)
+            seconds = time.perf_counter() - t0
+            spent += seconds
+            trials[order] = (seconds, res)
+            if res.outcome == "interrupted" or res.success:
+                break
+        best = min(trials, key=lambda o: trials[o][0])
+        opts["ipopt.mumps_pivot_order"] = _ORDER_OF[key] = best
+        res = trials[best][1]
+        res.setup_seconds = spent
+        return res
 
     def options(self, problem, max_iterations, tolerance, solver_options) -> dict:
         """IPOPT's options for the problem (the user's ``solver_options`` on top)."""
