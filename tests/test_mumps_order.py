@@ -1,8 +1,8 @@
-"""IPOPT's MUMPS ordering is chosen by a short trial (solvers/ipopt.py): the trial is part of the
-solve (what it finds is kept, the user's own ordering is left alone) and never changes what the
-solve is, only how fast it gets there. The speed itself is measured by `spacetime bench`."""
+"""IPOPT's MUMPS ordering (solvers/ipopt.py): AMF where it was measured faster (a Hermite–Simpson
+grid of small stages, not periodic, solved from a solved motion), METIS elsewhere. The ordering
+changes how fast the solve gets there, never what it is: the optimum is the one METIS reaches,
+and an ordering the user names is the one used. The speed itself is measured by `spacetime bench`."""
 
-import numpy as np
 import pytest
 
 import spacetime as st
@@ -11,39 +11,35 @@ from spacetime.solvers import ipopt
 
 
 @pytest.fixture
-def fresh(monkeypatch):
-    monkeypatch.setattr(ipopt, "_ORDER_OF", {})
-    return ipopt._ORDER_OF
+def orders(monkeypatch):
+    """The ordering of every IPOPT solve, in order."""
+    seen = []
+    run = ipopt.run_nlpsol
+
+    def spy(problem, name, plugin, options, *a, **k):
+        seen.append(options["ipopt.mumps_pivot_order"])
+        return run(problem, name, plugin, options, *a, **k)
+
+    monkeypatch.setattr(ipopt, "run_nlpsol", spy)
+    return seen
 
 
-def _task():
-    return st.load_scene("luxo-jump").with_steps(250)  # fd: ~6 500 variables, over TRIAL_FROM
-
-
-def test_the_trial_chooses_once_per_structure_and_the_optimum_is_the_one_either_ordering_finds(fresh):
-    m = _task().solve("ipopt", "fd", progress=False)
+def test_amf_on_the_fine_hermite_simpson_grid_reaches_metiss_optimum(orders):
+    task = st.load_scene("luxo-jump")  # Hermite–Simpson 200: first solved cold on 100 steps
+    m = task.with_steps(200).solve("ipopt", "hermite-simpson", progress=False)
     assert converged(m)
-    (order,) = fresh.values()  # one structure, one trial
-    assert order in ipopt.TRIAL_ORDERS
-    # the same problem with each ordering named by the user: no trial, and the trial's optimum
-    for named in ipopt.TRIAL_ORDERS:
-        fresh.clear()
-        other = _task().solve("ipopt", "fd", progress=False, solver_options={"ipopt.mumps_pivot_order": named})
-        assert converged(other) and fresh == {}
-        assert other.objective == pytest.approx(m.objective, rel=1e-6)
+    assert orders == [ipopt.METIS, ipopt.AMF]  # the cold coarse grid, then the fine one from its optimum
+    orders.clear()
+    named = {"ipopt.mumps_pivot_order": ipopt.METIS}
+    old = task.with_steps(200).solve("ipopt", "hermite-simpson", progress=False, solver_options=named)
+    assert converged(old) and orders == [ipopt.METIS, ipopt.METIS]
+    assert m.objective == pytest.approx(old.objective, rel=1e-6)
 
 
-def test_a_solve_that_ends_within_the_trial_is_its_answer(fresh, monkeypatch):
-    m = _task().solve("ipopt", "fd", progress=False)
-    fresh.clear()
-    monkeypatch.setattr(ipopt, "TRIAL_ITERATIONS", 60)  # (IPOPT's warm start from the optimum: ~30)
-    full = []
-    monkeypatch.setattr(ipopt, "run_nlpsol", lambda *a, **k: full.append(1) or run(*a, **k))
-    # re-solved from its own optimum: IPOPT ends within the first trial, which is the answer
-    again = _task().solve("ipopt", "fd", progress=False, guess=m, warm_newton=False)
-    assert converged(again) and len(fresh) == 1 and full == []
-    assert again.objective == pytest.approx(m.objective, rel=1e-9)
-    np.testing.assert_allclose(again.q, m.q, atol=1e-7)
-
-
-run = ipopt.run_nlpsol
+def test_finite_differences_and_periodic_gaits_keep_metis(orders):
+    assert converged(st.load_scene("luxo-jump").with_steps(250).solve("ipopt", "fd", progress=False))
+    assert orders == [ipopt.METIS, ipopt.METIS]  # fd 100 cold, then fd 250 from it
+    orders.clear()
+    walk = st.load_scene("biped5-walk").with_steps(140)  # periodic, Hermite–Simpson, from a coarse optimum
+    assert converged(walk.solve("ipopt", "hermite-simpson", progress=False, refine=True))
+    assert orders and set(orders) == {ipopt.METIS}

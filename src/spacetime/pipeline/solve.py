@@ -355,7 +355,7 @@ def _solve_once(task, opts: _Options, guess) -> Motion:
     problem, compiler, seconds = _build(task, opts, solver.stage_local)
     t0 = time.perf_counter()
     w0, lam_g0, lam_x0, solver_options = _start(problem, solver, task, guess, opts.solver_options)
-    problem.starts_from_optimum = guess is not None  # (IPOPT tries its orderings only from one)
+    problem.starts_from_optimum = guess is not None  # (IPOPT's choice of ordering: solvers/ipopt.py)
     t1 = time.perf_counter()
     res, newton = None, None
     if opts.warm_newton and lam_g0 is not None and lam_x0 is not None and opts.solver != WARM_NEWTON:

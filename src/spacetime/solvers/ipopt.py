@@ -2,10 +2,8 @@
 
 from __future__ import annotations
 
-import time
-
 from spacetime.solvers.base import Solver, solver
-from spacetime.solvers.nlpsol import call_nlpsol, make_nlpsol, run_nlpsol
+from spacetime.solvers.nlpsol import run_nlpsol
 
 _OUTCOMES = {
     "Solve_Succeeded": "solved",
@@ -17,18 +15,32 @@ _OUTCOMES = {
 }
 
 
-# MUMPS's fill-reducing ordering, chosen by a short trial where it matters. Measured (IPOPT's
-# search direction per iteration, one BLAS thread, METIS against AMF): luxo-jump Hermite–Simpson
-# 200 / 400 / 600 steps 109 / 462 / 645 ms against 80 / 117 / 139, luxo-soup HS 200 181 / 70,
-# luxo-long HS 240 141 / 84, fd 500 77 / 54 — but fd 800 and 1 000 102 / 149 and 98 / 174, a
-# periodic biped5-walk fd 640 64 / 197 and HS 320 154 / 778, the humanoid (stages of 100+
-# variables) fd 30 97 / 269. No rule of size or representation separates them, so the two are
-# tried for a few iterations from the solve's own start and the faster one solves
+# MUMPS's fill-reducing ordering. Measured (IPOPT's search direction per iteration, one BLAS
+# thread, METIS against AMF): luxo-jump Hermite–Simpson 200 / 400 / 600 steps 109 / 462 / 645 ms
+# against 80 / 117 / 139, luxo-soup HS 200 181 / 70, luxo-long HS 240 141 / 84, luxo-jump-muscles
+# HS 200 100 / 66, arm3-reach HS 400 46 / 41 — but on finite differences luxo-jump fd 500 77 / 54
+# and fd 800, 1 000 102 / 149, 98 / 174, a periodic gait (its last sample tied to its first: a
+# ring) biped5-walk fd 640 64 / 197 and HS 320 154 / 778, the humanoid (stages of 100+ variables)
+# fd 30 97 / 269. So AMF on a Hermite–Simpson grid of small stages that is not periodic, METIS on
+# the other large ones — from a solved start only: on a long path from a guess the pivots change
+# the optimum as well as the time (luxo-soup's coarse HS 100 solved cold under AMF went to a start
+# from which its 200 steps ended unresolved at J = 1 576, against METIS's J = 518)
 METIS, AMF, AMD = 5, 2, 0
-TRIAL_ORDERS = (METIS, AMF)
-TRIAL_ITERATIONS = 1
-TRIAL_FROM = 5000  # variables: below, an iteration is a few ms and the trial would cost more than it saves
-_ORDER_OF: dict = {}  # a problem's structure → the ordering its trial chose (a sweep's points, a re-solve)
+
+
+def amf_suits(problem) -> bool:
+    """AMF's case among the measurements above: a nonlinear Hermite–Simpson problem of small
+    stages and 5 000+ variables, not periodic, started from a solved motion (a refinement's
+    coarser optimum, continuation's fine grid, a sweep's neighbour, a re-solve)."""
+    nlp, tr, task = problem.nlp, getattr(problem, "tr", None), getattr(problem, "task", None)
+    return (
+        not nlp.is_qp
+        and nlp.nz < 100
+        and nlp.nw >= 5000
+        and getattr(tr, "samples_per_step", 1) == 2
+        and getattr(task, "periodic_map", None) is None
+        and getattr(problem, "starts_from_optimum", False)
+    )
 
 
 def problem_kind(nlp) -> str:
@@ -63,17 +75,13 @@ class Ipopt(Solver):
         return {"ipopt.mu_strategy": "adaptive"}
 
     def solve(self, problem, w0, lam_g0, lam_x0, max_iterations, tolerance, printer, solver_options):
-        opts = self.options(problem, max_iterations, tolerance, solver_options)
-        trial = self._order_trial(problem, opts, w0, lam_g0, lam_x0, max_iterations, solver_options)
-        if trial is not None and (trial.success or trial.outcome == "interrupted"):
-            return trial  # solved within the trial's iterations, or stopped there
         # IPOPT records its own iterations, so it gets the callback only when something displays
         # them (measured: a Python callback per iteration is 10–15 % of luxo-jump's solve at N = 100)
-        result = run_nlpsol(
+        return run_nlpsol(
             problem,
             self.name,
             "ipopt",
-            opts,
+            self.options(problem, max_iterations, tolerance, solver_options),
             w0,
             lam_g0,
             lam_x0,
@@ -81,57 +89,6 @@ class Ipopt(Solver):
             callback=printer is not None,
             outcome=outcome,
         )
-        if trial is not None:
-            result.setup_seconds += trial.setup_seconds  # (the trials' time is the solve's)
-        return result
-
-    def _order_trial(self, problem, opts, w0, lam_g0, lam_x0, max_iterations, solver_options):
-        """Where MUMPS's ordering matters (a nonlinear problem of small stages and TRIAL_FROM
-        variables or more, the user naming none) and the start is a solved motion (a refinement's
-        coarser optimum, a sweep's neighbour, a re-solve), each of TRIAL_ORDERS runs
-        TRIAL_ITERATIONS iterations from it and the faster one is set in ``opts``; remembered for
-        the problem's structure. A cold start keeps METIS: its long path is where the ordering's
-        pivots also change the optimum (luxo-soup's coarse Hermite–Simpson 100 under AMF: 646
-        iterations to a start from which HS 200 ends unresolved at J = 1 576, against 518). Returns the chosen ordering's trial (its result: a solve that ended
-        within it is the answer), or None when nothing was tried."""
-        nlp = problem.nlp
-        small = nlp.is_qp or nlp.nz >= 100 or nlp.nw < TRIAL_FROM or max_iterations < 5 * TRIAL_ITERATIONS
-        cold = not getattr(problem, "starts_from_optimum", False)
-        # a periodic task ties its last sample to its first: a ring, where METIS always won
-        ring = getattr(getattr(problem, "task", None), "periodic_map", None) is not None
-        if small or cold or ring or "ipopt.mumps_pivot_order" in (solver_options or {}):
-            return None
-        key = (
-            nlp.nw,
-            nlp.ng,
-            nlp.nz,
-            nlp.S,
-            nlp.jac_g_fn.sparsity_out(0).nnz(),
-            nlp.hess_triu_fn.sparsity_out(0).nnz(),
-        )
-        if key in _ORDER_OF:
-            opts["ipopt.mumps_pivot_order"] = _ORDER_OF[key]
-            return None
-        trials, spent = {}, 0.0
-        for order in TRIAL_ORDERS:
-            t0 = time.perf_counter()
-            S = make_nlpsol(
-                problem,
-                self.name,
-                "ipopt",
-                {**opts, "ipopt.mumps_pivot_order": order, "ipopt.max_iter": TRIAL_ITERATIONS},
-            )
-            res = call_nlpsol(S, None, problem, w0, lam_g0, lam_x0, outcome)
-            seconds = time.perf_counter() - t0
-            spent += seconds
-            trials[order] = (seconds, res)
-            if res.outcome == "interrupted" or res.success:
-                break
-        best = min(trials, key=lambda o: trials[o][0])
-        opts["ipopt.mumps_pivot_order"] = _ORDER_OF[key] = best
-        res = trials[best][1]
-        res.setup_seconds = spent
-        return res
 
     def options(self, problem, max_iterations, tolerance, solver_options) -> dict:
         """IPOPT's options for the problem (the user's ``solver_options`` on top)."""
@@ -156,7 +113,9 @@ class Ipopt(Solver):
         # same iterations — luxo-jump N = 1 000 5.3 vs 10.4, luxo-soup 7.2 vs 12.7, luxo-long 2.2
         # vs 4.4, luxo-ski 1.0 vs 1.5, biped5-bear 0.37 vs 0.75; arm3-reach (900 unknowns) 0.13
         # vs 0.11, and P1's QP at N = 100 000 stays fastest with AMD
-        order = 5 if nlp.nz >= 100 or (not qp and nlp.nw >= 2000) else 0
+        order = METIS if nlp.nz >= 100 or (not qp and nlp.nw >= 2000) else AMD
+        if order == METIS and amf_suits(problem):
+            order = AMF  # (the measurements above METIS, AMF and AMD)
         opts.update({"ipopt.mumps_pivot_order": order, "ipopt.mumps_scaling": 0, "ipopt.mumps_permuting_scaling": 0})
         if not qp:
             # a smaller first barrier parameter than IPOPT's 0.1 (measured on luxo-jump, N = 100:
