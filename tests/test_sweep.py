@@ -244,6 +244,57 @@ def test_continuation_cuts_iterations(tmp_path):
             assert int(w["iterations"]) < 0.6 * int(c["iterations"])
 
 
+def test_a_neighbour_that_does_not_replay_starts_the_point_on_its_own_grid(tmp_path):
+    # fd on 40 steps, refined once to 80: luxo-jump's motion replays on neither, so every neighbour
+    # is "unresolved". A point then runs its own solve (40 steps, then 80) from the neighbour's
+    # motion resampled onto 40 steps, not on the neighbour's 80: it ends on the grid a cold solve
+    # ends on, in fewer iterations, at an optimum within 1 % of a cold start's (fd's landscape has
+    # several here: 75.21 against 74.58 at 0.46 m, 92.46 against 92.66 at 0.54 m, measured)
+    args = ["luxo-jump", "--vary", "constraint[1].pose.x=0.46,0.5,0.54", "--steps", "40", "--representation", "fd"]
+    args += ["--refinements", "1", "--no-viewer", "--no-check"]
+    sweep(*args, "-o", str(tmp_path / "w"))
+    sweep(*args, "--no-continuation", "-o", str(tmp_path / "c"))
+    warm, cold = read_csv(tmp_path / "w" / "sweep.csv"), read_csv(tmp_path / "c" / "sweep.csv")
+    assert [r["status"] for r in cold] == ["unresolved"] * 3 and [r["steps"] for r in cold] == ["80"] * 3
+    said = "p001, resampled onto 40 steps (its motion did not replay on 80 steps)"
+    assert [r["start"] for r in warm] == [said, "cold", said]
+    for w, c in zip(warm, cold):
+        assert (w["status"], w["steps"]) == (c["status"], c["steps"])
+        assert float(w["objective"]) == pytest.approx(float(c["objective"]), rel=1e-2)
+        if w["start"] != "cold":
+            assert int(w["iterations"]) < int(c["iterations"])
+
+
+def test_a_start_on_the_neighbours_grid_refines_no_further_than_a_cold_solve():
+    # luxo-jump's cold solve (auto, 100 steps, 3 refinements) goes fd 100, Hermite–Simpson 100,
+    # then 200, then 400 (the sweep's points at 0.85 m and beyond, measured): a point started on
+    # its neighbour's Hermite–Simpson grid has that many fewer refinements left (3 as shipped; the
+    # tests' default is 0)
+    from spacetime.sweeps.point import Job, _on_the_neighbours_grid
+
+    task = st.load_scene("luxo-jump")
+    job = Job(0, {}, "", "p", {})
+    for steps, left in [(100, 2), (200, 1), (400, 0), (800, 0)]:
+        t, opts = _on_the_neighbours_grid(
+            job,
+            task,
+            {"representation": "auto", "refinements": 3},
+            {"steps": steps, "representation": "hermite-simpson"},
+        )
+        assert (t.steps, opts["representation"], opts["refinements"]) == (steps, "hermite-simpson", left)
+    t, opts = _on_the_neighbours_grid(
+        job, task, {"representation": "auto", "refinements": 5}, {"steps": 200, "representation": "hermite-simpson"}
+    )
+    assert opts["refinements"] == 3
+    t, opts = _on_the_neighbours_grid(job, task, {"representation": "fd"}, {"steps": 100, "representation": "fd"})
+    assert t.steps == 100 and "refinements" not in opts  # the point's own first grid: nothing used
+    own = Job(0, {}, "", "p", {}, own_steps=True)  # the sweep varies the steps: the point keeps its own
+    t, opts = _on_the_neighbours_grid(
+        own, task, {"representation": "auto", "refinements": 3}, {"steps": 400, "representation": "hermite-simpson"}
+    )
+    assert (t.steps, opts["refinements"]) == (100, 2)
+
+
 # ---------------------------------------------------------------- faults
 def test_input_errors_name_the_fix(tmp_path):
     cases = [

@@ -9,13 +9,15 @@ shared disk.
 
 from __future__ import annotations
 
+import math
 import os
+import re
 import time
 import traceback
 from dataclasses import dataclass
 
-WARM_LIMIT = 2.0  # a warm start gets this many times its neighbour's iterations (at least WARM_FLOOR) …
-WARM_FLOOR = 100  # … before the point is solved cold instead
+WARM_LIMIT = 2.0  # a start on the neighbour's grid gets this many times its iterations (at least WARM_FLOOR) …
+WARM_FLOOR = 100  # … before the point is solved on its own grid instead (``_solve``)
 KEPT = ("solved", "unresolved", "interrupted", "timeout")  # a warm solve's outcomes that are the point's
 THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
 
@@ -30,6 +32,7 @@ class Job:
     timeout: float | None = None  # s of wall time before the point's solve is stopped
     guess: object | None = None  # a solved neighbour's Motion (task None)
     start: str = "cold"  # "cold", or the folder of the neighbour the guess is
+    guess_start: str = "cold"  # how that neighbour started ("cold", its own neighbour's folder, or a fallback)
     own_steps: bool = False  # the sweep varies time.steps: keep the point's own grid
     own_representation: bool = False  # the sweep varies solver.representation
     check: bool = True  # run `spacetime check`'s tests on the motion
@@ -105,43 +108,104 @@ def _solve_with(task, opts: dict, **extra):
 
 
 def _solve(job: Job):
-    """(task, motion, start): the point solved from its neighbour's motion, on the neighbour's
-    final grid — or cold."""
+    """(task, motion, start): the point solved from its neighbour's motion, or cold.
+
+    A neighbour whose motion replays ("solved") is a start on its own final grid, multipliers
+    and all: a nearby point usually needs few iterations there. When that attempt does not
+    converge within WARM_LIMIT × the neighbour's iterations, or the neighbour's motion did not
+    replay ("unresolved": its final grid is the finest the point's own solve would reach, and its
+    motion a violent one), the point is solved as a cold solve would be — its own first grid,
+    refined — but from the neighbour's motion resampled onto that grid: the iterations of a
+    change of regime then fall on the cheap coarse grids. Measured on luxo-jump's landing, from
+    x = 0.8 m (J = 153, HS 200) to 0.85 m: on the neighbour's grid 278–949 iterations and
+    40–96 s whatever IPOPT's barrier or warm-start options (to J = 211.4, not replaying); from
+    the neighbour resampled onto 100 steps 25 s to J = 196.1 (replays), cold 49 s to J = 204.3;
+    on to 1.2 m, each from the last, 24–68 s a point against cold's 39–179 s, to optima that
+    were as good or better at 6 of 7. Only when that fails too is the point solved cold."""
     from spacetime.core.errors import TaskError
+    from spacetime.pipeline.refinement import first_representation
 
     task, opts = _task(job)
     guess, start = job.guess, job.start
     if guess is None:
         return task, _solve_with(task, opts), start
     g = guess.summary
+    # the neighbour's final grid is the point's own first one: a start there is the same either way
+    same = (g.get("steps"), g.get("representation")) == (
+        task.steps,
+        first_representation(opts["representation"], task),
+    )
+    spent, why = 0, None
+    if g.get("status") != "solved":
+        why = f"its motion did not replay on {g.get('steps')} steps"
+    elif not (job.guess_start == "cold" or re.fullmatch(r"p\d+", job.guess_start)):
+        why = "its own start on its neighbour's grid had failed"  # (the family changes fast there)
+    else:
+        task1, opts1 = _on_the_neighbours_grid(job, task, dict(opts), g)
+        limit = int(opts.get("max_iterations", 1000))
+        grids = g.get("refinements") or []
+        last = (grids[-1].get("iterations") if grids else None) or g.get("iterations") or 0  # on its final grid
+        warm_limit = min(limit, max(WARM_FLOOR, int(WARM_LIMIT * last)))
+        try:
+            # (no root-residual stage after a failure: the point's own solve follows)
+            motion = _solve_with(task1, opts1, guess=guess, max_iterations=warm_limit, residuals=False)
+            if motion.status in KEPT:
+                return task1, motion, start
+            spent = motion.summary.get("iterations") or 0
+            why = f"{motion.status} after {spent} iterations"
+        except TaskError as e:
+            if e.field != "guess":
+                raise
+            why = f"its motion does not fit: {e.message}"
+        if same:
+            return _cold(job, spent, f"cold (from {start}: {why})")
+    how = start if same else f"{start}, resampled onto {task.steps} steps"
+    task, opts = _task(job)
+    try:
+        motion = _solve_with(task, opts, guess=guess)
+    except TaskError as e:
+        if e.field != "guess":
+            raise
+        return _cold(job, spent, f"cold (from {start}: {why}; its motion does not fit: {e.message})")
+    motion.summary["iterations"] = (motion.summary.get("iterations") or 0) + spent
+    if motion.status in KEPT:
+        return task, motion, how if same else f"{how} ({why})"
+    return _cold(job, motion.summary["iterations"], f"cold (from {how}: {why}; then {motion.status})")
+
+
+def _on_the_neighbours_grid(job: Job, task, opts: dict, g: dict):
+    """(task, options) of a start on the neighbour's final grid: its steps and representation
+    (unless the sweep varies them), refined no further than the point's own solve would go:
+    the grids that solve would have passed through to reach this one (auto's change of order
+    one, each doubling of the steps one) count against its refinements."""
+    from spacetime.core.errors import TaskError
+    from spacetime.pipeline import refinement as mesh
+
+    requested = opts.get("representation", "auto")
+    base_steps, base_rep = task.steps, mesh.first_representation(requested, task)
+    used = 0
     if not job.own_steps and g.get("steps") and g["steps"] != task.steps:
         try:  # the neighbour's grid (its refinement's): its decision vector is the start
-            task = task.with_steps(int(g["steps"]))
+            finer = task.with_steps(int(g["steps"]))
+            used += max(0, round(math.log2(finer.steps / base_steps)))
+            task = finer
         except TaskError:
             pass  # a constraint time off that grid: the point's own, the guess resampled
     if not job.own_representation and g.get("representation"):
         opts["representation"] = g["representation"]
-    # a neighbour's optimum is not always a good start for an interior point (every active bound
-    # at its limit): a warm solve that has not converged within WARM_LIMIT × the neighbour's
-    # iterations is dropped and the point solved cold (the iterations of both counted)
-    limit = int(opts.get("max_iterations", 1000))
-    grids = g.get("refinements") or []
-    last = (grids[-1].get("iterations") if grids else None) or g.get("iterations") or 0  # on its final grid
-    warm_limit = min(limit, max(WARM_FLOOR, int(WARM_LIMIT * last)))
-    try:
-        motion = _solve_with(task, opts, guess=guess, max_iterations=warm_limit)
-        why = None if motion.status in KEPT else motion.status
-    except TaskError as e:
-        if e.field != "guess":
-            raise
-        motion, why = None, f"its motion does not fit: {e.message}"
-    if why is None:
-        return task, motion, start
-    spent = (motion.summary.get("iterations") or 0) if motion is not None else 0
+        used += requested == "auto" and g["representation"] != base_rep
+    if used:
+        allowed = opts.get("refinements")
+        opts["refinements"] = max(0, (mesh.REFINEMENTS if allowed is None else int(allowed)) - used)
+    return task, opts
+
+
+def _cold(job: Job, spent: int, start: str):
+    """The point solved cold, the iterations of the attempts before it counted."""
     task, opts = _task(job)
     cold = _solve_with(task, opts)
     cold.summary["iterations"] = (cold.summary.get("iterations") or 0) + spent
-    return task, cold, f"cold (from {start}: {why} after {spent} iterations)"
+    return task, cold, start
 
 
 def _answer(job: Job, status: str, task, motion, t0: float, start: str, reason: str) -> dict:

@@ -123,12 +123,12 @@ def _run(sw, store, finished, workers, ray, roots, timeout, options, viewer, che
             far: dict[int, int] = {}  # a stolen point: the finished point it starts from (see steal)
 
             def job(i: int) -> Job:
-                start, guess = "cold", None
+                start, guess, guess_start = "cold", None, "cold"
                 for j in ([far[i]] if i in far else []) + (_candidates(pl, i) if continuation else []):
                     if j in rows and rows[j].get("status") in STARTS:
                         guess = cache.get(j) or _load(store.folder(j))
                         if guess is not None:
-                            start = point_name(j, n)
+                            start, guess_start = point_name(j, n), rows[j].get("start") or "cold"
                             break
                 return Job(
                     index=i,
@@ -139,6 +139,7 @@ def _run(sw, store, finished, workers, ray, roots, timeout, options, viewer, che
                     timeout=timeout,
                     guess=guess,
                     start=start,
+                    guess_start=guess_start,
                     own_steps=own_steps,
                     own_representation=own_rep,
                     check=check,
