@@ -110,18 +110,19 @@ def _solve_with(task, opts: dict, **extra):
 def _solve(job: Job):
     """(task, motion, start): the point solved from its neighbour's motion, or cold.
 
-    A neighbour whose motion replays ("solved") is a start on its own final grid, multipliers
-    and all: a nearby point usually needs few iterations there. When that attempt does not
-    converge within WARM_LIMIT × the neighbour's iterations, or the neighbour's motion did not
-    replay ("unresolved": its final grid is the finest the point's own solve would reach, and its
-    motion a violent one), the point is solved as a cold solve would be — its own first grid,
-    refined — but from the neighbour's motion resampled onto that grid: the iterations of a
-    change of regime then fall on the cheap coarse grids. Measured on luxo-jump's landing, from
-    x = 0.8 m (J = 153, HS 200) to 0.85 m: on the neighbour's grid 278–949 iterations and
-    40–96 s whatever IPOPT's barrier or warm-start options (to J = 211.4, not replaying); from
-    the neighbour resampled onto 100 steps 25 s to J = 196.1 (replays), cold 49 s to J = 204.3;
-    on to 1.2 m, each from the last, 24–68 s a point against cold's 39–179 s, to optima that
-    were as good or better at 6 of 7. Only when that fails too is the point solved cold."""
+    A neighbour whose motion replays ("solved"), and which was itself solved that way (or cold),
+    is a start on its own final grid, multipliers and all: a nearby point usually needs few
+    iterations there. Otherwise — the neighbour did not replay (its final grid is the finest the
+    point's own solve would reach, its motion a violent one), its own start there had failed
+    (the family changes fast around it), or the attempt does not converge within WARM_LIMIT ×
+    the neighbour's iterations — the point is solved as a cold solve is (its own first grid,
+    refined) but from the neighbour's motion resampled onto that grid, so that the iterations of
+    a change of regime fall on the cheap coarse grids. Measured on luxo-jump's landing from
+    x = 0.8 m (J = 153, Hermite–Simpson 200) to 0.85 m: on the neighbour's grid 278–949
+    iterations, 40–96 s, whatever IPOPT's barrier or warm-start options (to J = 211.4, which
+    does not replay); resampled onto 100 steps 25 s (J = 196.1, replays); cold 49 s (J = 204.3).
+    The 21 landings 0.2–1.2 m: 395 s against 21 cold starts' 698 s (docs/theory.md). Only
+    when that start fails too is the point solved cold."""
     from spacetime.core.errors import TaskError
     from spacetime.pipeline.refinement import first_representation
 
