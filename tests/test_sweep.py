@@ -227,14 +227,20 @@ def test_python_sweep_returns_the_table(tmp_path):
     assert list(cold["start"] if hasattr(cold, "to_dict") else [r["start"] for r in cold]) == ["cold", "cold"]
 
 
+def _landings_warm_and_cold(tmp_path, refinements: int) -> tuple[list[dict], list[dict]]:
+    """luxo-jump's landing at 0.46, 0.5 and 0.54 m on 40 fd steps, swept with continuation and
+    without: the two tables."""
+    args = ["luxo-jump", "--vary", "constraint[1].pose.x=0.46,0.5,0.54", "--steps", "40", "--representation", "fd"]
+    args += ["--refinements", str(refinements), "--no-viewer", "--no-check"]
+    sweep(*args, "-o", str(tmp_path / "w"))
+    sweep(*args, "--no-continuation", "-o", str(tmp_path / "c"))
+    return read_csv(tmp_path / "w" / "sweep.csv"), read_csv(tmp_path / "c" / "sweep.csv")
+
+
 def test_continuation_cuts_iterations(tmp_path):
     # luxo-jump's landing 4 cm apart (on 40 finite-difference steps, the grid kept): from a solved
     # neighbour each point needs fewer iterations, to the optimum a cold start finds by itself
-    args = ["luxo-jump", "--vary", "constraint[1].pose.x=0.46,0.5,0.54", "--steps", "40", "--representation", "fd"]
-    args += ["--refinements", "0", "--no-viewer", "--no-check"]
-    sweep(*args, "-o", str(tmp_path / "w"))
-    sweep(*args, "--no-continuation", "-o", str(tmp_path / "c"))
-    warm, cold = read_csv(tmp_path / "w" / "sweep.csv"), read_csv(tmp_path / "c" / "sweep.csv")
+    warm, cold = _landings_warm_and_cold(tmp_path, refinements=0)
     assert [r["start"] for r in cold] == ["cold"] * 3
     assert [r["start"] for r in warm] == ["p001", "cold", "p001"]
     for w, c in zip(warm, cold):
@@ -250,11 +256,7 @@ def test_a_neighbour_that_does_not_replay_starts_the_point_on_its_own_grid(tmp_p
     # motion resampled onto 40 steps, not on the neighbour's 80: it ends on the grid a cold solve
     # ends on, in fewer iterations, at an optimum within 1 % of a cold start's (fd's landscape has
     # several here: 75.21 against 74.58 at 0.46 m, 92.46 against 92.66 at 0.54 m, measured)
-    args = ["luxo-jump", "--vary", "constraint[1].pose.x=0.46,0.5,0.54", "--steps", "40", "--representation", "fd"]
-    args += ["--refinements", "1", "--no-viewer", "--no-check"]
-    sweep(*args, "-o", str(tmp_path / "w"))
-    sweep(*args, "--no-continuation", "-o", str(tmp_path / "c"))
-    warm, cold = read_csv(tmp_path / "w" / "sweep.csv"), read_csv(tmp_path / "c" / "sweep.csv")
+    warm, cold = _landings_warm_and_cold(tmp_path, refinements=1)
     assert [r["status"] for r in cold] == ["unresolved"] * 3 and [r["steps"] for r in cold] == ["80"] * 3
     said = "p001, resampled onto 40 steps (its motion did not replay on 80 steps)"
     assert [r["start"] for r in warm] == [said, "cold", said]
