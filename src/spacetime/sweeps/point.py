@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import math
 import os
-import re
 import time
 import traceback
 from dataclasses import dataclass
@@ -32,7 +31,7 @@ class Job:
     timeout: float | None = None  # s of wall time before the point's solve is stopped
     guess: object | None = None  # a solved neighbour's Motion (task None)
     start: str = "cold"  # "cold", or the folder of the neighbour the guess is
-    guess_start: str = "cold"  # how that neighbour started ("cold", its own neighbour's folder, or a fallback)
+    guess_fell_back: bool = False  # that neighbour's own start on its neighbour's grid had failed
     own_steps: bool = False  # the sweep varies time.steps: keep the point's own grid
     own_representation: bool = False  # the sweep varies solver.representation
     check: bool = True  # run `spacetime check`'s tests on the motion
@@ -139,7 +138,7 @@ def _solve(job: Job):
     spent, why = 0, None
     if g.get("status") != "solved":
         why = f"its motion did not replay on {g.get('steps')} steps"
-    elif not (job.guess_start == "cold" or re.fullmatch(r"p\d+", job.guess_start)):
+    elif job.guess_fell_back:
         why = "its own start on its neighbour's grid had failed"  # (the family changes fast there)
     else:
         task1, opts1 = _on_the_neighbours_grid(job, task, dict(opts), g)
@@ -160,8 +159,8 @@ def _solve(job: Job):
             why = f"its motion does not fit: {e.message}"
         if same:
             return _cold(job, spent, f"cold (from {start}: {why})")
+        task, opts = _task(job)  # (the attempt set its options on the task)
     how = start if same else f"{start}, resampled onto {task.steps} steps"
-    task, opts = _task(job)
     try:
         motion = _solve_with(task, opts, guess=guess)
     except TaskError as e:

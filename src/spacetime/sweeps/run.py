@@ -121,14 +121,16 @@ def _run(sw, store, finished, workers, ray, roots, timeout, options, viewer, che
             ready = [i for i in pl.order if i not in rows and (pl.parent[i] is None or pl.parent[i] in rows)]
 
             far: dict[int, int] = {}  # a stolen point: the finished point it starts from (see steal)
+            plain = {"cold", *(point_name(k, n) for k in range(n))}  # the starts that are no fallback
 
             def job(i: int) -> Job:
-                start, guess, guess_start = "cold", None, "cold"
+                start, guess, fell_back = "cold", None, False
                 for j in ([far[i]] if i in far else []) + (_candidates(pl, i) if continuation else []):
                     if j in rows and rows[j].get("status") in STARTS:
                         guess = cache.get(j) or _load(store.folder(j))
                         if guess is not None:
-                            start, guess_start = point_name(j, n), rows[j].get("start") or "cold"
+                            # (a start other than cold or a point's folder is a fallback: sweep.point)
+                            start, fell_back = point_name(j, n), (rows[j].get("start") or "cold") not in plain
                             break
                 return Job(
                     index=i,
@@ -139,7 +141,7 @@ def _run(sw, store, finished, workers, ray, roots, timeout, options, viewer, che
                     timeout=timeout,
                     guess=guess,
                     start=start,
-                    guess_start=guess_start,
+                    guess_fell_back=fell_back,
                     own_steps=own_steps,
                     own_representation=own_rep,
                     check=check,
