@@ -104,3 +104,20 @@ def test_the_humanoid_is_left_to_ipopt():
     w0 = problem.initial_guess()
     res = run_solver(problem, "active-set", w0, np.zeros(problem.nlp.ng), np.zeros(problem.nlp.nw))
     assert not res.success and res.iterations == 0 and "not tried" in res.message
+
+
+def test_a_hermite_simpson_optimum_is_resolved_by_newton_steps():
+    """luxo-jump on Hermite–Simpson's 40 steps, re-solved from IPOPT's own optimum: Newton steps
+    confirm it. Its stage blocks have more rows than variables (37 on 24), and the plain
+    block recursion's rounding miscounted the step's inertia (2 778–2 781 positive eigenvalues
+    against the dense matrix's 2 781), so the method refused the problem's own optimum; the
+    generalized recursion (blocktri.factor) carries those rows on and counts right."""
+    task = st.load_scene("luxo-jump").with_steps(40)
+    m0 = task.solve(representation="hermite-simpson", refinements=0)
+    m = task.solve(representation="hermite-simpson", refinements=0, guess=m0)
+    assert m.summary["solver"] == "active-set", m.summary.get("warm_newton")
+    assert m.summary["warm_newton"]["outcome"] == "solved" and m.summary["iterations"] <= 3
+    assert m.status == m0.status  # (40 steps are too coarse for this motion to replay: "unresolved")
+    # (IPOPT stops at its tolerance, 1e-8; the Newton steps meet complementarity exactly)
+    assert m.objective == pytest.approx(m0.objective, rel=1e-7)
+    np.testing.assert_allclose(m.q, m0.q, atol=1e-6)

@@ -130,3 +130,38 @@ def test_an_exactly_singular_block_reports_a_zero_eigenvalue_not_an_error():
     K = bt.dense()
     assert np.linalg.matrix_rank(K) == 5
     assert bt.factorize()[2] >= 1
+
+
+def test_rows_a_block_cannot_pivot_are_carried_to_the_next_one():
+    """Blocks with more rows than variables (a stage's constraints that only the previous
+    stage's variables can satisfy, as luxo-jump's Hermite–Simpson blocks have: 37 rows on 24
+    variables) and δ_c = 1e-12: the generalized recursion carries the surplus rows on, and its
+    inertia is the dense eigenvalues' — (n, m, 0) for H positive definite — with a backward
+    stable solve. (On these random blocks the plain recursion counts right too; the matrix
+    where it does not is luxo-jump's, test_active_set.)"""
+    rng = np.random.default_rng(11)
+    N, nv, nr = 20, 4, 7
+    n = nv + nr
+    bt = BlockTridiagonal(N, n + nv, nv, nvars=np.full(N, nv))
+    bt.sizes[:] = n
+    for k in range(N):
+        M = rng.standard_normal((nv, nv))
+        J = rng.standard_normal((nr, nv))
+        bt.A[k, :nv, :nv] = M @ M.T + np.eye(nv)
+        bt.A[k, nv:n, :nv], bt.A[k, :nv, nv:n] = J, J.T
+        bt.A[k, nv:n, nv:n] = -1e-12 * np.eye(nr)
+    for k in range(N - 1):  # block k's rows and variables meet block k + 1's variables
+        bt.idx[k] = np.arange(nv)
+        bt.B[k, :, :n] = rng.standard_normal((nv, n))
+    K = bt.dense()
+    ev = np.linalg.eigvalsh(K)
+    assert (int((ev > 0).sum()), int((ev < 0).sum())) == (N * nv, N * nr)
+    r = np.zeros((N, bt.s))
+    r[:, :n] = rng.standard_normal((N, n))
+    assert bt.factorize() == (N * nv, N * nr, 0)
+    assert bt.carried[: N - 1].max() > 0  # (rows were carried)
+    x = bt.solve(r)
+    assert np.all(x[:, n:] == 0)
+    xf = x[:, :n].ravel()
+    residual = np.abs(K @ xf - r[:, :n].ravel()).max()
+    assert residual <= 1e-9 * np.abs(K).max() * np.abs(xf).max()

@@ -140,7 +140,9 @@ class Newton:
         self.h_rows, self.h_cols = self.num.hess_pattern()
         from spacetime.solvers.blocktri import StageKKT
 
-        self.kkt = StageKKT(nlp, self.free, (self.h_rows, self.h_cols), (J.row, J.col))
+        # generalized: the count decides whether a step is taken, and with δ_c = 1e-12 the plain
+        # recursion's rounding miscounted it on Hermite–Simpson grids (``StageKKT.factorize``)
+        self.kkt = StageKKT(nlp, self.free, (self.h_rows, self.h_cols), (J.row, J.col), generalized=True)
         self.pin_l = self.pin_u = np.zeros(nlp.nw, dtype=bool)
         self.act_l = self.act_u = np.zeros(nlp.ng, dtype=bool)
         self.delta_w = self.inertia_delta_w = 0.0

@@ -16,6 +16,20 @@ needs (n positive and m negative eigenvalues, or it regularizes). Only a few of 
 entries meet block k, so B̂_k is kept as its nonzero rows B_k (c × s) with their places ``idx``;
 the Schur update then costs c s² + c² s, the factorization of each block s³/3 (on its used part).
 
+That recursion assumes each block's rows can be pivoted on its own variables. Hermite–Simpson's
+cannot: a luxo-jump block holds 37 rows on 24 free variables (its collocation rows and the
+stage's dynamics, contact and friction rows), so D_k has pivots of −δ_c and D_k⁻¹ puts 1/δ_c
+into the previous block; with the active-set method's δ_c = 1e-12 the rounding of that
+miscounted the inertia by 2–32 eigenvalues at the problem's own optimum (40–200 steps, against
+dense eigenvalues), and the method refused it. The generalized recursion (``factor`` with
+``nvars``; FATROP's, Vanroye et al. 2023, which pushes a stage's surplus constraints back to
+the stage before) first combines a block's rows so that those its variables cannot pivot
+stand apart (pivoted Cholesky of J Jᵀ, LAPACK's ``dpstrf``), eliminates the ones that meet
+nothing further, and carries the rest — at most c — into the next block with their Schur
+complement, where they meet that block's variables. A congruence, so the inertia is K's.
+``StageKKT`` runs it only when the plain recursion's count is not a minimum's and it was asked
+to (the active-set method): it costs 4–5 times as much on those blocks.
+
 Compiled with numba; LAPACK and BLAS are SciPy's (``scipy.linalg.cython_lapack``,
 ``cython_blas``), bound by address so the compiled functions are cached on disk (``cache=True``: a
 second process loads them, measured 0.7 s to 0.2 s for the first call). Measured on this
@@ -43,13 +57,19 @@ _dsytrf = _lapack("dsytrf", 8)  # uplo, n, a, lda, ipiv, work, lwork, info
 # applies them a column at a time, a BLAS call each (measured: 10 ms for one solve of
 # luxo-jump's 402 Hermite–Simpson blocks)
 _dsyconv = _lapack("dsyconv", 8)  # uplo, way, n, a, lda, ipiv, e, info
-_dtrsm = _lapack("dtrsm", 11, "blas")  # side, uplo, transa, diag, m, n, alpha, a, lda, b, ldb
+_dtrsm = _lapack("dtrsm", 11, "blas")
+_dpstrf = _lapack(
+    "dpstrf", 9
+)  # uplo, n, a, lda, piv, rank, tol, work, info  # side, uplo, transa, diag, m, n, alpha, a, lda, b, ldb
 _C, _N, _T, _U = 67, 78, 84, 85  # "C" (convert), "N", "T", "U"
 
 # symmetric equilibration before each factorization (MUMPS, under IPOPT, scales its matrices too):
 # at μ = 1e-10 the barrier's diagonal spans 1e-10 to 1e+10, and unscaled Bunch–Kaufman steps came
 # back with refined residuals up to 0.26 (luxo-hard-landing)
 EQUILIBRATE_PASSES, EQUILIBRATE_TOL = 10, 0.1
+# a block's rows count as independent on its variables down to this relative singular value; the
+# rest are carried to the next block (``factor``)
+ROW_RANK_TOL = 1e-6
 
 _L = 76  # "L": LAPACK's lower triangle, column-major — our C-order blocks' upper one (they are symmetric)
 
@@ -181,36 +201,142 @@ def _count(a, s, ipiv, zero_tol, out):
 
 
 @njit(cache=True)
-def factor(A, B, idx, sizes, ipiv, E, Wt, zero_tol):
+def _independent(X, tau, ints, dtol):
+    """(order, rank, T) of the rows of X (k × p): order a permutation of range(k) whose first
+    rank rows are independent and T ((k − rank) × rank) with X[order[rank:]] ≈ T X[order[:rank]]
+    — by the pivoted Cholesky factorization of X Xᵀ (LAPACK's dpstrf: P L Lᵀ Pᵀ), which stops
+    where a row's part outside the rows before it is below tau × the longest row."""
+    k = X.shape[0]
+    Gm = np.ascontiguousarray(X @ X.T)
+    big = 0.0
+    for i in range(k):
+        big = max(big, Gm[i, i])
+    if big == 0.0:
+        return np.arange(k), 0, np.zeros((k, 0))
+    piv = np.empty(k, dtype=np.int32)
+    work = np.empty(2 * k)
+    ints[0] = _U  # LAPACK's upper triangle, column-major: L in our row-major lower one
+    ints[1] = k
+    ints[2] = k
+    ints[3] = 0
+    ints[4] = 0
+    dtol[0] = tau * tau * big
+    _dpstrf(ints[0:1].ctypes, ints[1:2].ctypes, Gm.ctypes, ints[2:3].ctypes, piv.ctypes, ints[3:4].ctypes,
+            dtol.ctypes, work.ctypes, ints[4:5].ctypes)  # fmt: skip
+    rank = ints[3]
+    order = piv.astype(np.int64) - 1
+    L11 = np.zeros((rank, rank))
+    for i in range(rank):
+        for j in range(i + 1):
+            L11[i, j] = Gm[i, j]
+    L21 = np.ascontiguousarray(Gm[rank:k, :rank])
+    T = np.linalg.solve(np.ascontiguousarray(L11.T), np.ascontiguousarray(L21.T)).T if rank else np.zeros((k - rank, 0))
+    return order, rank, np.ascontiguousarray(T)
+
+
+@njit(cache=True)
+def _rotate_rows(Ak, Bk, v, n, tau, G):
+    """The rows of a block (its unknowns v … n − 1: its own rows and those carried into it)
+    combined by an invertible M (a congruence: diag(I, M) … diag(I, Mᵀ) on Ak, M on Bk's
+    columns; G's leading (n − v) square holds Mᵀ for the solves), returned with the number
+    carried on, r. M's first rows are independent on the block's variables (J = Ak[v:n, :v]),
+    then combinations that meet neither the variables nor the next block (eliminated here: no
+    Schur complement to pass on), and last the r that meet only the next block's variables
+    (carried there: at most its coupled rows). Both splits by ``_independent``."""
+    m = n - v
+    ints = np.empty(5, dtype=np.int32)
+    dtol = np.empty(1)
+    if v > 0:
+        o1, rho, T1 = _independent(np.ascontiguousarray(Ak[v:n, :v]), tau, ints, dtol)
+    else:
+        o1, rho, T1 = np.arange(m), 0, np.zeros((m, 0))
+    I1, D1 = o1[:rho], o1[rho:]
+    M = np.zeros((m, m))
+    for i in range(rho):
+        M[i, I1[i]] = 1.0
+    r = 0
+    k = m - rho
+    if k:
+        Nm = np.zeros((k, m))  # the null rows: e_D − T1 e_I
+        for j in range(k):
+            Nm[j, D1[j]] = 1.0
+            for i in range(rho):
+                Nm[j, I1[i]] -= T1[j, i]
+        Y = np.ascontiguousarray(Nm @ np.ascontiguousarray(Bk[:, v:n].T))  # (k, c): their coupling onward
+        o2, r, T2 = _independent(Y, tau, ints, dtol)
+        I2, D2 = o2[:r], o2[r:]
+        for j in range(k - r):  # uncoupled: N_D2 − T2 N_I2
+            M[rho + j] = Nm[D2[j]]
+            for i in range(r):
+                M[rho + j] -= T2[j, i] * Nm[I2[i]]
+        for i in range(r):
+            M[m - r + i] = Nm[I2[i]]
+    G[:m, :m] = M.T
+    rows = np.ascontiguousarray(Ak[v:n, :n])
+    Ak[v:n, :n] = M @ rows
+    cols = np.ascontiguousarray(Ak[:n, v:n])
+    Ak[:n, v:n] = cols @ np.ascontiguousarray(M.T)
+    Bc = np.ascontiguousarray(Bk[:, v:n])
+    Bk[:, v:n] = Bc @ np.ascontiguousarray(M.T)
+    return r
+
+
+@njit(cache=True)
+def factor(A, B, idx, sizes, nvars, ipiv, E, Wt, G, carried, zero_tol, tau, growth):
     """Factorize K in place: A (N, s, s) becomes the D_k's factors, ipiv (N, s) their pivots,
-    Wt (N − 1, c, s) the rows of D_k⁻¹ B_kᵀ. B (N − 1, c, s): row i of B_k is block k + 1's row
-    idx[k, i] (−1: an unused row, all zero). Block k is its leading sizes[k] rows and columns
-    (the rest is not touched: padding). Returns (info, inertia (pos, neg, zero)); info ≠ 0 is
-    LAPACK's for the first block that failed: < 0 an illegal argument, > 0 a zero pivot (the
-    factorization stops there, the inertia so far has a zero: K is singular)."""
+    Wt (N − 1, 2c, s) the rows of D_k⁻¹ [B_kᵀ, the carried rows' coupling]. B (N − 1, c, s):
+    row i of B_k is block k + 1's row idx[k, i] (−1: an unused row, all zero). Block k is its
+    leading sizes[k] rows and columns, of which the first nvars[k] are variables and the rest
+    rows (constraints); with rows, a block's rows are first turned (``_rotate_rows``, G[k]) and
+    those that meet no variable of the block but the next block's are carried into it —
+    carried[k] of them, appended after its sizes[k + 1] — with their Schur complement: the
+    generalized Riccati recursion's pushing of a stage's surplus constraints back to the
+    previous stage (FATROP's, Vanroye et al. 2023). Without it the block's pivot there is the
+    rows' regularization (−δ_c, 1e-12) and its inverse (1e12) enters the previous block's Schur
+    complement, whose rounding miscounted the inertia (luxo-jump, Hermite–Simpson 40 and 200
+    steps, at its own optimum: 2 to 32 eigenvalues). Returns (info, inertia (pos, neg, zero));
+    info ≠ 0 is LAPACK's for the first block that failed: < 0 an illegal argument, > 0 a zero
+    pivot (the factorization stops there, the inertia so far has a zero: K is singular)."""
     N, s = A.shape[0], A.shape[1]
     c = B.shape[1]
     work = np.empty(64 * s)
     ints = np.empty(7, dtype=np.int32)
     one = np.ones(1)
     inertia = np.zeros(3, dtype=np.int64)
+    carried[:] = 0
+    growth[0] = 0.0
     for k in range(N):
-        n = sizes[k]
-        info = _factor_block(A[k], n, ipiv[k], work, ints)
+        n = sizes[k] + (carried[k - 1] if k > 0 else 0)
+        big = 0.0
+        for i in range(n):
+            for j in range(n):
+                big = max(big, abs(A[k, i, j]))
+        v = nvars[k]
+        r = 0
+        if k < N - 1 and v < n:
+            r = _rotate_rows(A[k], B[k], v, n, tau, G[k])
+        carried[k] = r
+        nE = n - r
+        info = _factor_block(A[k], nE, ipiv[k], work, ints)
         if info < 0:
             return info, inertia
-        _count(A[k], n, ipiv[k], zero_tol, inertia)
+        _count(A[k], nE, ipiv[k], zero_tol, inertia)
         if info > 0:  # an exactly singular D_k: nothing to eliminate with (the caller regularizes)
             inertia[2] = max(inertia[2], 1)
             return info, inertia
-        _convert(A[k], n, ipiv[k], E[k], ints)
+        _convert(A[k], nE, ipiv[k], E[k], ints)
         if k == N - 1:
             break
         Wk = Wt[k]
-        Wk[:, :] = B[k]
-        _solve_block(A[k], n, ipiv[k], E[k], Wk, ints, one)
-        S = B[k] @ Wk.T  # (c, c): B_k D_k⁻¹ B_kᵀ on the coupled rows of block k + 1
+        Wk[:c, :nE] = B[k][:, :nE]
+        Wk[c : c + r, :nE] = A[k][nE:n, :nE]
+        _solve_block(A[k], nE, ipiv[k], E[k], Wk[: c + r], ints, one)
+        BE = np.ascontiguousarray(B[k][:, :nE])
+        S = BE @ np.ascontiguousarray(Wk[:c, :nE]).T  # (c, c): B_k D_k⁻¹ B_kᵀ on the coupled rows of block k + 1
         nxt = A[k + 1]
+        n1 = sizes[k + 1]
+        nxt[n1:, :] = 0.0  # (the carried rows' place: what a previous factorization left there)
+        nxt[:, n1:] = 0.0
         for i in range(c):
             ii = idx[k, i]
             if ii < 0:
@@ -219,6 +345,18 @@ def factor(A, B, idx, sizes, ipiv, E, Wt, zero_tol):
                 jj = idx[k, j]
                 if jj >= 0:
                     nxt[ii, jj] -= S[i, j]
+                    if big > 0.0:
+                        growth[0] = max(growth[0], abs(S[i, j]) / big)
+        if r:
+            XR = np.ascontiguousarray(Wk[c : c + r, :nE])  # (D_EE⁻¹ D_ER)ᵀ
+            SR = np.ascontiguousarray(A[k][nE:n, nE:n]) - np.ascontiguousarray(A[k][nE:n, :nE]) @ XR.T
+            CR = np.ascontiguousarray(B[k][:, nE:n]) - BE @ XR.T  # (c, r): onto block k + 1's coupled rows
+            nxt[n1 : n1 + r, n1 : n1 + r] = SR
+            for i in range(c):
+                ii = idx[k, i]
+                if ii >= 0:
+                    nxt[ii, n1 : n1 + r] = CR[i]
+                    nxt[n1 : n1 + r, ii] = CR[i]
     return 0, inertia
 
 
@@ -255,62 +393,62 @@ def equilibrate(na, nb, vals, dn, dvals, d, passes, tol):
 
 
 @njit(cache=True)
-def solve(A, B, idx, sizes, ipiv, E, Wt, r):
-    """K x = r with K factorized by ``factor``; r (N, s) is overwritten by x."""
-    N = A.shape[0]
+def solve_many(A, B, idx, sizes, nvars, ipiv, E, Wt, G, carried, R):
+    """K X = R for m right-hand sides, K factorized by ``factor``: R (m, N, s) is overwritten by
+    X (one dtrsm and one gemm a block for all of them: a border's T⁻¹ E). The carried rows'
+    places (after sizes[k]) are work space, zero on return."""
+    m, N = R.shape[0], A.shape[0]
     c = B.shape[1]
     ints = np.empty(7, dtype=np.int32)
     one = np.ones(1)
-    v = np.empty((1, A.shape[1]))
-    x = np.zeros(c)
-    for k in range(N):  # forward: u_{k+1} = r_{k+1} − B̂_k D_k⁻¹ u_k; r_k becomes v_k = D_k⁻¹ u_k
-        v[0, :] = r[k]
-        _solve_block(A[k], sizes[k], ipiv[k], E[k], v, ints, one)
-        r[k, :] = v[0]
-        if k < N - 1:
-            bv = np.dot(B[k], v[0])  # one gemv
-            for i in range(c):
-                ii = idx[k, i]
-                if ii >= 0:
-                    r[k + 1, ii] -= bv[i]
-    for k in range(N - 2, -1, -1):  # backward: x_k = v_k − D_k⁻¹ B̂_kᵀ x_{k+1}
-        for i in range(c):
-            ii = idx[k, i]
-            x[i] = r[k + 1, ii] if ii >= 0 else 0.0
-        r[k, :] -= np.dot(x, Wt[k])
-
-
-@njit(cache=True)
-def solve_many(A, B, idx, sizes, ipiv, E, Wt, R):
-    """``solve`` for m right-hand sides at once, R (m, N, s) overwritten by K⁻¹ R: one dtrsm
-    and one gemm a block for all of them (a border's T⁻¹ E)."""
-    m, N, s = R.shape[0], A.shape[0], A.shape[1]
-    c = B.shape[1]
-    ints = np.empty(7, dtype=np.int32)
-    one = np.ones(1)
-    v = np.empty((m, s))
     x = np.zeros((m, c))
-    for k in range(N):
-        for j in range(m):
-            v[j, :] = R[j, k]
-        _solve_block(A[k], sizes[k], ipiv[k], E[k], v, ints, one)
-        for j in range(m):
-            R[j, k, :] = v[j]
+    for k in range(N):  # forward: the rows turned, v_E = D_EE⁻¹ u_E, then passed on
+        r0 = carried[k - 1] if k > 0 else 0
+        n = sizes[k] + r0
+        v = nvars[k]
+        r = carried[k]
+        nE = n - r
+        if k < N - 1 and v < n:
+            Gk = np.ascontiguousarray(G[k][: n - v, : n - v])
+            for j in range(m):
+                R[j, k, v:n] = np.ascontiguousarray(R[j, k, v:n]) @ Gk
+        V = np.ascontiguousarray(R[:, k, :])
+        _solve_block(A[k], nE, ipiv[k], E[k], V, ints, one)
+        R[:, k, :nE] = V[:, :nE]
         if k < N - 1:
-            bv = np.dot(v, B[k].T)  # (m, c)
+            vE = np.ascontiguousarray(V[:, :nE])
+            bv = vE @ np.ascontiguousarray(B[k][:, :nE]).T  # (m, c)
             for i in range(c):
                 ii = idx[k, i]
                 if ii >= 0:
                     for j in range(m):
                         R[j, k + 1, ii] -= bv[j, i]
-    for k in range(N - 2, -1, -1):
+            if r:
+                n1 = sizes[k + 1]
+                R[:, k + 1, n1 : n1 + r] = R[:, k, nE:n] - vE @ np.ascontiguousarray(A[k][nE:n, :nE]).T
+    for k in range(N - 2, -1, -1):  # backward: x_E = v_E − D_EE⁻¹ (B_Eᵀ x_{k+1} + D_ER x_R)
+        r0 = carried[k - 1] if k > 0 else 0
+        n = sizes[k] + r0
+        v = nvars[k]
+        r = carried[k]
+        nE = n - r
+        n1 = sizes[k + 1]
         for i in range(c):
             ii = idx[k, i]
             for j in range(m):
                 x[j, i] = R[j, k + 1, ii] if ii >= 0 else 0.0
-        upd = np.dot(x, Wt[k])  # (m, s)
-        for j in range(m):
-            R[j, k, :] -= upd[j]
+        upd = x @ np.ascontiguousarray(Wt[k][:c, :nE])  # (m, nE)
+        if r:
+            xR = np.ascontiguousarray(R[:, k + 1, n1 : n1 + r])
+            upd += xR @ np.ascontiguousarray(Wt[k][c : c + r, :nE])
+            R[:, k, nE:n] = xR
+        R[:, k, :nE] -= upd
+        if v < n:
+            GkT = np.ascontiguousarray(G[k][: n - v, : n - v].T)
+            for j in range(m):
+                R[j, k, v:n] = np.ascontiguousarray(R[j, k, v:n]) @ GkT
+    for k in range(N):
+        R[:, k, sizes[k] :] = 0.0
 
 
 @njit(cache=True)
@@ -346,32 +484,49 @@ class BlockTridiagonal:
     each), its factorization and solves. Fill ``A``, ``B``, ``idx`` and ``sizes`` (block k is the
     leading sizes[k] rows and columns of A[k]; the rest, padding, is not part of the matrix)."""
 
-    def __init__(self, N: int, s: int, c: int):
+    def __init__(self, N: int, s: int, c: int, nvars: np.ndarray | None = None):
         self.N, self.s, self.c = N, s, c
         self.A = np.zeros((N, s, s))
         self.B = np.zeros((max(N - 1, 0), c, s))
         self.idx = np.full((max(N - 1, 0), c), -1, dtype=np.int64)
         self.ipiv = np.zeros((N, s), dtype=np.int32)
         self.E = np.zeros((N, s))  # the 2 × 2 pivots' off-diagonals (dsyconv)
-        self.Wt = np.zeros((max(N - 1, 0), c, s))
+        self.Wt = np.zeros((max(N - 1, 0), 2 * c, s))
         self.d = np.ones((N, s))  # the blocks hold D K D, D = diag(d)
         self.sizes = np.full(N, s, dtype=np.int64)
+        # each block's variables (its first nvars[k] unknowns; the rest are rows, see ``factor``);
+        # None: all of them variables (nothing is carried: the blocks need no room for it)
+        self.nvars = None if nvars is None else np.asarray(nvars, dtype=np.int64)
+        self.G = np.zeros((N, s, s) if nvars is not None else (N, 1, 1))  # the rows' turns
+        self.carried = np.zeros(N, dtype=np.int64)
+        self._nvars = self.sizes  # the last factorization's
+        self.growth = np.zeros(1)  # its largest Schur update relative to the block it came from
 
-    def factorize(self, zero_tol: float = 0.0) -> tuple[int, int, int]:
-        """(positive, negative, zero) eigenvalues of the matrix; the blocks
-        are overwritten by the factors. The blocks hold D K D where ``d`` is not 1 (a scaling
+    def factorize(self, zero_tol: float = 0.0, generalized: bool = True) -> tuple[int, int, int]:
+        """(positive, negative, zero) eigenvalues of the matrix; the blocks are overwritten by
+        the factors. ``generalized`` (with ``nvars``): a block's rows that its variables cannot
+        pivot are carried to the next block (``factor``); otherwise every block is factorized
+        whole, the plain recursion. The blocks hold D K D where ``d`` is not 1 (a scaling
         chosen by whoever filled them); ``solve`` solves with K. Raises ValueError on an illegal
         LAPACK argument."""
-        info, inertia = factor(self.A, self.B, self.idx, self.sizes, self.ipiv, self.E, self.Wt, zero_tol)
+        nvars = self.nvars if generalized and self.nvars is not None else self.sizes
+        self._nvars = nvars
+        info, inertia = factor(self.A, self.B, self.idx, self.sizes, nvars, self.ipiv, self.E, self.Wt, self.G,
+                               self.carried, zero_tol, ROW_RANK_TOL, self.growth)  # fmt: skip
         if info < 0:
             raise ValueError(f"dsytrf: argument {-info} is illegal")
         return int(inertia[0]), int(inertia[1]), int(inertia[2])
 
+    def solve_many(self, R: np.ndarray) -> None:
+        """R (m, N, s) overwritten by K⁻¹ R (in the blocks' scaled unknowns: no ``d``)."""
+        solve_many(self.A, self.B, self.idx, self.sizes, self._nvars, self.ipiv, self.E, self.Wt, self.G, self.carried,
+                   R)  # fmt: skip
+
     def solve(self, r: np.ndarray) -> np.ndarray:
         """x with K x = r, r (N, s) (padding rows zero), after ``factorize``."""
-        x = np.array(r, dtype=float, copy=True).reshape(self.N, self.s) * self.d
-        solve(self.A, self.B, self.idx, self.sizes, self.ipiv, self.E, self.Wt, x)
-        return x * self.d
+        x = np.array(r, dtype=float, copy=True).reshape(1, self.N, self.s) * self.d
+        self.solve_many(x)
+        return x[0] * self.d
 
     def dense(self) -> np.ndarray:
         """The whole matrix without its padding (before factorizing), for tests."""
@@ -414,10 +569,12 @@ class StageKKT:
     the periodic map is in the start state): construction raises ValueError otherwise
     (``StageIP.accepts`` refuses such a task by its rows' names first)."""
 
-    def __init__(self, nlp, free: np.ndarray, hess_rc: tuple, jac_rc: tuple):
+    def __init__(self, nlp, free: np.ndarray, hess_rc: tuple, jac_rc: tuple, generalized: bool = False):
         nz, nw = nlp.nz, nlp.nw
         free = np.asarray(free, dtype=bool)
         self.nlp, self.free = nlp, free
+        self.n_free = int(free.sum())
+        self.generalized = generalized
         S = nlp.S
         stage = np.arange(nw) // nz
         hr, hc = (np.asarray(a, dtype=np.int64) for a in hess_rc)
@@ -458,7 +615,7 @@ class StageKKT:
         jfar = far[jr]
         self._e_src = hr.size + np.flatnonzero(jfar)
         e_row = np.searchsorted(self.border, jr[jfar])
-        e_node = var_stage[jc[jfar]] * s + var_pos[jc[jfar]]
+        e_blk, e_pos = var_stage[jc[jfar]], var_pos[jc[jfar]]
         jr, jc = jr[~jfar], jc[~jfar]
         j_inner = hr.size + np.flatnonzero(~jfar)
         # every entry of the upper triangle as a pair of nodes (block, position): the Hessian's
@@ -487,7 +644,9 @@ class StageKKT:
         first = np.searchsorted(kst, kst, side="left")
         crank = np.arange(key.size) - first
         c = int(crank.max()) + 1 if key.size else 1
-        self.bt = BlockTridiagonal(S, s, c)
+        # room after each block for the rows the next one carries into it (at most c: ``factor``)
+        s += c if generalized else 0
+        self.bt = BlockTridiagonal(S, s, c, nvars=nfree if generalized else None)
         self.bt.sizes[:] = self.sizes
         slot = np.full((S, s), -1, dtype=np.int64)  # slot[k + 1, local] = its row in B_k
         self.bt.idx[kst - 1, crank] = pos
@@ -515,11 +674,11 @@ class StageKKT:
         self._na = np.empty(hr.size + jfar.size, dtype=np.int64)
         self._nb = np.empty_like(self._na)
         self._na[src], self._nb[src] = nb_a * s + np_a, nb_b * s + np_b
-        self._na[self._e_src], self._nb[self._e_src] = Ns + e_row, e_node
+        self._na[self._e_src], self._nb[self._e_src] = Ns + e_row, e_blk * s + e_pos
         self._dn = np.concatenate(self.x_at)
         self.d = np.ones(Ns + mb)  # the scaling of every node; the blocks' part is bt.d
         self.bt.d = self.d[:Ns].reshape(S, s)
-        self._e_dst = e_row * Ns + e_node
+        self._e_dst = e_row * Ns + e_blk * s + e_pos
         self.E = np.zeros((mb, S, s))  # the border's columns, each in the blocks' layout
         self._c_diag = np.zeros(mb)
         self.S_inv = np.zeros((mb, mb))
@@ -550,6 +709,7 @@ class StageKKT:
 
     def _scatter(self, d_x, d_c) -> None:
         bt = self.bt
+        self._diagonals = (d_x, d_c)
         diag = np.concatenate([np.asarray(d_x, float)[self.free], -np.asarray(d_c, float)]) * self.d[self._dn] ** 2
         _scatter(bt.A, bt.B, bt.sizes, self._scaled, self._a_src, self._a_dst, self._b_src, self._b_dst,
                  diag[self._diag_in], self._diag_at)  # fmt: skip
@@ -561,15 +721,28 @@ class StageKKT:
 
     def factorize(self) -> tuple[int, int, int]:
         """(positive, negative, zero) eigenvalues of the filled matrix, factorized (the blocks, and
-        the border's Schur complement; see the class)."""
-        inertia = self.bt.factorize()
+        the border's Schur complement; see the class). Built ``generalized``: when the plain
+        recursion's count is not a minimum's (n positive, m negative), the matrix is filled
+        again and factorized by the generalized one (``factor``), whose count is right where the
+        plain one's rounding is not. Only then: it costs 4–5 times the plain recursion on
+        Hermite–Simpson's blocks (luxo-jump, 200 steps: 110 ms against 22), and an interior
+        point's inertia corrections meet many matrices whose count is rightly not a minimum's
+        (stage-ip runs the plain one: its δ_c, 1e-8 μ^¼, keeps the rounding below its counts')."""
+        inertia = self._factorize(False)
+        if self.generalized and inertia != (self.n_free, self.nlp.ng, 0):
+            self._scatter(*self._diagonals)
+            inertia = self._factorize(True)
+        return inertia
+
+    def _factorize(self, generalized: bool) -> tuple[int, int, int]:
+        inertia = self.bt.factorize(generalized=generalized)
         mb = self.border.size
         if not mb or inertia[2]:
             return inertia
         bt = self.bt
         X = self.X
         X[:] = self.E
-        solve_many(bt.A, bt.B, bt.idx, bt.sizes, bt.ipiv, bt.E, bt.Wt, X)
+        bt.solve_many(X)
         Sc = np.diag(self._c_diag) - self.E.reshape(mb, -1) @ X.reshape(mb, -1).T
         ev, V = np.linalg.eigh(0.5 * (Sc + Sc.T))
         zero = np.abs(ev) <= mb * np.finfo(float).eps * np.abs(ev).max(initial=0.0)
@@ -583,8 +756,9 @@ class StageKKT:
         bt = self.bt
         Ns = bt.N * bt.s
         r = np.asarray(r, dtype=float).reshape(-1) * self.d
-        y = r[:Ns].reshape(bt.N, bt.s).copy()
-        solve(bt.A, bt.B, bt.idx, bt.sizes, bt.ipiv, bt.E, bt.Wt, y)
+        y = r[:Ns].reshape(1, bt.N, bt.s).copy()
+        bt.solve_many(y)
+        y = y[0]
         mb = self.border.size
         if not mb:
             return y.reshape(-1) * self.d
