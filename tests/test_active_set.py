@@ -108,10 +108,10 @@ def test_the_humanoid_is_left_to_ipopt():
 
 def test_a_hermite_simpson_optimum_is_resolved_by_newton_steps():
     """luxo-jump on Hermite–Simpson's 40 steps, re-solved from IPOPT's own optimum: Newton steps
-    confirm it. Its stage blocks have more rows than variables (37 on 24), and the plain
-    block recursion's rounding miscounted the step's inertia (2 778–2 781 positive eigenvalues
-    against the dense matrix's 2 781), so the method refused the problem's own optimum; the
-    generalized recursion (blocktri.factor) carries those rows on and counts right."""
+    confirm it. Its stage blocks, rows placed where they reach, had more rows than variables (37
+    on 24), and the block recursion's rounding miscounted the step's inertia (2 778–2 781
+    positive eigenvalues against the dense matrix's 2 781): the method refused the problem's
+    own optimum. Rows are now placed where their block can pivot them (blocktri)."""
     task = st.load_scene("luxo-jump").with_steps(40)
     m0 = task.solve(representation="hermite-simpson", refinements=0)
     m = task.solve(representation="hermite-simpson", refinements=0, guess=m0)

@@ -16,24 +16,27 @@ needs (n positive and m negative eigenvalues, or it regularizes). Only a few of 
 entries meet block k, so B̂_k is kept as its nonzero rows B_k (c × s) with their places ``idx``;
 the Schur update then costs c s² + c² s, the factorization of each block s³/3 (on its used part).
 
-That recursion assumes each block's rows can be pivoted on its own variables. Hermite–Simpson's
-cannot: a luxo-jump block holds 37 rows on 24 free variables (its collocation rows and the
-stage's dynamics, contact and friction rows), so D_k has pivots of −δ_c and D_k⁻¹ puts 1/δ_c
-into the previous block; with the active-set method's δ_c = 1e-12 the rounding of that
-miscounted the inertia by 2–32 eigenvalues at the problem's own optimum (40–200 steps, against
-dense eigenvalues), and the method refused it. The generalized recursion (``factor`` with
-``nvars``; FATROP's, Vanroye et al. 2023, which pushes a stage's surplus constraints back to
-the stage before) first combines a block's rows so that those its variables cannot pivot
-stand apart (pivoted Cholesky of J Jᵀ, LAPACK's ``dpstrf``), eliminates the ones that meet
-nothing further, and carries the rest — at most c — into the next block with their Schur
-complement, where they meet that block's variables. A congruence, so the inertia is K's.
-``StageKKT`` runs it only when the plain recursion's count is not a minimum's and it was asked
-to (the active-set method): it costs 4–5 times as much on those blocks.
+That recursion assumes each block's rows can be pivoted on its own variables. Placed by where
+they reach, Hermite–Simpson's cannot: a luxo-jump block held 37 rows on 24 free variables (its
+collocation rows and the stage's dynamics, contact and friction rows), so D_k had pivots of
+−δ_c and D_k⁻¹ put 1/δ_c into the previous block's Schur complement; with the active-set
+method's δ_c = 1e-12 the rounding of that miscounted the inertia by 2–32 eigenvalues at the
+problem's own optimum (40–200 steps, against dense eigenvalues), and the method refused it.
+Two remedies, after FATROP's generalized Riccati recursion (Vanroye et al. 2023), which pushes
+a stage's surplus constraints back to the stage before:
 
-Compiled with numba; LAPACK and BLAS are SciPy's (``scipy.linalg.cython_lapack``,
-``cython_blas``), bound by address so the compiled functions are cached on disk (``cache=True``: a
-second process loads them, measured 0.7 s to 0.2 s for the first call). Measured on this
-machine: ``dsytrf`` of a 60 × 60 block, 30 µs.
+- ``StageKKT`` places each row where its block can pivot it (``StageKKT._place``, once, on the
+  Jacobian's pattern with random values): a row its block's variables cannot pivot, and that
+  reaches the next block, goes there. luxo-jump's Hermite–Simpson 200 steps: 2 151 rows moved,
+  blocks of at most 100 unknowns (89 before), the same factorization time, and stage-ip's
+  solves of luxo-no-tilt in 145 iterations (185) and half the time.
+- Where values make a row unpivotable that the pattern does not (the active-set method's pinned
+  variables, a force at zero), the generalized recursion (``factor`` with ``nvars``) combines a
+  block's rows so that those its variables cannot pivot stand apart (pivoted Cholesky of J Jᵀ,
+  LAPACK's ``dpstrf``), eliminates the ones that meet nothing further, and carries the rest —
+  at most c — into the next block with their Schur complement. A congruence: the inertia is
+  K's. ``StageKKT(generalized=True)`` (the active-set method) runs it when the plain count is
+  not a minimum's; it costs about twice the plain recursion where it carries rows.
 """
 
 from __future__ import annotations
@@ -70,6 +73,7 @@ EQUILIBRATE_PASSES, EQUILIBRATE_TOL = 10, 0.1
 # a block's rows count as independent on its variables down to this relative singular value; the
 # rest are carried to the next block (``factor``)
 ROW_RANK_TOL = 1e-6
+PLACE_ROWS = True  # StageKKT places rows where their block can pivot them (``StageKKT._place``)
 
 _L = 76  # "L": LAPACK's lower triangle, column-major — our C-order blocks' upper one (they are symmetric)
 
@@ -279,6 +283,62 @@ def _rotate_rows(Ak, Bk, v, n, tau, G):
     Bc = np.ascontiguousarray(Bk[:, v:n])
     Bk[:, v:n] = Bc @ np.ascontiguousarray(M.T)
     return r
+
+
+@njit(cache=True)
+def _place_rows(row_block, nfree, r_ptr, e_block, e_pos, e_val, tau):
+    """Each row moved, where its block's variables cannot pivot it (it depends there on the rows
+    before it, by ``_independent`` on the block's Jacobian with the values e_val) and it has
+    entries in the next block's variables, into the next block: blocks in elimination order,
+    a moved row examined again there. Rows by r_ptr (CSR): entry e in block e_block[e] at
+    variable e_pos[e]. Returns how many rows moved."""
+    S = nfree.size
+    ng = row_block.size
+    ints = np.empty(5, dtype=np.int32)
+    dtol = np.empty(1)
+    # the rows of each block (a CSR of rows by block), and the ones moved into it
+    count = np.zeros(S + 1, dtype=np.int64)
+    for r in range(ng):
+        if row_block[r] >= 0:
+            count[row_block[r] + 1] += 1
+    start = np.cumsum(count)
+    members = np.empty(start[-1], dtype=np.int64)
+    fill = start[:-1].copy()
+    for r in range(ng):
+        b = row_block[r]
+        if b >= 0:
+            members[fill[b]] = r
+            fill[b] += 1
+    moved_in = np.empty(0, dtype=np.int64)
+    moved = 0
+    for k in range(S - 1):
+        rows = np.concatenate((members[start[k] : start[k + 1]], moved_in))
+        moved_in = np.empty(0, dtype=np.int64)
+        m, v = rows.size, nfree[k]
+        if m == 0:
+            continue
+        J = np.zeros((m, max(v, 1)))
+        for i in range(m):
+            r = rows[i]
+            for e in range(r_ptr[r], r_ptr[r + 1]):
+                if e_block[e] == k:
+                    J[i, e_pos[e]] += e_val[e]
+        order, rank, _ = _independent(J, tau, ints, dtol)
+        out = np.empty(m - rank, dtype=np.int64)
+        n_out = 0
+        for i in range(rank, m):
+            r = rows[order[i]]
+            onward = False
+            for e in range(r_ptr[r], r_ptr[r + 1]):
+                if e_block[e] == k + 1:
+                    onward = True
+            if onward:
+                row_block[r] = k + 1
+                out[n_out] = r
+                n_out += 1
+        moved_in = out[:n_out].copy()
+        moved += n_out
+    return moved
 
 
 @njit(cache=True)
@@ -574,6 +634,7 @@ class StageKKT:
         free = np.asarray(free, dtype=bool)
         self.nlp, self.free = nlp, free
         self.n_free = int(free.sum())
+        self.moved = 0  # rows placed in the block before the one they reach (``_place``)
         self.generalized = generalized
         S = nlp.S
         stage = np.arange(nw) // nz
@@ -598,12 +659,14 @@ class StageKKT:
         # and the blocks are eliminated from the last stage back: block index (S − 1) − stage
         var_stage, row_block = (S - 1) - stage, (S - 1) - row_stage
         nfree = np.bincount(var_stage[free], minlength=S)
-        nrows = np.bincount(row_block[~far], minlength=S)
         # local positions: a free variable's place in its block, a row's after its block's variables
         var_pos = np.full(nw, -1, dtype=np.int64)
         order = np.flatnonzero(free)
         order = order[np.argsort(var_stage[order], kind="stable")]
         var_pos[order] = np.arange(order.size) - np.concatenate([[0], np.cumsum(nfree)[:-1]])[var_stage[order]]
+        if PLACE_ROWS and jr.size:
+            self.moved = self._place(row_block, far, nfree, var_stage, var_pos, jr, jc)
+        nrows = np.bincount(row_block[~far], minlength=S)
         rank = np.zeros(nlp.ng, dtype=np.int64)
         inner = np.flatnonzero(~far)
         by_block = inner[np.argsort(row_block[inner], kind="stable")]
@@ -684,6 +747,26 @@ class StageKKT:
         self.S_inv = np.zeros((mb, mb))
         self.X = np.zeros((mb, S, s))  # T⁻¹ E
 
+    @staticmethod
+    def _place(row_block, far, nfree, var_stage, var_pos, jr, jc) -> int:
+        """Rows that their block's variables cannot pivot moved into the next block (in place on
+        row_block; ``_place_rows``), judged on the Jacobian's pattern with random values (its
+        generic rank). Hermite–Simpson's blocks have more rows than variables (luxo-jump: 37
+        rows on 24 variables), and a row left where it cannot be pivoted has the pivot −δ_c,
+        whose inverse enters the previous block's Schur complement: luxo-jump's plain
+        recursion miscounted the inertia at its own optimum by 2–32 eigenvalues (40–200
+        steps). The row moved is pivoted by the stage before, the one its other end is in."""
+        keep = ~far[jr]
+        r, c = jr[keep], jc[keep]
+        o = np.argsort(r, kind="stable")
+        r, c = r[o], c[o]
+        r_ptr = np.concatenate([[0], np.cumsum(np.bincount(r, minlength=row_block.size))])
+        rb = np.where(far, -1, row_block)
+        vals = np.random.default_rng(0).standard_normal(r.size)
+        moved = _place_rows(rb, nfree, r_ptr, var_stage[c], var_pos[c], vals, ROW_RANK_TOL)
+        row_block[~far] = rb[~far]
+        return int(moved)
+
     def fill(self, h_vals, j_vals, d_x, d_c, equilibrate_passes: int = EQUILIBRATE_PASSES) -> None:
         """The matrix's values: Hessian entries and Jacobian entries in the orders given at
         construction, the diagonal d_x (on the free variables) and d_c (on the rows, subtracted);
@@ -724,10 +807,10 @@ class StageKKT:
         the border's Schur complement; see the class). Built ``generalized``: when the plain
         recursion's count is not a minimum's (n positive, m negative), the matrix is filled
         again and factorized by the generalized one (``factor``), whose count is right where the
-        plain one's rounding is not. Only then: it costs 4–5 times the plain recursion on
-        Hermite–Simpson's blocks (luxo-jump, 200 steps: 110 ms against 22), and an interior
+        plain one's rounding is not. Only then: where it carries rows it costs about twice as
+        much (luxo-jump, fd 200 steps, a start's matrix: 25 ms against 11), and an interior
         point's inertia corrections meet many matrices whose count is rightly not a minimum's
-        (stage-ip runs the plain one: its δ_c, 1e-8 μ^¼, keeps the rounding below its counts')."""
+        (stage-ip runs the plain one)."""
         inertia = self._factorize(False)
         if self.generalized and inertia != (self.n_free, self.nlp.ng, 0):
             self._scatter(*self._diagonals)
