@@ -28,8 +28,9 @@ a stage's surplus constraints back to the stage before:
 - ``StageKKT`` places each row where its block can pivot it (``StageKKT._place``, once, on the
   Jacobian's pattern with random values): a row its block's variables cannot pivot, and that
   reaches the next block, goes there. luxo-jump's Hermite–Simpson 200 steps: 2 151 rows moved,
-  blocks of at most 100 unknowns (89 before), the same factorization time, and stage-ip's
-  solves of luxo-no-tilt in 145 iterations (185) and half the time.
+  blocks of at most 100 unknowns (89 before) with 26 coupled rows (21), a Newton step's
+  factorization and solve 31 ms against 23 (fd 200: 8.5 against 5.6), and stage-ip's solves of
+  luxo-no-tilt in 145 iterations (185) and half the time.
 - Where values make a row unpivotable that the pattern does not (the active-set method's pinned
   variables, a force at zero), the generalized recursion (``factor`` with ``nvars``) combines a
   block's rows so that those its variables cannot pivot stand apart (pivoted Cholesky of J Jᵀ,
