@@ -20,8 +20,9 @@ That recursion assumes each block's rows can be pivoted on its own variables. Pl
 they reach, Hermite–Simpson's cannot: a luxo-jump block held 37 rows on 24 free variables (its
 collocation rows and the stage's dynamics, contact and friction rows), so D_k had pivots of
 −δ_c and D_k⁻¹ put 1/δ_c into the previous block's Schur complement; with the active-set
-method's δ_c = 1e-12 the rounding of that miscounted the inertia by 2–32 eigenvalues at the
-problem's own optimum (40–200 steps, against dense eigenvalues), and the method refused it.
+method's δ_c = 1e-12 the rounding of that miscounted the inertia — at the problem's own
+optimum on 40 steps by up to 3 eigenvalues (against the dense matrix's), from a neighbour's on
+200 steps by 30 — and the method refused those starts.
 Two remedies, after FATROP's generalized Riccati recursion (Vanroye et al. 2023), which pushes
 a stage's surplus constraints back to the stage before:
 
@@ -354,8 +355,8 @@ def factor(A, B, idx, sizes, nvars, ipiv, E, Wt, G, carried, zero_tol, tau, grow
     generalized Riccati recursion's pushing of a stage's surplus constraints back to the
     previous stage (FATROP's, Vanroye et al. 2023). Without it the block's pivot there is the
     rows' regularization (−δ_c, 1e-12) and its inverse (1e12) enters the previous block's Schur
-    complement, whose rounding miscounted the inertia (luxo-jump, Hermite–Simpson 40 and 200
-    steps, at its own optimum: 2 to 32 eigenvalues). Returns (info, inertia (pos, neg, zero));
+    complement, whose rounding miscounted the inertia (luxo-jump, Hermite–Simpson: up to 3
+    eigenvalues at its own optimum on 40 steps, 30 from a neighbour's on 200). Returns (info, inertia (pos, neg, zero));
     info ≠ 0 is LAPACK's for the first block that failed: < 0 an illegal argument, > 0 a zero
     pivot (the factorization stops there, the inertia so far has a zero: K is singular)."""
     N, s = A.shape[0], A.shape[1]
@@ -755,8 +756,8 @@ class StageKKT:
         generic rank). Hermite–Simpson's blocks have more rows than variables (luxo-jump: 37
         rows on 24 variables), and a row left where it cannot be pivoted has the pivot −δ_c,
         whose inverse enters the previous block's Schur complement: luxo-jump's plain
-        recursion miscounted the inertia at its own optimum by 2–32 eigenvalues (40–200
-        steps). The row moved is pivoted by the stage before, the one its other end is in."""
+        recursion miscounted the inertia by up to 3 eigenvalues at its own optimum on 40
+        steps, by 30 from a neighbour's on 200. The row moved is pivoted by the stage before, the one its other end is in."""
         keep = ~far[jr]
         r, c = jr[keep], jc[keep]
         o = np.argsort(r, kind="stable")
