@@ -62,10 +62,8 @@ _dsytrf = _lapack("dsytrf", 8)  # uplo, n, a, lda, ipiv, work, lwork, info
 # applies them a column at a time, a BLAS call each (measured: 10 ms for one solve of
 # luxo-jump's 402 Hermite–Simpson blocks)
 _dsyconv = _lapack("dsyconv", 8)  # uplo, way, n, a, lda, ipiv, e, info
-_dtrsm = _lapack("dtrsm", 11, "blas")
-_dpstrf = _lapack(
-    "dpstrf", 9
-)  # uplo, n, a, lda, piv, rank, tol, work, info  # side, uplo, transa, diag, m, n, alpha, a, lda, b, ldb
+_dtrsm = _lapack("dtrsm", 11, "blas")  # side, uplo, transa, diag, m, n, alpha, a, lda, b, ldb
+_dpstrf = _lapack("dpstrf", 9)  # uplo, n, a, lda, piv, rank, tol, work, info
 _C, _N, _T, _U = 67, 78, 84, 85  # "C" (convert), "N", "T", "U"
 
 # symmetric equilibration before each factorization (MUMPS, under IPOPT, scales its matrices too):
@@ -75,7 +73,6 @@ EQUILIBRATE_PASSES, EQUILIBRATE_TOL = 10, 0.1
 # a block's rows count as independent on its variables down to this relative singular value; the
 # rest are carried to the next block (``factor``)
 ROW_RANK_TOL = 1e-6
-PLACE_ROWS = True  # StageKKT places rows where their block can pivot them (``StageKKT._place``)
 
 _L = 76  # "L": LAPACK's lower triangle, column-major — our C-order blocks' upper one (they are symmetric)
 
@@ -288,12 +285,12 @@ def _rotate_rows(Ak, Bk, v, n, tau, G):
 
 
 @njit(cache=True)
-def _place_rows(row_block, nfree, r_ptr, e_block, e_pos, e_val, tau):
+def _place_rows(row_block, nfree, r_ptr, e_block, e_pos, e_val, tau) -> None:
     """Each row moved, where its block's variables cannot pivot it (it depends there on the rows
     before it, by ``_independent`` on the block's Jacobian with the values e_val) and it has
     entries in the next block's variables, into the next block: blocks in elimination order,
     a moved row examined again there. Rows by r_ptr (CSR): entry e in block e_block[e] at
-    variable e_pos[e]. Returns how many rows moved."""
+    variable e_pos[e]."""
     S = nfree.size
     ng = row_block.size
     ints = np.empty(5, dtype=np.int32)
@@ -312,7 +309,6 @@ def _place_rows(row_block, nfree, r_ptr, e_block, e_pos, e_val, tau):
             members[fill[b]] = r
             fill[b] += 1
     moved_in = np.empty(0, dtype=np.int64)
-    moved = 0
     for k in range(S - 1):
         rows = np.concatenate((members[start[k] : start[k + 1]], moved_in))
         moved_in = np.empty(0, dtype=np.int64)
@@ -339,12 +335,10 @@ def _place_rows(row_block, nfree, r_ptr, e_block, e_pos, e_val, tau):
                 out[n_out] = r
                 n_out += 1
         moved_in = out[:n_out].copy()
-        moved += n_out
-    return moved
 
 
 @njit(cache=True)
-def factor(A, B, idx, sizes, nvars, ipiv, E, Wt, G, carried, zero_tol, tau, growth):
+def factor(A, B, idx, sizes, nvars, ipiv, E, Wt, G, carried, zero_tol, tau):
     """Factorize K in place: A (N, s, s) becomes the D_k's factors, ipiv (N, s) their pivots,
     Wt (N − 1, 2c, s) the rows of D_k⁻¹ [B_kᵀ, the carried rows' coupling]. B (N − 1, c, s):
     row i of B_k is block k + 1's row idx[k, i] (−1: an unused row, all zero). Block k is its
@@ -356,8 +350,8 @@ def factor(A, B, idx, sizes, nvars, ipiv, E, Wt, G, carried, zero_tol, tau, grow
     previous stage (FATROP's, Vanroye et al. 2023). Without it the block's pivot there is the
     rows' regularization (−δ_c, 1e-12) and its inverse (1e12) enters the previous block's Schur
     complement, whose rounding miscounted the inertia (luxo-jump, Hermite–Simpson: up to 3
-    eigenvalues at its own optimum on 40 steps, 30 from a neighbour's on 200). Returns (info, inertia (pos, neg, zero));
-    info ≠ 0 is LAPACK's for the first block that failed: < 0 an illegal argument, > 0 a zero
+    eigenvalues at its own optimum on 40 steps, 30 from a neighbour's on 200). Returns (info,
+    inertia (pos, neg, zero)); info ≠ 0 is LAPACK's for the first block that failed: < 0 an illegal argument, > 0 a zero
     pivot (the factorization stops there, the inertia so far has a zero: K is singular)."""
     N, s = A.shape[0], A.shape[1]
     c = B.shape[1]
@@ -366,13 +360,8 @@ def factor(A, B, idx, sizes, nvars, ipiv, E, Wt, G, carried, zero_tol, tau, grow
     one = np.ones(1)
     inertia = np.zeros(3, dtype=np.int64)
     carried[:] = 0
-    growth[0] = 0.0
     for k in range(N):
         n = sizes[k] + (carried[k - 1] if k > 0 else 0)
-        big = 0.0
-        for i in range(n):
-            for j in range(n):
-                big = max(big, abs(A[k, i, j]))
         v = nvars[k]
         r = 0
         if k < N - 1 and v < n:
@@ -397,8 +386,6 @@ def factor(A, B, idx, sizes, nvars, ipiv, E, Wt, G, carried, zero_tol, tau, grow
         S = BE @ np.ascontiguousarray(Wk[:c, :nE]).T  # (c, c): B_k D_k⁻¹ B_kᵀ on the coupled rows of block k + 1
         nxt = A[k + 1]
         n1 = sizes[k + 1]
-        nxt[n1:, :] = 0.0  # (the carried rows' place: what a previous factorization left there)
-        nxt[:, n1:] = 0.0
         for i in range(c):
             ii = idx[k, i]
             if ii < 0:
@@ -407,9 +394,9 @@ def factor(A, B, idx, sizes, nvars, ipiv, E, Wt, G, carried, zero_tol, tau, grow
                 jj = idx[k, j]
                 if jj >= 0:
                     nxt[ii, jj] -= S[i, j]
-                    if big > 0.0:
-                        growth[0] = max(growth[0], abs(S[i, j]) / big)
         if r:
+            nxt[n1 : n1 + r, :] = 0.0  # (the carried rows' place: what a previous factorization left there)
+            nxt[:, n1 : n1 + r] = 0.0
             XR = np.ascontiguousarray(Wk[c : c + r, :nE])  # (D_EE⁻¹ D_ER)ᵀ
             SR = np.ascontiguousarray(A[k][nE:n, nE:n]) - np.ascontiguousarray(A[k][nE:n, :nE]) @ XR.T
             CR = np.ascontiguousarray(B[k][:, nE:n]) - BE @ XR.T  # (c, r): onto block k + 1's coupled rows
@@ -562,7 +549,6 @@ class BlockTridiagonal:
         self.G = np.zeros((N, s, s) if nvars is not None else (N, 1, 1))  # the rows' turns
         self.carried = np.zeros(N, dtype=np.int64)
         self._nvars = self.sizes  # the last factorization's
-        self.growth = np.zeros(1)  # its largest Schur update relative to the block it came from
 
     def factorize(self, zero_tol: float = 0.0, generalized: bool = True) -> tuple[int, int, int]:
         """(positive, negative, zero) eigenvalues of the matrix; the blocks are overwritten by
@@ -574,7 +560,7 @@ class BlockTridiagonal:
         nvars = self.nvars if generalized and self.nvars is not None else self.sizes
         self._nvars = nvars
         info, inertia = factor(self.A, self.B, self.idx, self.sizes, nvars, self.ipiv, self.E, self.Wt, self.G,
-                               self.carried, zero_tol, ROW_RANK_TOL, self.growth)  # fmt: skip
+                               self.carried, zero_tol, ROW_RANK_TOL)  # fmt: skip
         if info < 0:
             raise ValueError(f"dsytrf: argument {-info} is illegal")
         return int(inertia[0]), int(inertia[1]), int(inertia[2])
@@ -636,7 +622,6 @@ class StageKKT:
         free = np.asarray(free, dtype=bool)
         self.nlp, self.free = nlp, free
         self.n_free = int(free.sum())
-        self.moved = 0  # rows placed in the block before the one they reach (``_place``)
         self.generalized = generalized
         S = nlp.S
         stage = np.arange(nw) // nz
@@ -666,8 +651,8 @@ class StageKKT:
         order = np.flatnonzero(free)
         order = order[np.argsort(var_stage[order], kind="stable")]
         var_pos[order] = np.arange(order.size) - np.concatenate([[0], np.cumsum(nfree)[:-1]])[var_stage[order]]
-        if PLACE_ROWS and jr.size:
-            self.moved = self._place(row_block, far, nfree, var_stage, var_pos, jr, jc)
+        if jr.size:
+            self._place(row_block, far, nfree, var_stage, var_pos, jr, jc)
         nrows = np.bincount(row_block[~far], minlength=S)
         rank = np.zeros(nlp.ng, dtype=np.int64)
         inner = np.flatnonzero(~far)
@@ -750,14 +735,15 @@ class StageKKT:
         self.X = np.zeros((mb, S, s))  # T⁻¹ E
 
     @staticmethod
-    def _place(row_block, far, nfree, var_stage, var_pos, jr, jc) -> int:
+    def _place(row_block, far, nfree, var_stage, var_pos, jr, jc) -> None:
         """Rows that their block's variables cannot pivot moved into the next block (in place on
         row_block; ``_place_rows``), judged on the Jacobian's pattern with random values (its
         generic rank). Hermite–Simpson's blocks have more rows than variables (luxo-jump: 37
         rows on 24 variables), and a row left where it cannot be pivoted has the pivot −δ_c,
         whose inverse enters the previous block's Schur complement: luxo-jump's plain
         recursion miscounted the inertia by up to 3 eigenvalues at its own optimum on 40
-        steps, by 30 from a neighbour's on 200. The row moved is pivoted by the stage before, the one its other end is in."""
+        steps, by 30 from a neighbour's on 200. The row moved is pivoted by the stage before,
+        the one its other end is in."""
         keep = ~far[jr]
         r, c = jr[keep], jc[keep]
         o = np.argsort(r, kind="stable")
@@ -765,9 +751,8 @@ class StageKKT:
         r_ptr = np.concatenate([[0], np.cumsum(np.bincount(r, minlength=row_block.size))])
         rb = np.where(far, -1, row_block)
         vals = np.random.default_rng(0).standard_normal(r.size)
-        moved = _place_rows(rb, nfree, r_ptr, var_stage[c], var_pos[c], vals, ROW_RANK_TOL)
+        _place_rows(rb, nfree, r_ptr, var_stage[c], var_pos[c], vals, ROW_RANK_TOL)
         row_block[~far] = rb[~far]
-        return int(moved)
 
     def fill(self, h_vals, j_vals, d_x, d_c, equilibrate_passes: int = EQUILIBRATE_PASSES) -> None:
         """The matrix's values: Hessian entries and Jacobian entries in the orders given at
